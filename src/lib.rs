@@ -1,0 +1,26 @@
+//! needle-twin: a digital twin of an MRI-guided 3-DoF prostate-biopsy needle guide.
+//!
+//! The robot translates along its axis, rotates about it and inserts a needle
+//! at a fixed angle (45 degrees in the shipped URDF) through a 30 mm
+//! cylindrical end effector into a gland modelled as a sphere. This crate
+//! loads the robot's URDF, solves its kinematics in closed form and answers
+//! where the needle tip lands.
+//!
+//! Layers, each depending only on those above it:
+//! - [`geometry`], [`frames`]: f64 math, named rigid transforms (`a_from_b`);
+//! - [`model`]: the URDF, validated into a [`model::RobotModel`];
+//! - [`kinematics`]: closed-form FK and IK with joint-limit checks;
+//! - [`rom`]: the ranges of motion the gland needs, in closed form;
+//! - [`scenario`]: the world file (gland, ground-truth registration);
+//! - [`report`]: what the command line prints.
+//!
+//! Units: SI (metres, radians) inside; millimetres and degrees at every
+//! user-facing surface.
+
+pub mod frames;
+pub mod geometry;
+pub mod kinematics;
+pub mod model;
+pub mod report;
+pub mod rom;
+pub mod scenario;

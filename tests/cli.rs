@@ -1,0 +1,228 @@
+//! The command line as a user types it: negative numbers as plain arguments,
+//! `--json` on every subcommand, exit 2 with the culprit named on bad input.
+
+mod common;
+
+use common::{assert_close, root};
+use serde_json::Value;
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_needle-twin"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("binary runs")
+}
+
+fn json(args: &[&str]) -> Value {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "{args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().expect("a number")
+}
+
+#[test]
+fn ik_takes_negative_coordinates_and_names_the_joint_out_of_range() {
+    let v = json(&["ik", "30", "-20", "-50", "--json"]);
+    assert_eq!(v["reachable"], Value::Bool(false));
+    assert_close("translation_mm", f(&v["translation_mm"]), -86.055_513, 1e-3);
+    assert_close("rotation_deg", f(&v["rotation_deg"]), -33.690_068, 1e-3);
+    assert_close("insertion_mm", f(&v["insertion_mm"]), 50.990_195, 1e-3);
+    let reasons = v["reasons"].as_array().unwrap();
+    assert_eq!(reasons.len(), 1);
+    assert_eq!(reasons[0]["joint"], "translation");
+    assert_eq!(reasons[0]["side"], "lower");
+}
+
+#[test]
+fn ik_of_case_3_is_reachable_with_depth_45_translation_10_rotation_30() {
+    let v = json(&["ik", "27.557", "15.910", "41.820", "--json"]);
+    assert_eq!(v["reachable"], Value::Bool(true));
+    assert_close("insertion_mm", f(&v["insertion_mm"]), 45.0, 1e-3);
+    assert_close("translation_mm", f(&v["translation_mm"]), 10.0, 1e-3);
+    assert_close("rotation_deg", f(&v["rotation_deg"]), 30.0, 1e-3);
+}
+
+#[test]
+fn ik_in_mri_coordinates_goes_through_the_scenario_registration() {
+    // The default scenario puts the robot at (2, -45, -80) mm, yaw 90 and pitch 15 deg.
+    // Take the robot point of case 1, (31.820, 0, 31.820), to MRI by hand:
+    // R = Rz(90) Ry(15); Ry(15) (31.82, 0, 31.82) = (31.82 cos15 + 31.82 sin15, 0, -31.82 sin15 + 31.82 cos15)
+    //   = (38.971, 0, 22.500); Rz(90) (x, y, z) = (-y, x, z) = (0, 38.971, 22.500);
+    // plus the translation: (2.000, -6.02886, -57.500).
+    let v = json(&["ik", "2.0", "-6.02886", "-57.5", "--frame", "mri", "--json"]);
+    assert_close("insertion_mm", f(&v["insertion_mm"]), 45.0, 1e-3);
+    assert_close("translation_mm", f(&v["translation_mm"]), 0.0, 1e-3);
+    assert_close("rotation_deg", f(&v["rotation_deg"]), 0.0, 1e-2);
+}
+
+#[test]
+fn fk_reports_the_tip_every_marker_and_the_limit_check() {
+    let v = json(&[
+        "fk",
+        "--translation-mm",
+        "0",
+        "--rotation-deg",
+        "0",
+        "--insertion-mm",
+        "45",
+        "--json",
+    ]);
+    assert_eq!(v["within_limits"], Value::Bool(true));
+    let tip = v["tip_mm"].as_array().unwrap();
+    assert_close("tip x", f(&tip[0]), 31.820, 1e-3);
+    assert_close("tip z", f(&tip[2]), 31.820, 1e-3);
+    assert_eq!(v["markers_mm"].as_array().unwrap().len(), 4);
+    // marker_4 rides the needle at its tip frame: at depth 45 it is at the tip.
+    assert_close("marker_4 x", f(&v["markers_mm"][3][0]), 31.820, 1e-3);
+
+    let out = json(&[
+        "fk",
+        "--translation-mm",
+        "-50",
+        "--rotation-deg",
+        "0",
+        "--insertion-mm",
+        "10",
+        "--json",
+    ]);
+    assert_eq!(out["within_limits"], Value::Bool(false));
+    assert_eq!(out["reasons"][0]["joint"], "translation");
+}
+
+#[test]
+fn rom_prints_derived_ranges_beside_the_notes_figures() {
+    let v = json(&["rom", "--json"]);
+    let rows = v["joints"].as_array().unwrap();
+    assert_eq!(rows[0]["joint"], "translation");
+    assert_close("translation span", f(&rows[0]["needed_span"]), 84.853, 1e-3);
+    assert_close("translation notes", f(&rows[0]["notes"]), 60.0, 1e-9);
+    assert_eq!(rows[0]["notes_hold"], Value::Bool(false));
+    assert_close("rotation span", f(&rows[1]["needed_span"]), 73.740, 1e-3);
+    assert_close("rotation notes", f(&rows[1]["notes"]), 61.928, 1e-3);
+    assert_eq!(rows[2]["notes_hold"], Value::Bool(true));
+    assert_close("insertion deepest", f(&rows[2]["derived"]), 113.137, 1e-3);
+    let text = String::from_utf8(run(&["rom"]).stdout).unwrap();
+    assert!(text.contains("asin(R / D)"), "{text}");
+}
+
+#[test]
+fn check_accepts_the_shipped_urdf() {
+    let v = json(&["check", "urdf/needle_guide.urdf", "--json"]);
+    assert_eq!(v["valid"], Value::Bool(true));
+    assert_close("needle angle", f(&v["needle_angle_deg"]), 45.0, 1e-9);
+}
+
+fn broken(name: &str, text: &str) -> (i32, String, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(name);
+    std::fs::write(&path, text).unwrap();
+    let out = run(&["check", path.to_str().unwrap()]);
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        path.display().to_string(),
+    )
+}
+
+#[test]
+fn check_refuses_broken_urdfs_with_exit_2_naming_the_problem() {
+    let good = common::urdf_text();
+    let cases = [
+        (
+            "missing_joint.urdf",
+            good.replace(r#"name="insertion""#, r#"name="push""#),
+            "joint 'insertion' is missing",
+        ),
+        (
+            "lower_above_upper.urdf",
+            good.replace(
+                r#"lower="-0.035" upper="0.065""#,
+                r#"lower="0.07" upper="0.065""#,
+            ),
+            "lower 0.07 must be below upper 0.065",
+        ),
+        (
+            "nan.urdf",
+            good.replace(r#"effort="50""#, r#"effort="nan""#),
+            "not a finite number",
+        ),
+        (
+            "xml.urdf",
+            good.replace("<robot name", "<robot <name"),
+            "not a valid URDF document",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let (code, stderr, path) = broken(name, &text);
+        assert_eq!(code, 2, "{name}: {stderr}");
+        assert!(stderr.contains(expected), "{name}: {stderr}");
+        assert!(stderr.contains(&path), "{name} names the file: {stderr}");
+        assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+    }
+}
+
+#[test]
+fn non_finite_arguments_and_missing_files_exit_2_without_panicking() {
+    for args in [
+        vec!["ik", "nan", "0", "0"],
+        vec!["ik", "1", "inf", "0"],
+        vec![
+            "fk",
+            "--translation-mm",
+            "0",
+            "--rotation-deg",
+            "NaN",
+            "--insertion-mm",
+            "1",
+        ],
+        vec!["check", "does/not/exist.urdf"],
+        vec!["rom", "--scenario", "does/not/exist.toml"],
+        vec!["ik", "1", "2"],
+    ] {
+        let out = run(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+    let out = run(&["ik", "nan", "0", "0"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("argument X"));
+}
+
+#[test]
+fn a_scenario_with_an_unknown_field_exits_2_naming_the_field_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("assets/scenario.toml"))
+        .unwrap()
+        .replace("radius_mm = 30.0", "radius_mm = 30.0\nradius_cm = 3.0")
+        .replace(
+            "../urdf/needle_guide.urdf",
+            &root().join("urdf/needle_guide.urdf").display().to_string(),
+        );
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = run(&["rom", "--scenario", path.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("radius_cm") && stderr.contains("line"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn json_errors_are_one_object_on_stdout_too() {
+    let out = run(&["check", "does/not/exist.urdf", "--json"]);
+    assert_eq!(out.status.code(), Some(2));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["exit_code"], 2);
+    assert!(v["error"].as_str().unwrap().contains("does/not/exist.urdf"));
+}

@@ -1,0 +1,55 @@
+//! Helpers shared by the integration tests: the shipped model and tolerances
+//! that name what differs.
+#![allow(dead_code)]
+
+use nalgebra::Point3;
+use needle_twin::model::RobotModel;
+use std::path::PathBuf;
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The shipped URDF.
+pub fn urdf_path() -> PathBuf {
+    root().join("urdf/needle_guide.urdf")
+}
+
+/// The shipped URDF's text.
+pub fn urdf_text() -> String {
+    std::fs::read_to_string(urdf_path()).expect("shipped URDF readable")
+}
+
+/// The shipped model.
+pub fn model() -> RobotModel {
+    RobotModel::from_file(urdf_path()).expect("shipped URDF is valid")
+}
+
+/// Asserts `|a - b| <= tol`, naming the quantity.
+#[track_caller]
+pub fn assert_close(what: &str, a: f64, b: f64, tol: f64) {
+    assert!(
+        (a - b).abs() <= tol,
+        "{what}: got {a}, expected {b}, differs by {:e} (tolerance {tol:e})",
+        (a - b).abs()
+    );
+}
+
+/// Asserts two points (given in mm) agree to `tol_mm`.
+#[track_caller]
+pub fn assert_point_mm(what: &str, got: [f64; 3], expected: [f64; 3], tol_mm: f64) {
+    let d = ((got[0] - expected[0]).powi(2)
+        + (got[1] - expected[1]).powi(2)
+        + (got[2] - expected[2]).powi(2))
+    .sqrt();
+    assert!(
+        d <= tol_mm,
+        "{what}: got {got:?} mm, expected {expected:?} mm, {d:e} mm apart (tolerance {tol_mm:e} mm)"
+    );
+}
+
+/// A point in metres as millimetres.
+pub fn mm3(p: &Point3<f64>) -> [f64; 3] {
+    [p.x * 1e3, p.y * 1e3, p.z * 1e3]
+}

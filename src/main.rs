@@ -3,12 +3,16 @@
 use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
 use nalgebra::Point3;
-use needle_twin::geometry::point_m;
-use needle_twin::kinematics::{JointValues, Kinematics};
+use needle_twin::geometry::{Sampling, point_m, sample_in_gland};
+use needle_twin::kinematics::{IkSolution, JointValues, Kinematics};
 use needle_twin::model::RobotModel;
 use needle_twin::report::{CheckReport, FkReport, IkReport, RomReport};
+use needle_twin::report::{SimReport, SimTargetReport};
 use needle_twin::rom::{notes_figures, range_of_motion};
 use needle_twin::scenario::Scenario;
+use needle_twin::sim::{ControlConfig, Planned, SimConfig, simulate};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -73,6 +77,30 @@ enum Command {
     },
     /// Ranges of motion the gland needs, derived from the geometry, beside the notes' figures.
     Rom,
+    /// Execute IK solutions in the physics and measure where the simulated tip lands.
+    Simulate {
+        /// A tip target in the robot frame, mm, as X,Y,Z (repeatable).
+        #[arg(long = "target", value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = parse_triple)]
+        targets: Vec<[f64; 3]>,
+        /// A CSV of tip targets in the robot frame with header x_mm,y_mm,z_mm.
+        #[arg(long, value_name = "FILE")]
+        targets_csv: Option<PathBuf>,
+        /// N random targets in the scenario's gland, uniform in volume.
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        random: usize,
+        /// Seed of the random targets (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Raw setpoints T,R,D (mm, deg, mm), run even beyond the limits (repeatable).
+        #[arg(long = "joints", value_name = "T,R,D", allow_hyphen_values = true, value_parser = parse_triple)]
+        joints: Vec<[f64; 3]>,
+        /// Motor stiffness, 1/s^2 (damping follows as critical, 2 sqrt(k)).
+        #[arg(long, value_name = "K")]
+        stiffness: Option<f64>,
+        /// Physics time step, ms.
+        #[arg(long, value_name = "MS")]
+        dt_ms: Option<f64>,
+    },
     /// Validate a URDF as a needle guide.
     Check {
         /// The URDF file.
@@ -188,6 +216,89 @@ fn run(cli: Cli) -> Outcome {
             let report = RomReport::new(&model, &gland, scenario.rectal_wall_gap(), &rom, &notes);
             emit(cli.json, &report, RomReport::render)
         }
+        Command::Simulate {
+            targets,
+            targets_csv,
+            random,
+            seed,
+            joints,
+            stiffness,
+            dt_ms,
+        } => {
+            let scenario = ctx.scenario()?;
+            let model = ctx.model_for(&scenario)?;
+            let mut tip_targets: Vec<Point3<f64>> = targets.iter().map(|t| point_m(*t)).collect();
+            if let Some(path) = &targets_csv {
+                tip_targets.extend(read_targets_csv(path)?);
+            }
+            let mut rng = StdRng::seed_from_u64(seed.unwrap_or(scenario.seed));
+            let gland = scenario.gland();
+            tip_targets
+                .extend((0..random).map(|_| sample_in_gland(&gland, Sampling::Volume, &mut rng)));
+            if tip_targets.is_empty() && joints.is_empty() {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "simulate: give targets with --target X,Y,Z, --targets-csv FILE, --random N or --joints T,R,D"
+                )));
+            }
+            let mut config = SimConfig::with_gravity(scenario.gravity_robot());
+            if let Some(k) = stiffness {
+                finite_args(&[("--stiffness", k)])?;
+                config.stiffness = k;
+                config.damping = 2.0 * k.max(0.0).sqrt();
+            }
+            if let Some(dt) = dt_ms {
+                finite_args(&[("--dt-ms", dt)])?;
+                config.dt = dt / 1e3;
+            }
+            let kin = Kinematics::new(&model);
+            let mut plan: Vec<Planned> = tip_targets
+                .iter()
+                .map(|p| {
+                    let solution = kin.ik(p);
+                    Planned {
+                        target: Some(*p),
+                        solution,
+                        execute: solution.limits.ok(),
+                    }
+                })
+                .collect();
+            plan.extend(joints.iter().map(|j| {
+                let q = JointValues::from_user(j[0], j[1], j[2]);
+                Planned {
+                    target: None,
+                    solution: IkSolution {
+                        joints: q,
+                        limits: kin.check_limits(&q),
+                    },
+                    execute: true,
+                }
+            }));
+            let (runs, simulated_s) = simulate(
+                &model,
+                config,
+                ControlConfig::default(),
+                &plan,
+                &mut |_, _, _| {},
+            )?;
+            let results = plan
+                .iter()
+                .zip(&runs)
+                .enumerate()
+                .map(|(i, (p, run))| match run {
+                    Some(run) => {
+                        SimTargetReport::executed(i + 1, p.target.as_ref(), &p.solution.limits, run)
+                    }
+                    None => SimTargetReport::rejected(
+                        i + 1,
+                        p.target.as_ref(),
+                        &p.solution,
+                        &kin.fk(&p.solution.joints),
+                    ),
+                })
+                .collect();
+            let report = SimReport::new(&config, results, simulated_s);
+            emit(cli.json, &report, SimReport::render)
+        }
         Command::Check { file } => {
             let model = RobotModel::from_file(&file)?;
             emit(cli.json, &CheckReport::new(&model), CheckReport::render)
@@ -236,6 +347,51 @@ fn default_path(relative: &str) -> PathBuf {
     } else {
         here.to_path_buf()
     }
+}
+
+/// `X,Y,Z` as three finite numbers.
+fn parse_triple(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected three comma-separated numbers, got '{s}'"));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.parse::<f64>().map_err(|e| format!("'{p}': {e}"))?;
+        if !o.is_finite() {
+            return Err(format!("'{p}' is not a finite number"));
+        }
+    }
+    Ok(out)
+}
+
+/// Tip targets from a CSV with header `x_mm,y_mm,z_mm` (robot frame).
+fn read_targets_csv(path: &Path) -> Result<Vec<Point3<f64>>, Failure> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Row {
+        x_mm: f64,
+        y_mm: f64,
+        z_mm: f64,
+    }
+    let file = path.display().to_string();
+    let mut reader =
+        csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read the targets"))?;
+    let mut out = Vec::new();
+    for (i, row) in reader.deserialize::<Row>().enumerate() {
+        let line = i + 2;
+        let r =
+            row.with_context(|| format!("{file}: line {line}: expected columns x_mm,y_mm,z_mm"))?;
+        for (name, v) in [("x_mm", r.x_mm), ("y_mm", r.y_mm), ("z_mm", r.z_mm)] {
+            if !v.is_finite() {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "{file}: line {line}: field {name} is not a finite number"
+                )));
+            }
+        }
+        out.push(point_m([r.x_mm, r.y_mm, r.z_mm]));
+    }
+    Ok(out)
 }
 
 fn finite_args(args: &[(&str, f64)]) -> Outcome {

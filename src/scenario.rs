@@ -187,6 +187,14 @@ impl Scenario {
         m(self.gland.rectal_wall_gap_mm)
     }
 
+    /// Gravity in the robot frame, m/s^2: the supine patient's (0, -9.81, 0) in
+    /// MRI coordinates, turned by the true registration.
+    pub fn gravity_robot(&self) -> Vector3<f64> {
+        self.mri_from_robot_true()
+            .inverse()
+            .apply_vector(&Vector3::new(0.0, -9.81, 0.0))
+    }
+
     /// The ground truth `mri_from_robot`.
     pub fn mri_from_robot_true(&self) -> Transform {
         self.registration

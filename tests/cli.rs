@@ -226,3 +226,39 @@ fn json_errors_are_one_object_on_stdout_too() {
     assert_eq!(v["exit_code"], 2);
     assert!(v["error"].as_str().unwrap().contains("does/not/exist.urdf"));
 }
+
+#[test]
+fn simulate_runs_targets_rejects_the_unreachable_and_summarises() {
+    let v = json(&[
+        "simulate",
+        "--target",
+        "50,0,64.142",
+        "--target",
+        "30,-20,-50",
+        "--json",
+    ]);
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    assert_eq!(results[0]["outcome"]["kind"], "settled");
+    assert!(f(&results[0]["tip_deviation_mm"]) <= 0.05);
+    assert_close("tip x", f(&results[0]["tip_mm"][0]), 50.0, 0.05);
+    assert_eq!(results[1]["outcome"]["kind"], "rejected");
+    assert_eq!(results[1]["reasons"][0]["joint"], "translation");
+    assert_eq!(v["summary"]["settled"], 1);
+    assert_eq!(v["summary"]["rejected"], 1);
+    assert!(f(&v["summary"]["tip_deviation_mm"]["max"]) <= 0.05);
+}
+
+#[test]
+fn simulate_refuses_a_malformed_target_with_exit_2() {
+    for bad in ["1,2", "1,nan,3", "a,b,c"] {
+        let out = run(&["simulate", "--target", bad]);
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("--target"),
+            "{bad}"
+        );
+    }
+    let out = run(&["simulate"]);
+    assert_eq!(out.status.code(), Some(2));
+}

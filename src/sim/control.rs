@@ -1,0 +1,415 @@
+//! Joint control: velocity-limited trapezoidal trajectories into the position
+//! motors, and the clinical motion sequence per target (retract, align,
+//! insert, settle, measure, retract).
+//!
+//! Rapier's URDF loader ignores `<limit effort velocity>`: the effort becomes
+//! each motor's force limit (in [`super::world::SimWorld::new`]) and the velocity
+//! bounds every trajectory here.
+
+use super::world::SimWorld;
+use crate::kinematics::{JointValues, Kinematics};
+use crate::model::{JointId, RobotModel};
+use nalgebra::Point3;
+use serde::Serialize;
+
+/// A rest-to-rest trapezoidal (or triangular) velocity profile on one joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trapezoid {
+    start: f64,
+    end: f64,
+    v: f64,
+    a: f64,
+    t_acc: f64,
+    t_flat: f64,
+}
+
+impl Trapezoid {
+    /// From `start` to `end` with speed at most `v_max` and acceleration `a_max` (both > 0).
+    pub fn new(start: f64, end: f64, v_max: f64, a_max: f64) -> Self {
+        let dist = (end - start).abs();
+        // Triangular when the distance is too short to reach v_max.
+        let v = v_max.min((dist * a_max).sqrt());
+        let t_acc = if a_max > 0.0 { v / a_max } else { 0.0 };
+        let t_flat = if v > 0.0 { (dist - v * t_acc) / v } else { 0.0 };
+        Self {
+            start,
+            end,
+            v,
+            a: a_max,
+            t_acc,
+            t_flat: t_flat.max(0.0),
+        }
+    }
+
+    /// Total duration, seconds.
+    pub fn duration(&self) -> f64 {
+        2.0 * self.t_acc + self.t_flat
+    }
+
+    /// Position and velocity at time `t` since the start.
+    pub fn sample(&self, t: f64) -> (f64, f64) {
+        let dir = (self.end - self.start).signum();
+        let (s, v) = if t <= 0.0 {
+            (0.0, 0.0)
+        } else if t < self.t_acc {
+            (0.5 * self.a * t * t, self.a * t)
+        } else if t < self.t_acc + self.t_flat {
+            (
+                0.5 * self.v * self.t_acc + self.v * (t - self.t_acc),
+                self.v,
+            )
+        } else if t < self.duration() {
+            let r = self.duration() - t;
+            let total = self.v * (self.t_acc + self.t_flat);
+            (total - 0.5 * self.a * r * r, self.a * r)
+        } else {
+            return (self.end, 0.0);
+        };
+        (self.start + dir * s, dir * v)
+    }
+}
+
+/// Thresholds and timing of the motion sequence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlConfig {
+    /// Time to reach full speed, seconds (sets the acceleration from the URDF velocity).
+    pub accel_time: f64,
+    /// Settled when the tip moves slower than this, m/s.
+    pub settle_tip_speed: f64,
+    /// ... and every prismatic joint is this close to its setpoint, m.
+    pub settle_error_linear: f64,
+    /// ... and the revolute joint this close, rad.
+    pub settle_error_angular: f64,
+    /// Longest wait for settling after the insertion, seconds: past it the target is a fault.
+    pub settle_timeout: f64,
+    /// A joint further than this outside its limits is a divergence, m (rad for rotation).
+    pub limit_tolerance: f64,
+    /// Integral gain on the tracking error, 1/s: removes the motors' gravity
+    /// sag (g / stiffness). 0 leaves a pure position motor.
+    pub integral_gain: f64,
+    /// Largest integral correction, m (rad for rotation): anti-windup, for a
+    /// joint held at a limit.
+    pub integral_limit: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            accel_time: 0.1,
+            // 0.001 mm/s and 0.1 um: far below the 0.01 mm the twin reports.
+            settle_tip_speed: 1e-6,
+            settle_error_linear: 1e-7,
+            // 1e-6 rad is 0.11 um of tip motion at the deepest 113 mm reach
+            settle_error_angular: 1e-6,
+            settle_timeout: 2.0,
+            limit_tolerance: 1e-4,
+            integral_gain: 50.0,
+            integral_limit: 1e-4,
+        }
+    }
+}
+
+/// A stage of the motion sequence.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Needle back to its lower limit before the guide moves.
+    Retract,
+    /// Translation and rotation to their setpoints.
+    Align,
+    /// Needle out to its setpoint.
+    Insert,
+    /// Holding until the tip is still.
+    Settle,
+    /// Needle back after the measurement.
+    Withdraw,
+}
+
+/// How a target's execution ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Outcome {
+    /// Settled on the setpoints and measured.
+    Settled,
+    /// A setpoint lay beyond a joint limit and the physics held the joint at the limit.
+    HeldAtLimit {
+        /// The joints held.
+        joints: Vec<JointId>,
+    },
+    /// Did not settle within the time limit.
+    NotSettled {
+        /// Seconds waited.
+        waited_s: f64,
+    },
+    /// The physics went non-finite or out of its limits: no number is reported.
+    Diverged {
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+impl Outcome {
+    /// Whether the run produced a trustworthy measurement.
+    pub fn measured(&self) -> bool {
+        matches!(self, Outcome::Settled | Outcome::HeldAtLimit { .. })
+    }
+}
+
+/// What one target's execution measured.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetRun {
+    /// The setpoints, SI.
+    pub commanded: JointValues,
+    /// The joint values the physics reached, SI (at the measurement).
+    pub achieved: JointValues,
+    /// The simulated tip at the measurement, robot frame, metres.
+    pub tip: Point3<f64>,
+    /// The closed-form FK of the commanded joints, robot frame, metres.
+    pub fk_commanded: Point3<f64>,
+    /// Seconds from the end of the insertion trajectory to settled (none when it diverged).
+    pub settle_time: Option<f64>,
+    /// Simulated time at the start and at the measurement, seconds.
+    pub time_span: (f64, f64),
+    /// How it ended.
+    pub outcome: Outcome,
+}
+
+impl TargetRun {
+    /// Distance of the simulated tip from the closed-form FK of the setpoints, metres.
+    pub fn tip_deviation(&self) -> f64 {
+        (self.tip - self.fk_commanded).norm()
+    }
+}
+
+/// The motor commands of one step: the setpoint plus an integral correction
+/// of the tracking error, which cancels the sag a spring-like motor shows
+/// under a steady load such as gravity.
+struct Drive {
+    bias: JointValues,
+    gain: f64,
+    limit: f64,
+}
+
+impl Drive {
+    fn new(config: &ControlConfig) -> Self {
+        Self {
+            bias: JointValues::default(),
+            gain: config.integral_gain,
+            limit: config.integral_limit,
+        }
+    }
+
+    fn step(&mut self, world: &mut SimWorld, position: &JointValues, velocity: &JointValues) {
+        let q = world.joint_positions();
+        let dt = world.config().dt;
+        let mut target = *position;
+        for id in JointId::ALL {
+            let b = self.bias.get(id) + self.gain * dt * (position.get(id) - q.get(id));
+            let b = b.clamp(-self.limit, self.limit);
+            self.bias.set(id, b);
+            target.set(id, position.get(id) + b);
+        }
+        world.set_targets(&target, velocity);
+        world.step();
+    }
+}
+
+/// Drives the simulated robot through the motion sequence for one setpoint.
+pub struct Controller<'a> {
+    model: &'a RobotModel,
+    kin: Kinematics,
+    config: ControlConfig,
+}
+
+/// Called after every physics step with the world and the current phase and setpoint.
+pub type Observer<'o> = dyn FnMut(&SimWorld, Phase, &JointValues) + 'o;
+
+impl<'a> Controller<'a> {
+    /// A controller for `model`.
+    pub fn new(model: &'a RobotModel, config: ControlConfig) -> Self {
+        Self {
+            model,
+            kin: Kinematics::new(model),
+            config,
+        }
+    }
+
+    fn clamp(&self, q: &JointValues) -> JointValues {
+        let mut out = *q;
+        for id in JointId::ALL {
+            let l = self.model.joint(id).limits;
+            out.set(id, q.get(id).clamp(l.lower, l.upper));
+        }
+        out
+    }
+
+    /// Moves the joints in `moving` from their current setpoint to `goal`
+    /// along trapezoids, the others held.
+    fn move_joints(
+        &self,
+        world: &mut SimWorld,
+        drive: &mut Drive,
+        from: &JointValues,
+        goal: &JointValues,
+        phase: Phase,
+        observe: &mut Observer,
+    ) -> Result<(), String> {
+        let profiles = JointId::ALL.map(|id| {
+            let v = self.model.joint(id).limits.velocity;
+            Trapezoid::new(from.get(id), goal.get(id), v, v / self.config.accel_time)
+        });
+        let duration = profiles.iter().map(Trapezoid::duration).fold(0.0, f64::max);
+        let dt = world.config().dt;
+        let steps = (duration / dt).ceil() as u64;
+        let mut pos = JointValues::default();
+        let mut vel = JointValues::default();
+        for k in 1..=steps {
+            let t = k as f64 * dt;
+            for (i, id) in JointId::ALL.into_iter().enumerate() {
+                let (p, v) = profiles[i].sample(t);
+                pos.set(id, p);
+                vel.set(id, v);
+            }
+            drive.step(world, &pos, &vel);
+            self.guard(world)?;
+            observe(world, phase, &pos);
+        }
+        Ok(())
+    }
+
+    fn guard(&self, world: &SimWorld) -> Result<(), String> {
+        if let Some(r) = world.health() {
+            return Err(r);
+        }
+        let q = world.joint_positions();
+        for id in JointId::ALL {
+            let l = self.model.joint(id).limits;
+            let v = q.get(id);
+            if !v.is_finite()
+                || v < l.lower - self.config.limit_tolerance
+                || v > l.upper + self.config.limit_tolerance
+            {
+                return Err(format!(
+                    "joint '{id}' at {:.4} {} left its limits [{:.4}, {:.4}]",
+                    id.to_user(v),
+                    id.user_unit(),
+                    id.to_user(l.lower),
+                    id.to_user(l.upper)
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn settled(&self, world: &SimWorld, target: &JointValues, tip_speed: f64) -> bool {
+        let q = world.joint_positions();
+        let lin_ok =
+            |id: JointId| (q.get(id) - target.get(id)).abs() <= self.config.settle_error_linear;
+        tip_speed <= self.config.settle_tip_speed
+            && lin_ok(JointId::Translation)
+            && lin_ok(JointId::Insertion)
+            && (q.rotation - target.rotation).abs() <= self.config.settle_error_angular
+    }
+
+    /// Runs the motion sequence for `commanded` from the world's current
+    /// state, calling `observe` after every step.
+    pub fn execute(
+        &self,
+        world: &mut SimWorld,
+        commanded: &JointValues,
+        observe: &mut Observer,
+    ) -> TargetRun {
+        let start_time = world.time();
+        let fk_commanded = self.kin.fk(commanded);
+        // The physics cannot pass a limit: plan to the reachable setpoint.
+        let goal = self.clamp(commanded);
+        let held: Vec<JointId> = JointId::ALL
+            .into_iter()
+            .filter(|&id| goal.get(id) != commanded.get(id))
+            .collect();
+        let mut drive = Drive::new(&self.config);
+        let result = (|| -> Result<(f64, Outcome), String> {
+            let current = self.clamp(&world.joint_positions());
+            let mut retracted = current;
+            retracted.insertion = self.model.insertion.limits.lower;
+            self.move_joints(
+                world,
+                &mut drive,
+                &current,
+                &retracted,
+                Phase::Retract,
+                observe,
+            )?;
+            let mut aligned = retracted;
+            aligned.translation = goal.translation;
+            aligned.rotation = goal.rotation;
+            self.move_joints(
+                world,
+                &mut drive,
+                &retracted,
+                &aligned,
+                Phase::Align,
+                observe,
+            )?;
+            self.move_joints(world, &mut drive, &aligned, &goal, Phase::Insert, observe)?;
+            let settle_start = world.time();
+            let mut last_tip = world.tip();
+            let mut tip_speed = f64::INFINITY;
+            loop {
+                if self.settled(world, &goal, tip_speed) {
+                    let outcome = if held.is_empty() {
+                        Outcome::Settled
+                    } else {
+                        Outcome::HeldAtLimit {
+                            joints: held.clone(),
+                        }
+                    };
+                    return Ok((world.time() - settle_start, outcome));
+                }
+                if world.time() - settle_start >= self.config.settle_timeout {
+                    return Ok((
+                        world.time() - settle_start,
+                        Outcome::NotSettled {
+                            waited_s: world.time() - settle_start,
+                        },
+                    ));
+                }
+                drive.step(world, &goal, &JointValues::default());
+                self.guard(world)?;
+                let tip = world.tip();
+                tip_speed = (tip - last_tip).norm() / world.config().dt;
+                last_tip = tip;
+                observe(world, Phase::Settle, &goal);
+            }
+        })();
+        let measured_at = world.time();
+        let tip = world.tip();
+        let achieved = world.joint_positions();
+        let (settle_time, outcome) = match result {
+            Ok((t, o)) => (Some(t), o),
+            Err(reason) => (None, Outcome::Diverged { reason }),
+        };
+        if outcome.measured() {
+            let mut withdrawn = goal;
+            withdrawn.insertion = self.model.insertion.limits.lower;
+            // A fault while withdrawing does not change what was measured; the next target's guard sees it.
+            let _ = self.move_joints(
+                world,
+                &mut drive,
+                &goal,
+                &withdrawn,
+                Phase::Withdraw,
+                observe,
+            );
+        }
+        TargetRun {
+            commanded: *commanded,
+            achieved,
+            tip,
+            fk_commanded,
+            settle_time,
+            time_span: (start_time, measured_at),
+            outcome,
+        }
+    }
+}

@@ -1,0 +1,346 @@
+//! The Rapier world of the needle guide, built from the same parsed URDF as
+//! the model, with one position motor per joint.
+//!
+//! This is the one boundary where the f64 analytic side meets Rapier's f32
+//! (glam) side: every conversion goes through [`to_iso`] and [`to_vec3`].
+
+use crate::kinematics::JointValues;
+use crate::model::{JointId, RobotModel};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d::dynamics::{
+    IntegrationParameters, JointAxis, MultibodyJointHandle, RigidBodyBuilder, RigidBodyHandle,
+};
+use rapier3d::math::{Pose, Vector};
+use rapier3d::pipeline::PhysicsWorld;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+/// Settings of the physics world.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimConfig {
+    /// Fixed time step, seconds.
+    pub dt: f64,
+    /// Gravity in the robot frame, m/s^2.
+    pub gravity_robot: Vector3<f64>,
+    /// Motor stiffness (Rapier's acceleration-based model: 1/s^2).
+    pub stiffness: f64,
+    /// Motor damping (1/s).
+    pub damping: f64,
+    /// Rapier's length unit, metres: the typical size of the bodies.
+    pub length_unit: f64,
+    /// Solver iterations per step.
+    pub solver_iterations: usize,
+}
+
+impl SimConfig {
+    /// The defaults for this millimetre-sized robot, with gravity `g_robot`.
+    ///
+    /// Length unit 0.01 m: Rapier scales its allowed contact penetration
+    /// (0.005 length units), prediction distance and sleep threshold
+    /// (0.05 length units/s) by it. Its default of 1 m, a body the size of a
+    /// person, would let the 1.27 mm needle sink 5 mm into a contact and would
+    /// call a carriage moving at its full 20 mm/s at rest.
+    /// Stiffness and damping: see the README's table, measured by
+    /// `cargo run --release --example motor_gains`.
+    pub fn with_gravity(gravity_robot: Vector3<f64>) -> Self {
+        Self {
+            dt: 1e-3,
+            gravity_robot,
+            stiffness: 1e6,
+            damping: 2e3,
+            length_unit: 0.01,
+            solver_iterations: 4,
+        }
+    }
+}
+
+/// Why a world cannot be built from a model.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The loader did not produce a body or joint the model has.
+    #[error("{file}: the physics loader produced no {what}")]
+    Missing {
+        /// The URDF.
+        file: String,
+        /// What is missing, with its URDF name.
+        what: String,
+    },
+    /// A setting that cannot run.
+    #[error("physics setting '{field}': {problem}")]
+    Setting {
+        /// The setting.
+        field: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+#[derive(Clone, Copy, Debug)]
+struct MotorJoint {
+    handle: MultibodyJointHandle,
+    axis: JointAxis,
+    coord: usize,
+}
+
+/// The simulated robot.
+pub struct SimWorld {
+    world: PhysicsWorld,
+    joints: [MotorJoint; 3],
+    links: Vec<(String, RigidBodyHandle)>,
+    needle: RigidBodyHandle,
+    needle_from_tip: Isometry3<f64>,
+    config: SimConfig,
+    steps: u64,
+}
+
+/// A glam pose to an f64 isometry.
+pub fn to_iso(p: &Pose) -> Isometry3<f64> {
+    let t = p.translation;
+    let q = p.rotation;
+    Isometry3::from_parts(
+        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        UnitQuaternion::from_quaternion(Quaternion::new(
+            q.w as f64, q.x as f64, q.y as f64, q.z as f64,
+        )),
+    )
+}
+
+/// An f64 vector to a glam vector.
+pub fn to_vec3(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+impl SimWorld {
+    /// Loads `model`'s URDF into a fixed-base multibody (reduced coordinates).
+    pub fn new(model: &RobotModel, config: SimConfig) -> Result<Self, SimError> {
+        let setting = |field, ok: bool, problem: String| {
+            if ok {
+                Ok(())
+            } else {
+                Err(SimError::Setting { field, problem })
+            }
+        };
+        setting(
+            "dt",
+            config.dt.is_finite() && config.dt > 0.0 && config.dt <= 0.1,
+            format!("must be in (0, 0.1] s, got {}", config.dt),
+        )?;
+        setting(
+            "stiffness",
+            config.stiffness.is_finite() && config.stiffness > 0.0,
+            format!("must be positive, got {}", config.stiffness),
+        )?;
+        setting(
+            "damping",
+            config.damping.is_finite() && config.damping >= 0.0,
+            format!("must not be negative, got {}", config.damping),
+        )?;
+        setting(
+            "length_unit",
+            config.length_unit.is_finite() && config.length_unit > 0.0,
+            format!("must be positive, got {}", config.length_unit),
+        )?;
+        setting(
+            "gravity",
+            config.gravity_robot.iter().all(|g| g.is_finite()),
+            format!("must be finite, got {:?}", config.gravity_robot.as_slice()),
+        )?;
+        setting(
+            "solver_iterations",
+            config.solver_iterations >= 1,
+            "must be at least 1".into(),
+        )?;
+
+        let options = UrdfLoaderOptions {
+            make_roots_fixed: true,
+            // Bodies that fall asleep step for free and stop answering motors.
+            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+            ..UrdfLoaderOptions::default()
+        };
+        let robot = UrdfRobot::from_robot(&model.urdf, options, std::path::Path::new("."));
+        let link_names: Vec<String> = robot
+            .links
+            .iter()
+            .map(|l| model.urdf.links[l.urdf_link_index].name.clone())
+            .collect();
+        let joint_names: Vec<String> = robot
+            .joints
+            .iter()
+            .map(|j| model.urdf.joints[j.source_urdf_joint_index()].name.clone())
+            .collect();
+
+        let mut world = PhysicsWorld::new();
+        world.gravity = to_vec3(&config.gravity_robot);
+        world.integration_parameters = IntegrationParameters {
+            dt: config.dt as f32,
+            length_unit: config.length_unit as f32,
+            num_solver_iterations: config.solver_iterations,
+            ..IntegrationParameters::default()
+        };
+        let handles = robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let missing = |what: String| SimError::Missing {
+            file: model.source.clone(),
+            what,
+        };
+        let links: Vec<(String, RigidBodyHandle)> = link_names
+            .into_iter()
+            .zip(handles.links.iter().map(|l| l.body))
+            .collect();
+        let needle = links
+            .iter()
+            .find(|(n, _)| n == "needle")
+            .map(|(_, h)| *h)
+            .ok_or_else(|| missing("body for link 'needle'".into()))?;
+        let mut joints = Vec::with_capacity(3);
+        for id in JointId::ALL {
+            let i = joint_names
+                .iter()
+                .position(|n| n == id.name())
+                .ok_or_else(|| missing(format!("joint '{id}'")))?;
+            let handle = handles.joints[i]
+                .joint
+                .ok_or_else(|| missing(format!("multibody joint '{id}'")))?;
+            let (axis, coord) = if id.is_angular() {
+                (JointAxis::AngX, 3)
+            } else {
+                (JointAxis::LinX, 0)
+            };
+            joints.push(MotorJoint {
+                handle,
+                axis,
+                coord,
+            });
+        }
+        let joints: [MotorJoint; 3] = [joints[0], joints[1], joints[2]];
+        let mut sim = Self {
+            world,
+            joints,
+            links,
+            needle,
+            needle_from_tip: model.needle_from_tip,
+            config,
+            steps: 0,
+        };
+        for id in JointId::ALL {
+            let effort = model.joint(id).limits.effort;
+            sim.with_joint(id, |data, axis| {
+                data.set_motor_max_force(axis, effort as f32);
+            });
+        }
+        sim.set_targets(&JointValues::default(), &JointValues::default());
+        Ok(sim)
+    }
+
+    fn with_joint(
+        &mut self,
+        id: JointId,
+        f: impl FnOnce(&mut rapier3d::dynamics::GenericJoint, JointAxis),
+    ) {
+        let j = self.joints[id as usize];
+        if let Some((mb, link)) = self.world.multibody_joints.get_mut(j.handle)
+            && let Some(l) = mb.link_mut(link)
+        {
+            f(&mut l.joint.data, j.axis);
+        }
+    }
+
+    /// Sets every motor's position and velocity target (SI).
+    pub fn set_targets(&mut self, position: &JointValues, velocity: &JointValues) {
+        let (k, c) = (self.config.stiffness as f32, self.config.damping as f32);
+        for id in JointId::ALL {
+            let (p, v) = (position.get(id) as f32, velocity.get(id) as f32);
+            self.with_joint(id, |data, axis| {
+                data.set_motor(axis, p, v, k, c);
+            });
+        }
+    }
+
+    /// Advances the world by one time step.
+    pub fn step(&mut self) {
+        self.world.step();
+        self.steps += 1;
+    }
+
+    /// Simulated time since the world was built, seconds.
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.config.dt
+    }
+
+    /// Steps taken since the world was built.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The settings the world runs with.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The joint coordinates as the physics holds them (SI).
+    pub fn joint_positions(&self) -> JointValues {
+        let mut q = JointValues::default();
+        for id in JointId::ALL {
+            let j = self.joints[id as usize];
+            if let Some((mb, link)) = self.world.multibody_joints.get(j.handle)
+                && let Some(l) = mb.link(link)
+            {
+                q.set(id, l.joint.coords()[j.coord] as f64);
+            }
+        }
+        q
+    }
+
+    /// The joint velocities (SI).
+    pub fn joint_velocities(&self) -> JointValues {
+        let mut v = JointValues::default();
+        for id in JointId::ALL {
+            let j = self.joints[id as usize];
+            if let Some((mb, link)) = self.world.multibody_joints.get(j.handle)
+                && let Some(l) = mb.link(link)
+            {
+                let qd = mb.joint_velocity(l).iter().next().copied().unwrap_or(0.0);
+                v.set(id, qd as f64);
+            }
+        }
+        v
+    }
+
+    /// The needle tip in the robot frame, read from the simulated needle link, metres.
+    pub fn tip(&self) -> Point3<f64> {
+        let needle = to_iso(self.world.bodies[self.needle].position());
+        (needle * self.needle_from_tip).translation.vector.into()
+    }
+
+    /// Every simulated link's pose in the robot frame, by URDF link name.
+    pub fn link_poses(&self) -> impl Iterator<Item = (&str, Isometry3<f64>)> {
+        self.links
+            .iter()
+            .map(|(n, h)| (n.as_str(), to_iso(self.world.bodies[*h].position())))
+    }
+
+    /// A reason the world can no longer be trusted, if any: a body that went
+    /// non-finite or that Rapier quarantined.
+    pub fn health(&self) -> Option<String> {
+        let q = self.world.quarantine();
+        if !q.bodies().is_empty() {
+            return Some(format!(
+                "Rapier quarantined {} bodies (non-finite state)",
+                q.bodies().len()
+            ));
+        }
+        for (name, h) in &self.links {
+            let b = &self.world.bodies[*h];
+            let p = b.position();
+            let v = b.linvel();
+            let finite = p.translation.is_finite() && p.rotation.is_finite() && v.is_finite();
+            if !finite {
+                return Some(format!("link '{name}' has a non-finite pose or velocity"));
+            }
+        }
+        None
+    }
+}

@@ -1,0 +1,284 @@
+//! The physics twin (issue 3): Rapier executes IK setpoints loaded from the
+//! same URDF; the tip read from the simulated needle link must land on the
+//! closed-form FK of the setpoints, joints must stop at their limits, and the
+//! same inputs must give bit-identical results.
+
+mod common;
+
+use common::{assert_close, model, root};
+use nalgebra::Point3;
+use needle_twin::geometry::{Sampling, sample_in_gland};
+use needle_twin::kinematics::{JointValues, Kinematics};
+use needle_twin::model::JointId;
+use needle_twin::scenario::Scenario;
+use needle_twin::sim::{
+    ControlConfig, Controller, Outcome, Planned, SimConfig, SimWorld, Trapezoid, simulate,
+};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+fn scenario() -> Scenario {
+    Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
+}
+
+fn gland_plan(n: usize, seed: u64) -> Vec<Planned> {
+    let m = model();
+    let k = Kinematics::new(&m);
+    let s = scenario();
+    let mut rng = StdRng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let p = sample_in_gland(&s.gland(), Sampling::Volume, &mut rng);
+            let solution = k.ik(&p);
+            Planned {
+                target: Some(p),
+                solution,
+                execute: solution.limits.ok(),
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn gland_targets_settle_with_the_simulated_tip_within_0_05_mm_of_the_fk_under_gravity() {
+    let m = model();
+    let s = scenario();
+    let g = s.gravity_robot();
+    assert!(g.norm() > 9.8, "gravity is on: {g:?}");
+    let plan = gland_plan(8, 42);
+    let (runs, _) = simulate(
+        &m,
+        SimConfig::with_gravity(g),
+        ControlConfig::default(),
+        &plan,
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    for (i, (p, run)) in plan.iter().zip(&runs).enumerate() {
+        assert!(p.execute, "target {i} in the default gland is reachable");
+        let run = run.as_ref().expect("executed");
+        assert_eq!(run.outcome, Outcome::Settled, "target {i}");
+        let dev_mm = run.tip_deviation() * 1e3;
+        assert!(
+            dev_mm <= 0.05,
+            "target {i}: simulated tip {dev_mm} mm from the FK of its setpoints"
+        );
+        // The FK of the setpoints is the target itself (IK then FK).
+        let target = p.target.unwrap();
+        assert_close(
+            &format!("target {i} FK vs target mm"),
+            (run.fk_commanded - target).norm() * 1e3,
+            0.0,
+            1e-9,
+        );
+        let settle = run.settle_time.expect("settled");
+        assert!(
+            settle > 0.0 && settle < 2.0,
+            "target {i}: settle time {settle} s"
+        );
+    }
+}
+
+#[test]
+fn a_setpoint_beyond_the_insertion_limit_is_held_at_the_limit_and_reported() {
+    let m = model();
+    let mut world = SimWorld::new(&m, SimConfig::with_gravity(scenario().gravity_robot())).unwrap();
+    let c = Controller::new(&m, ControlConfig::default());
+    // 130 mm asked; the URDF upper limit is 120 mm.
+    let q = JointValues::from_user(0.0, 0.0, 130.0);
+    let run = c.execute(&mut world, &q, &mut |_, _, _| {});
+    assert_eq!(
+        run.outcome,
+        Outcome::HeldAtLimit {
+            joints: vec![JointId::Insertion]
+        }
+    );
+    assert_close(
+        "held insertion mm",
+        run.achieved.insertion * 1e3,
+        120.0,
+        0.01,
+    );
+    // The tip then sits 10 mm short of where the setpoint would put it.
+    assert_close("shortfall mm", run.tip_deviation() * 1e3, 10.0, 0.01);
+}
+
+#[test]
+fn a_setpoint_beyond_the_rotation_limit_is_held_at_the_limit() {
+    let m = model();
+    let mut world = SimWorld::new(&m, SimConfig::with_gravity(scenario().gravity_robot())).unwrap();
+    let c = Controller::new(&m, ControlConfig::default());
+    let q = JointValues::from_user(10.0, -55.0, 30.0);
+    let run = c.execute(&mut world, &q, &mut |_, _, _| {});
+    assert_eq!(
+        run.outcome,
+        Outcome::HeldAtLimit {
+            joints: vec![JointId::Rotation]
+        }
+    );
+    assert_close(
+        "held rotation deg",
+        run.achieved.rotation.to_degrees(),
+        -40.0,
+        1e-3,
+    );
+}
+
+#[test]
+fn the_same_targets_give_bit_identical_results_twice() {
+    let m = model();
+    let g = scenario().gravity_robot();
+    let plan = gland_plan(3, 9);
+    let once = || {
+        let (runs, t) = simulate(
+            &m,
+            SimConfig::with_gravity(g),
+            ControlConfig::default(),
+            &plan,
+            &mut |_, _, _| {},
+        )
+        .unwrap();
+        let bits: Vec<u64> = runs
+            .iter()
+            .flatten()
+            .flat_map(|r| {
+                [
+                    r.tip.x,
+                    r.tip.y,
+                    r.tip.z,
+                    r.achieved.insertion,
+                    r.settle_time.unwrap_or(-1.0),
+                ]
+            })
+            .map(f64::to_bits)
+            .collect();
+        (bits, t.to_bits())
+    };
+    assert_eq!(once(), once());
+}
+
+#[test]
+fn a_joint_leaving_its_limits_is_a_fault_with_the_joint_named_not_a_number() {
+    let m = model();
+    let mut world = SimWorld::new(&m, SimConfig::with_gravity(scenario().gravity_robot())).unwrap();
+    // A negative tolerance makes every position count as outside: the guard must fire.
+    let c = Controller::new(
+        &m,
+        ControlConfig {
+            limit_tolerance: -1.0,
+            ..ControlConfig::default()
+        },
+    );
+    let run = c.execute(
+        &mut world,
+        &JointValues::from_user(0.0, 0.0, 50.0),
+        &mut |_, _, _| {},
+    );
+    match run.outcome {
+        Outcome::Diverged { reason } => assert!(reason.contains("left its limits"), "{reason}"),
+        other => panic!("expected a fault, got {other:?}"),
+    }
+    assert!(run.settle_time.is_none());
+}
+
+#[test]
+fn without_integral_action_the_motor_sags_by_gravity_over_stiffness() {
+    // Rapier's acceleration-based motor is a spring of stiffness k per unit
+    // mass: a steady load g along the joint leaves an error g / k. Along the
+    // needle, gravity is g . n with n = (sin 45, 0, cos 45); with k = 1e6 1/s^2:
+    let m = model();
+    let g = scenario().gravity_robot();
+    let n = nalgebra::Vector3::new(
+        std::f64::consts::FRAC_1_SQRT_2,
+        0.0,
+        std::f64::consts::FRAC_1_SQRT_2,
+    );
+    let expected_sag = g.dot(&n) / 1e6;
+    let mut world = SimWorld::new(&m, SimConfig::with_gravity(g)).unwrap();
+    let c = Controller::new(
+        &m,
+        ControlConfig {
+            integral_gain: 0.0,
+            settle_timeout: 0.5,
+            ..ControlConfig::default()
+        },
+    );
+    let run = c.execute(
+        &mut world,
+        &JointValues::from_user(0.0, 0.0, 60.0),
+        &mut |_, _, _| {},
+    );
+    assert!(
+        matches!(run.outcome, Outcome::NotSettled { .. }),
+        "{:?}",
+        run.outcome
+    );
+    let sag = run.achieved.insertion - 0.060;
+    assert_close(
+        "insertion sag um",
+        sag * 1e6,
+        expected_sag * 1e6,
+        0.05 * expected_sag.abs() * 1e6,
+    );
+}
+
+#[test]
+fn the_trapezoid_respects_speed_and_acceleration_and_arrives() {
+    let (v, a) = (0.02, 0.2);
+    let t = Trapezoid::new(0.01, 0.09, v, a);
+    // 80 mm at 20 mm/s with 0.1 s ramps: 4 s cruising-equivalent plus one ramp time.
+    assert_close("duration s", t.duration(), 0.08 / v + v / a, 1e-12);
+    let dt = 1e-4;
+    let mut prev = t.sample(0.0);
+    let mut integral = 0.01;
+    let mut k = 1;
+    while (k as f64) * dt <= t.duration() + dt {
+        let s = t.sample(k as f64 * dt);
+        assert!(s.1.abs() <= v + 1e-12, "speed {} at step {k}", s.1);
+        assert!(
+            ((s.1 - prev.1) / dt).abs() <= a * (1.0 + 1e-9),
+            "acceleration at step {k}"
+        );
+        integral += 0.5 * (s.1 + prev.1) * dt;
+        prev = s;
+        k += 1;
+    }
+    assert_eq!(t.sample(t.duration() + 1.0), (0.09, 0.0));
+    assert_close(
+        "integral of velocity = distance mm",
+        integral * 1e3,
+        90.0,
+        1e-6,
+    );
+    // Too short for full speed: triangular, peak sqrt(d a).
+    let short = Trapezoid::new(0.0, 0.001, v, a);
+    assert_close(
+        "triangular peak",
+        short.sample(short.duration() / 2.0).1,
+        (0.001 * a).sqrt(),
+        1e-9,
+    );
+}
+
+#[test]
+fn rejected_targets_cost_no_motion() {
+    let m = model();
+    let k = Kinematics::new(&m);
+    let sol = k.ik(&Point3::new(0.030, -0.020, -0.050));
+    assert!(!sol.limits.ok());
+    let plan = [Planned {
+        target: None,
+        solution: sol,
+        execute: false,
+    }];
+    let (runs, t) = simulate(
+        &m,
+        SimConfig::with_gravity(scenario().gravity_robot()),
+        ControlConfig::default(),
+        &plan,
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    assert!(runs[0].is_none());
+    assert_eq!(t, 0.0);
+}

@@ -623,9 +623,10 @@ impl SimReport {
         results: Vec<SimTargetReport>,
         simulated_s: f64,
     ) -> Self {
-        let measured: Vec<&SimTargetReport> =
-            results.iter().filter(|r| r.tip_mm.is_some()).collect();
         let kind = |r: &SimTargetReport| r.outcome["kind"].as_str().unwrap_or("").to_string();
+        // Statistics over settled targets only: a joint held at a limit deviates by design.
+        let measured: Vec<&SimTargetReport> =
+            results.iter().filter(|r| kind(r) == "settled").collect();
         let count = |k: &str| results.iter().filter(|r| kind(r) == k).count();
         let devs: Vec<f64> = measured.iter().filter_map(|r| r.tip_deviation_mm).collect();
         let settles: Vec<f64> = measured.iter().filter_map(|r| r.settle_time_ms).collect();

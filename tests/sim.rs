@@ -39,21 +39,26 @@ fn gland_plan(n: usize, seed: u64) -> Vec<Planned> {
         .collect()
 }
 
+/// Runs `plan` with the default physics and control, under the scenario's gravity.
+fn run_default(plan: &[Planned]) -> (Vec<Option<needle_twin::sim::TargetRun>>, f64) {
+    let config = SimConfig::with_gravity(scenario().gravity_robot());
+    simulate(
+        &model(),
+        config,
+        ControlConfig::default(),
+        plan,
+        &mut |_, _, _| {},
+    )
+    .unwrap()
+}
+
 #[test]
 fn gland_targets_settle_with_the_simulated_tip_within_0_05_mm_of_the_fk_under_gravity() {
-    let m = model();
     let s = scenario();
     let g = s.gravity_robot();
     assert!(g.norm() > 9.8, "gravity is on: {g:?}");
     let plan = gland_plan(8, 42);
-    let (runs, _) = simulate(
-        &m,
-        SimConfig::with_gravity(g),
-        ControlConfig::default(),
-        &plan,
-        &mut |_, _, _| {},
-    )
-    .unwrap();
+    let (runs, _) = run_default(&plan);
     for (i, (p, run)) in plan.iter().zip(&runs).enumerate() {
         assert!(p.execute, "target {i} in the default gland is reachable");
         let run = run.as_ref().expect("executed");
@@ -126,18 +131,9 @@ fn a_setpoint_beyond_the_rotation_limit_is_held_at_the_limit() {
 
 #[test]
 fn the_same_targets_give_bit_identical_results_twice() {
-    let m = model();
-    let g = scenario().gravity_robot();
     let plan = gland_plan(3, 9);
     let once = || {
-        let (runs, t) = simulate(
-            &m,
-            SimConfig::with_gravity(g),
-            ControlConfig::default(),
-            &plan,
-            &mut |_, _, _| {},
-        )
-        .unwrap();
+        let (runs, t) = run_default(&plan);
         let bits: Vec<u64> = runs
             .iter()
             .flatten()
@@ -271,14 +267,7 @@ fn rejected_targets_cost_no_motion() {
         solution: sol,
         execute: false,
     }];
-    let (runs, t) = simulate(
-        &m,
-        SimConfig::with_gravity(scenario().gravity_robot()),
-        ControlConfig::default(),
-        &plan,
-        &mut |_, _, _| {},
-    )
-    .unwrap();
+    let (runs, t) = run_default(&plan);
     assert!(runs[0].is_none());
     assert_eq!(t, 0.0);
 }

@@ -41,6 +41,10 @@ impl SimConfig {
     /// call a carriage moving at its full 20 mm/s at rest.
     /// Stiffness and damping: see the README's table, measured by
     /// `cargo run --release --example motor_gains`.
+    /// Solver: Rapier's default 4 iterations. The joints are reduced
+    /// coordinates (exact by construction) and the world has no contacts, so
+    /// more iterations buy nothing measurable: the tip lands within 0.0001 mm
+    /// of the FK of its setpoints with 4.
     pub fn with_gravity(gravity_robot: Vector3<f64>) -> Self {
         Self {
             dt: 1e-3,

@@ -52,6 +52,13 @@ fn run_default(plan: &[Planned]) -> (Vec<Option<needle_twin::sim::TargetRun>>, f
     .unwrap()
 }
 
+/// Executes one setpoint in a fresh world under the scenario's gravity.
+fn execute_fresh(control: ControlConfig, q: &JointValues) -> needle_twin::sim::TargetRun {
+    let m = model();
+    let mut world = SimWorld::new(&m, SimConfig::with_gravity(scenario().gravity_robot())).unwrap();
+    Controller::new(&m, control).execute(&mut world, q, &mut |_, _, _| {})
+}
+
 #[test]
 fn gland_targets_settle_with_the_simulated_tip_within_0_05_mm_of_the_fk_under_gravity() {
     let s = scenario();
@@ -86,12 +93,9 @@ fn gland_targets_settle_with_the_simulated_tip_within_0_05_mm_of_the_fk_under_gr
 
 #[test]
 fn a_setpoint_beyond_the_insertion_limit_is_held_at_the_limit_and_reported() {
-    let m = model();
-    let mut world = SimWorld::new(&m, SimConfig::with_gravity(scenario().gravity_robot())).unwrap();
-    let c = Controller::new(&m, ControlConfig::default());
     // 130 mm asked; the URDF upper limit is 120 mm.
     let q = JointValues::from_user(0.0, 0.0, 130.0);
-    let run = c.execute(&mut world, &q, &mut |_, _, _| {});
+    let run = execute_fresh(ControlConfig::default(), &q);
     assert_eq!(
         run.outcome,
         Outcome::HeldAtLimit {
@@ -110,11 +114,8 @@ fn a_setpoint_beyond_the_insertion_limit_is_held_at_the_limit_and_reported() {
 
 #[test]
 fn a_setpoint_beyond_the_rotation_limit_is_held_at_the_limit() {
-    let m = model();
-    let mut world = SimWorld::new(&m, SimConfig::with_gravity(scenario().gravity_robot())).unwrap();
-    let c = Controller::new(&m, ControlConfig::default());
     let q = JointValues::from_user(10.0, -55.0, 30.0);
-    let run = c.execute(&mut world, &q, &mut |_, _, _| {});
+    let run = execute_fresh(ControlConfig::default(), &q);
     assert_eq!(
         run.outcome,
         Outcome::HeldAtLimit {
@@ -155,21 +156,12 @@ fn the_same_targets_give_bit_identical_results_twice() {
 
 #[test]
 fn a_joint_leaving_its_limits_is_a_fault_with_the_joint_named_not_a_number() {
-    let m = model();
-    let mut world = SimWorld::new(&m, SimConfig::with_gravity(scenario().gravity_robot())).unwrap();
     // A negative tolerance makes every position count as outside: the guard must fire.
-    let c = Controller::new(
-        &m,
-        ControlConfig {
-            limit_tolerance: -1.0,
-            ..ControlConfig::default()
-        },
-    );
-    let run = c.execute(
-        &mut world,
-        &JointValues::from_user(0.0, 0.0, 50.0),
-        &mut |_, _, _| {},
-    );
+    let control = ControlConfig {
+        limit_tolerance: -1.0,
+        ..ControlConfig::default()
+    };
+    let run = execute_fresh(control, &JointValues::from_user(0.0, 0.0, 50.0));
     match run.outcome {
         Outcome::Diverged { reason } => assert!(reason.contains("left its limits"), "{reason}"),
         other => panic!("expected a fault, got {other:?}"),
@@ -182,7 +174,6 @@ fn without_integral_action_the_motor_sags_by_gravity_over_stiffness() {
     // Rapier's acceleration-based motor is a spring of stiffness k per unit
     // mass: a steady load g along the joint leaves an error g / k. Along the
     // needle, gravity is g . n with n = (sin 45, 0, cos 45); with k = 1e6 1/s^2:
-    let m = model();
     let g = scenario().gravity_robot();
     let n = nalgebra::Vector3::new(
         std::f64::consts::FRAC_1_SQRT_2,
@@ -190,20 +181,12 @@ fn without_integral_action_the_motor_sags_by_gravity_over_stiffness() {
         std::f64::consts::FRAC_1_SQRT_2,
     );
     let expected_sag = g.dot(&n) / 1e6;
-    let mut world = SimWorld::new(&m, SimConfig::with_gravity(g)).unwrap();
-    let c = Controller::new(
-        &m,
-        ControlConfig {
-            integral_gain: 0.0,
-            settle_timeout: 0.5,
-            ..ControlConfig::default()
-        },
-    );
-    let run = c.execute(
-        &mut world,
-        &JointValues::from_user(0.0, 0.0, 60.0),
-        &mut |_, _, _| {},
-    );
+    let control = ControlConfig {
+        integral_gain: 0.0,
+        settle_timeout: 0.5,
+        ..ControlConfig::default()
+    };
+    let run = execute_fresh(control, &JointValues::from_user(0.0, 0.0, 60.0));
     assert!(
         matches!(run.outcome, Outcome::NotSettled { .. }),
         "{:?}",

@@ -200,6 +200,16 @@ impl Kinematics {
         }
     }
 
+    /// `q` with every joint brought inside its URDF limits: where the physics holds it.
+    #[inline]
+    pub fn clamp(&self, q: &JointValues) -> JointValues {
+        let mut out = *q;
+        for (i, id) in JointId::ALL.into_iter().enumerate() {
+            out.set(id, q.get(id).clamp(self.lower[i], self.upper[i]));
+        }
+        out
+    }
+
     /// Which joints of `q` lie outside the URDF limits.
     #[inline]
     pub fn check_limits(&self, q: &JointValues) -> LimitCheck {

@@ -22,6 +22,7 @@ pub mod frames;
 pub mod geometry;
 pub mod kinematics;
 pub mod model;
+pub mod reach;
 pub mod report;
 pub mod rom;
 pub mod scenario;

@@ -3,12 +3,15 @@
 use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
 use nalgebra::Point3;
+use needle_twin::collision::{Assessment, Scene};
 use needle_twin::geometry::{Sampling, point_m, sample_in_gland};
 use needle_twin::kinematics::{IkSolution, JointValues, Kinematics};
 use needle_twin::model::RobotModel;
+use needle_twin::reach::{Ranges, ReachConfig, analyse, place_spans};
+use needle_twin::report::reach::ReachReport;
 use needle_twin::report::{CheckReport, FkReport, IkReport, RomReport};
 use needle_twin::report::{SimReport, SimTargetReport};
-use needle_twin::rom::{notes_figures, range_of_motion};
+use needle_twin::rom::{notes_figures, range_of_motion, urdf_interval};
 use needle_twin::scenario::Scenario;
 use needle_twin::sim::{ControlConfig, Planned, SimConfig, simulate};
 use rand::SeedableRng;
@@ -77,6 +80,21 @@ enum Command {
     },
     /// Ranges of motion the gland needs, derived from the geometry, beside the notes' figures.
     Rom,
+    /// Which part of the gland the robot reaches, what stops the rest, and the ranges the gland needs.
+    Reach {
+        /// Gland samples.
+        #[arg(long, value_name = "N", default_value_t = 1_000_000)]
+        samples: usize,
+        /// Seed of the samples (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// How the samples are drawn.
+        #[arg(long, value_enum, default_value_t = SamplingArg::Volume)]
+        sampling: SamplingArg,
+        /// The ranges of motion to hold the samples to.
+        #[arg(long, value_enum, default_value_t = LimitsArg::Urdf)]
+        limits: LimitsArg,
+    },
     /// Execute IK solutions in the physics and measure where the simulated tip lands.
     Simulate {
         /// A tip target in the robot frame, mm, as X,Y,Z (repeatable).
@@ -106,6 +124,34 @@ enum Command {
         /// The URDF file.
         file: PathBuf,
     },
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
+enum SamplingArg {
+    /// Uniform in volume (distance R cbrt(u)).
+    Volume,
+    /// The notes' sampling: distance uniform in [0, R], which crowds the centre.
+    UniformLength,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
+enum LimitsArg {
+    /// The URDF's joint limits.
+    Urdf,
+    /// The closed-form ranges the gland needs (as `rom` derives them).
+    Derived,
+    /// The notes' spans (2 R, 2 atan(R / D), (r + gap + 2 R) / sin a), placed to reach the most.
+    Seed,
+}
+
+impl LimitsArg {
+    fn name(self) -> &'static str {
+        match self {
+            LimitsArg::Urdf => "urdf",
+            LimitsArg::Derived => "derived",
+            LimitsArg::Seed => "seed",
+        }
+    }
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
@@ -189,22 +235,92 @@ fn run(cli: Cli) -> Outcome {
         }
         Command::Ik { x, y, z, frame } => {
             finite_args(&[("X", x), ("Y", y), ("Z", z)])?;
-            let model = ctx.model()?;
+            let scenario = ctx.scenario()?;
+            let model = ctx.model_for(&scenario)?;
             let given = point_m([x, y, z]);
             let (robot_p, mri_p): (Point3<f64>, Option<Point3<f64>>) = match frame {
                 TargetFrame::Robot => (given, None),
                 TargetFrame::Mri => {
-                    let scenario = ctx.scenario()?;
                     let robot_from_mri = scenario.mri_from_robot_true().inverse();
                     (robot_from_mri.apply(&given), Some(given))
                 }
             };
-            let sol = Kinematics::new(&model).ik(&robot_p);
+            let scene = Scene::new(&model, scenario.gland(), scenario.rectal_wall_gap());
+            let a = scene.assess_target(&scene.rest(), &robot_p);
             emit(
                 cli.json,
-                &IkReport::new(&robot_p, mri_p.as_ref(), &sol),
+                &IkReport::new(&robot_p, mri_p.as_ref(), &a),
                 IkReport::render,
             )
+        }
+        Command::Reach {
+            samples,
+            seed,
+            sampling,
+            limits,
+        } => {
+            if samples == 0 {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "argument --samples: must be at least 1"
+                )));
+            }
+            let scenario = ctx.scenario()?;
+            let model = ctx.model_for(&scenario)?;
+            let gland = scenario.gland();
+            let rom = range_of_motion(&model, &gland)
+                .with_context(|| format!("{}", scenario.path.display()))?;
+            let derived = Ranges {
+                translation: rom.translation,
+                rotation: rom.rotation,
+                insertion: rom.insertion,
+            };
+            let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
+            let config = ReachConfig {
+                samples,
+                seed: seed.unwrap_or(scenario.seed),
+                sampling: match sampling {
+                    SamplingArg::Volume => Sampling::Volume,
+                    SamplingArg::UniformLength => Sampling::UniformLength,
+                },
+            };
+            let (ranges, tally) = match limits {
+                LimitsArg::Urdf => {
+                    let r = Ranges {
+                        translation: urdf_interval(
+                            &model,
+                            needle_twin::model::JointId::Translation,
+                        ),
+                        rotation: urdf_interval(&model, needle_twin::model::JointId::Rotation),
+                        insertion: urdf_interval(&model, needle_twin::model::JointId::Insertion),
+                    };
+                    (r, analyse(&scene, &r, &config))
+                }
+                LimitsArg::Derived => (derived, analyse(&scene, &derived, &config)),
+                LimitsArg::Seed => {
+                    let notes = notes_figures(&model, gland.radius, scenario.rectal_wall_gap());
+                    place_spans(
+                        &scene,
+                        [
+                            notes.translation_span,
+                            notes.rotation_span,
+                            notes.insertion_depth,
+                        ],
+                        &derived,
+                        &config,
+                    )
+                }
+            };
+            let report = ReachReport::new(
+                &gland,
+                scenario.rectal_wall_gap(),
+                config.seed,
+                config.sampling,
+                limits.name(),
+                &ranges,
+                &tally,
+                &derived,
+            );
+            emit(cli.json, &report, ReachReport::render)
         }
         Command::Rom => {
             let scenario = ctx.scenario()?;
@@ -250,29 +366,39 @@ fn run(cli: Cli) -> Outcome {
                 finite_args(&[("--dt-ms", dt)])?;
                 config.dt = dt / 1e3;
             }
+            let gland = scenario.gland();
+            config = config.with_gland(gland);
+            let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
             let kin = Kinematics::new(&model);
-            let mut plan: Vec<Planned> = tip_targets
-                .iter()
-                .map(|p| {
-                    let solution = kin.ik(p);
-                    Planned {
-                        target: Some(*p),
-                        solution,
-                        execute: solution.limits.ok(),
-                    }
-                })
-                .collect();
-            plan.extend(joints.iter().map(|j| {
+            // Each target is checked along the motion from where the previous
+            // one that runs leaves the guide.
+            let mut from = scene.rest();
+            let mut assessed: Vec<Assessment> = Vec::new();
+            let mut plan: Vec<Planned> = Vec::new();
+            let raw = joints.iter().map(|j| {
                 let q = JointValues::from_user(j[0], j[1], j[2]);
-                Planned {
-                    target: None,
-                    solution: IkSolution {
+                (
+                    None,
+                    IkSolution {
                         joints: q,
                         limits: kin.check_limits(&q),
                     },
-                    execute: true,
+                )
+            });
+            for (target, solution) in tip_targets.iter().map(|p| (Some(*p), kin.ik(p))).chain(raw) {
+                let a = scene.assess(&from, &solution);
+                // Raw setpoints run regardless: they are how a user probes the limits.
+                let execute = a.ok() || target.is_none();
+                if execute {
+                    from = kin.clamp(&solution.joints);
                 }
-            }));
+                assessed.push(a);
+                plan.push(Planned {
+                    target,
+                    solution,
+                    execute,
+                });
+            }
             let (runs, simulated_s) = simulate(
                 &model,
                 config,
@@ -283,17 +409,11 @@ fn run(cli: Cli) -> Outcome {
             let results = plan
                 .iter()
                 .zip(&runs)
+                .zip(&assessed)
                 .enumerate()
-                .map(|(i, (p, run))| match run {
-                    Some(run) => {
-                        SimTargetReport::executed(i + 1, p.target.as_ref(), &p.solution.limits, run)
-                    }
-                    None => SimTargetReport::rejected(
-                        i + 1,
-                        p.target.as_ref(),
-                        &p.solution,
-                        &kin.fk(&p.solution.joints),
-                    ),
+                .map(|(i, ((p, run), a))| match run {
+                    Some(run) => SimTargetReport::executed(i + 1, p.target.as_ref(), a, run),
+                    None => SimTargetReport::rejected(i + 1, p.target.as_ref(), a),
                 })
                 .collect();
             let report = SimReport::new(&config, results, simulated_s);

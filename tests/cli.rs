@@ -262,3 +262,71 @@ fn simulate_refuses_a_malformed_target_with_exit_2() {
     let out = run(&["simulate"]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn ik_reports_where_the_needle_enters_the_gland_and_the_clearance() {
+    // The default gland centre, as assets/scenario.toml gives it.
+    let v = json(&["ik", "50", "0", "64.142", "--json"]);
+    assert_eq!(v["reachable"], Value::Bool(true));
+    let c = &v["collisions"];
+    assert_eq!(c["tip_in_gland"], Value::Bool(true));
+    // 30 mm back along the 45-degree needle from the gland centre.
+    let h = 30.0 * std::f64::consts::FRAC_1_SQRT_2;
+    assert_close("entry x", f(&c["gland_entry_mm"][0]), 50.0 - h, 1e-5);
+    assert_close("entry z", f(&c["gland_entry_mm"][2]), 64.142 - h, 1e-5);
+    assert_close(
+        "clearance",
+        f(&c["clearance_mm"]),
+        35f64.hypot(25.0) - 30.0,
+        1e-5,
+    );
+}
+
+#[test]
+fn simulate_rejects_a_tip_inside_the_end_effector_before_any_motion_with_the_reason() {
+    let v = json(&["simulate", "--target", "7.0711,0,7.0711", "--json"]);
+    let r = &v["results"][0];
+    assert_eq!(r["executed"], Value::Bool(false));
+    assert_eq!(r["reasons"][0]["kind"], "needle_inside_end_effector");
+    assert_close("emerges at", f(&r["reasons"][0]["limit"]), 21.213_203, 1e-5);
+    assert_eq!(v["summary"]["simulated_s"], 0.0);
+}
+
+#[test]
+fn reach_covers_the_gland_with_the_derived_ranges_but_not_with_the_notes() {
+    let derived = json(&[
+        "reach",
+        "--samples",
+        "50000",
+        "--limits",
+        "derived",
+        "--json",
+    ]);
+    assert_eq!(derived["fraction"]["value"], 1.0);
+    assert_eq!(derived["worst"], Value::Null);
+    let seed = json(&["reach", "--samples", "50000", "--limits", "seed", "--json"]);
+    assert!(
+        f(&seed["fraction"]["ci95_hi"]) < 1.0,
+        "{}",
+        seed["fraction"]
+    );
+    assert_eq!(seed["worst"], "translation");
+    assert_close(
+        "seed translation span",
+        f(&seed["ranges"][0]["span"]),
+        60.0,
+        1e-9,
+    );
+    let notes = json(&[
+        "reach",
+        "--samples",
+        "50000",
+        "--sampling",
+        "uniform-length",
+        "--json",
+    ]);
+    assert_eq!(notes["sampling"], "uniform-length");
+    let bad = run(&["reach", "--samples", "0"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--samples"));
+}

@@ -12,7 +12,8 @@ use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::model::JointId;
 use needle_twin::scenario::Scenario;
 use needle_twin::sim::{
-    ControlConfig, Controller, Outcome, Planned, SimConfig, SimWorld, Trapezoid, simulate,
+    ControlConfig, Controller, EventKind, Outcome, Phase, Planned, SimConfig, SimWorld, Trapezoid,
+    simulate,
 };
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -253,4 +254,74 @@ fn rejected_targets_cost_no_motion() {
     let (runs, t) = run_default(&plan);
     assert!(runs[0].is_none());
     assert_eq!(t, 0.0);
+}
+
+/// Executes tip target `p` (robot frame, mm from the gland centre) in a fresh
+/// world with the scenario's gland and Rapier length unit `length_unit`.
+fn execute_with_gland(offset_mm: [f64; 3], length_unit: f64) -> needle_twin::sim::TargetRun {
+    let m = model();
+    let s = scenario();
+    let mut config = SimConfig::with_gravity(s.gravity_robot()).with_gland(s.gland());
+    config.length_unit = length_unit;
+    let mut world = SimWorld::new(&m, config).unwrap();
+    let p = s.gland().centre + nalgebra::Vector3::from(offset_mm) / 1e3;
+    let q = Kinematics::new(&m).ik_joints(&p);
+    Controller::new(&m, ControlConfig::default()).execute(&mut world, &q, &mut |_, _, _| {})
+}
+
+#[test]
+fn the_needle_entering_and_leaving_the_gland_is_reported_as_timed_events() {
+    let m = model();
+    let run = execute_with_gland([0.0; 3], 0.01);
+    assert_eq!(run.outcome, Outcome::Settled);
+    let kinds: Vec<(EventKind, Phase)> = run.events.iter().map(|e| (e.kind, e.phase)).collect();
+    assert_eq!(
+        kinds,
+        [
+            (EventKind::NeedleEntersGland, Phase::Insert),
+            (EventKind::NeedleLeavesGland, Phase::Withdraw)
+        ]
+    );
+    let (enter, leave) = (run.events[0], run.events[1]);
+    assert!(enter.time < run.time_span.1 && leave.time > run.time_span.1);
+    // The needle runs through the gland centre, so its axis meets the sphere
+    // 30 mm before the target. Rapier detects contacts at the start of a step
+    // and the tip is read at its end, so the event comes within two steps of
+    // needle travel (20 mm/s for 1 ms each) past that point.
+    let centre = scenario().gland().centre;
+    let dir = (centre - Point3::new(0.0, 0.0, run.commanded.translation + m.pivot_z)).normalize();
+    let entry = centre - dir * 0.030;
+    let two_steps = 2.0 * m.insertion.limits.velocity * 1e-3;
+    for (what, e) in [("entry", enter), ("exit", leave)] {
+        let along = (e.tip - entry).dot(&dir);
+        let across = ((e.tip - entry) - dir * along).norm();
+        assert!(
+            along.abs() <= two_steps + 1e-6 && across < 1e-5,
+            "{what}: tip {:.4} mm along and {:.4} mm across the needle from the entry point",
+            along * 1e3,
+            across * 1e3
+        );
+    }
+}
+
+#[test]
+fn with_rapiers_default_length_unit_the_5_mm_rectal_wall_gap_would_count_as_a_contact() {
+    // Target 10 mm nearer the axis and 20 mm up from the gland centre: IK
+    // translation 44.142 mm, where the end effector spans the centre height
+    // and stands exactly the 5 mm gap off the gland (tests/collision.rs).
+    // Rapier keeps contacts within 0.02 length units: 0.2 mm at this robot's
+    // 0.01 m, but 20 mm at Rapier's default of 1 m, where the gap itself
+    // becomes a contact that pushes the guide off its setpoint.
+    let offset = [-10.0, 0.0, 20.0];
+    let touching = |run: &needle_twin::sim::TargetRun| {
+        run.events
+            .iter()
+            .any(|e| e.kind == EventKind::EndEffectorTouchesGland)
+    };
+    let right = execute_with_gland(offset, 0.01);
+    assert!(!touching(&right), "{:?}", right.events);
+    assert_eq!(right.outcome, Outcome::Settled);
+    let metre = execute_with_gland(offset, 1.0);
+    assert!(touching(&metre), "{:?}", metre.events);
+    assert_ne!(metre.outcome, Outcome::Settled);
 }

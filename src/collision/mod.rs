@@ -595,27 +595,40 @@ impl Scene {
     }
 
     /// The constraints that stop tip target `p` when the guide comes from
-    /// translation `from_translation`, in closed form with no allocation: the
-    /// reach analysis's inner loop. Agrees with [`Scene::assess_target`].
+    /// translation `from_translation`, in closed form with no allocation.
+    /// Agrees with [`Scene::assess_target`].
     #[inline]
     pub fn classify(&self, from_translation: f64, p: &Point3<f64>) -> Constraints {
         let sol = self.kin.ik(p);
-        let mut out = Constraints::default();
+        let mut out = self.geometric_constraints(from_translation, p, &sol.joints);
         for v in sol.limits.violations() {
             out.insert(Constraint::of_joint(v.joint));
         }
+        out
+    }
+
+    /// The constraints on tip target `p` that do not depend on the joint
+    /// limits (the tip inside the end effector, the clearance along the
+    /// motion from `from_translation`), given its IK `q`: the reach analysis's
+    /// inner loop, which applies limits of its own.
+    #[inline]
+    pub fn geometric_constraints(
+        &self,
+        from_translation: f64,
+        p: &Point3<f64>,
+        q: &JointValues,
+    ) -> Constraints {
+        let mut out = Constraints::default();
         // The tip is on the needle line, so it is inside the cylinder exactly
-        // when its distance from the axis is under the radius and its height
-        // within the span.
-        let ee = self.end_effector_at(sol.joints.translation);
-        if ee.contains(p) {
+        // when the point is.
+        if self.end_effector_at(q.translation).contains(p) {
             out.insert(Constraint::NeedleInsideEndEffector);
         }
         let at = exact::nearest_shift(
             &self.end_effector,
             self.gland.centre.z,
             from_translation,
-            sol.joints.translation,
+            q.translation,
         );
         let clearance = self
             .end_effector_at(at)

@@ -6,7 +6,7 @@
 //! each motor's force limit (in [`super::world::SimWorld::new`]) and the velocity
 //! bounds every trajectory here.
 
-use super::world::SimWorld;
+use super::world::{EventKind, SimWorld};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::{JointId, RobotModel};
 use nalgebra::Point3;
@@ -172,6 +172,21 @@ pub struct TargetRun {
     pub time_span: (f64, f64),
     /// How it ended.
     pub outcome: Outcome,
+    /// The contacts the physics reported during the whole sequence, withdrawal included.
+    pub events: Vec<SimEvent>,
+}
+
+/// A contact event of the physics, timed and placed in the motion sequence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimEvent {
+    /// Simulated time, s.
+    pub time: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// The phase it happened in.
+    pub phase: Phase,
+    /// The simulated needle tip then, robot frame, metres.
+    pub tip: Point3<f64>,
 }
 
 impl TargetRun {
@@ -188,6 +203,7 @@ struct Drive {
     bias: JointValues,
     gain: f64,
     limit: f64,
+    events: Vec<SimEvent>,
 }
 
 impl Drive {
@@ -196,10 +212,17 @@ impl Drive {
             bias: JointValues::default(),
             gain: config.integral_gain,
             limit: config.integral_limit,
+            events: Vec::new(),
         }
     }
 
-    fn step(&mut self, world: &mut SimWorld, position: &JointValues, velocity: &JointValues) {
+    fn step(
+        &mut self,
+        world: &mut SimWorld,
+        position: &JointValues,
+        velocity: &JointValues,
+        phase: Phase,
+    ) {
         let q = world.joint_positions();
         let dt = world.config().dt;
         let mut target = *position;
@@ -211,6 +234,14 @@ impl Drive {
         }
         world.set_targets(&target, velocity);
         world.step();
+        for &kind in world.step_events() {
+            self.events.push(SimEvent {
+                time: world.time(),
+                kind,
+                phase,
+                tip: world.tip(),
+            });
+        }
     }
 }
 
@@ -270,7 +301,7 @@ impl<'a> Controller<'a> {
                 pos.set(id, p);
                 vel.set(id, v);
             }
-            drive.step(world, &pos, &vel);
+            drive.step(world, &pos, &vel, phase);
             self.guard(world)?;
             observe(world, phase, &pos);
         }
@@ -374,7 +405,7 @@ impl<'a> Controller<'a> {
                         },
                     ));
                 }
-                drive.step(world, &goal, &JointValues::default());
+                drive.step(world, &goal, &JointValues::default(), Phase::Settle);
                 self.guard(world)?;
                 let tip = world.tip();
                 tip_speed = (tip - last_tip).norm() / world.config().dt;
@@ -410,6 +441,7 @@ impl<'a> Controller<'a> {
             settle_time,
             time_span: (start_time, measured_at),
             outcome,
+            events: drive.events,
         }
     }
 }

@@ -5,8 +5,9 @@
 pub mod control;
 pub mod world;
 
+pub use control::SimEvent;
 pub use control::{ControlConfig, Controller, Outcome, Phase, TargetRun, Trapezoid};
-pub use world::{SimConfig, SimError, SimWorld};
+pub use world::{EventKind, SimConfig, SimError, SimWorld};
 
 use crate::kinematics::IkSolution;
 use crate::model::RobotModel;

@@ -4,14 +4,19 @@
 //! This is the one boundary where the f64 analytic side meets Rapier's f32
 //! (glam) side: every conversion goes through [`to_iso`] and [`to_vec3`].
 
+use crate::geometry::Gland;
 use crate::kinematics::JointValues;
 use crate::model::{JointId, RobotModel};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::dynamics::{
     IntegrationParameters, JointAxis, MultibodyJointHandle, RigidBodyBuilder, RigidBodyHandle,
 };
+use rapier3d::geometry::{
+    ColliderBuilder, ColliderHandle, CollisionEvent, Group, InteractionGroups, InteractionTestMode,
+};
 use rapier3d::math::{Pose, Vector};
 use rapier3d::pipeline::PhysicsWorld;
+use rapier3d::pipeline::{ActiveEvents, EventHandler};
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 /// Settings of the physics world.
@@ -29,6 +34,9 @@ pub struct SimConfig {
     pub length_unit: f64,
     /// Solver iterations per step.
     pub solver_iterations: usize,
+    /// The gland, robot frame: a sensor the needle enters and a solid the end
+    /// effector must not touch. None: a robot alone.
+    pub gland: Option<Gland>,
 }
 
 impl SimConfig {
@@ -53,8 +61,83 @@ impl SimConfig {
             damping: 2e3,
             length_unit: 0.01,
             solver_iterations: 4,
+            gland: None,
         }
     }
+
+    /// The same settings with `gland` (robot frame) in the world.
+    pub fn with_gland(self, gland: Gland) -> Self {
+        Self {
+            gland: Some(gland),
+            ..self
+        }
+    }
+}
+
+/// A contact the physics reported during a step.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// The needle started to intersect the gland.
+    NeedleEntersGland,
+    /// The needle stopped intersecting the gland.
+    NeedleLeavesGland,
+    /// The end effector came into contact with the gland (within Rapier's
+    /// prediction distance, 0.02 length units).
+    EndEffectorTouchesGland,
+    /// That contact ended.
+    EndEffectorLeavesGland,
+    /// Another robot link (the carriage) came into contact with the gland.
+    RobotTouchesGland,
+    /// That contact ended.
+    RobotLeavesGland,
+}
+
+/// Collision groups: the needle passes through the solid gland and is the
+/// only thing the gland sensor watches.
+const ROBOT_GROUP: Group = Group::GROUP_1;
+const NEEDLE_GROUP: Group = Group::GROUP_2;
+const GLAND_GROUP: Group = Group::GROUP_3;
+
+/// Rapier's collision events of one step, as it hands them over.
+#[derive(Default)]
+struct EventLog(std::sync::Mutex<Vec<CollisionEvent>>);
+
+impl EventHandler for EventLog {
+    fn handle_collision_event(
+        &self,
+        _bodies: &rapier3d::dynamics::RigidBodySet,
+        _colliders: &rapier3d::geometry::ColliderSet,
+        event: CollisionEvent,
+        _pair: Option<&rapier3d::geometry::ContactPair>,
+    ) {
+        if let Ok(mut v) = self.0.lock() {
+            v.push(event);
+        }
+    }
+
+    fn handle_contact_force_event(
+        &self,
+        _dt: f32,
+        _bodies: &rapier3d::dynamics::RigidBodySet,
+        _colliders: &rapier3d::geometry::ColliderSet,
+        _pair: &rapier3d::geometry::ContactPair,
+        _total_force_magnitude: f32,
+    ) {
+    }
+
+    fn handle_soft_body_tear_event(
+        &self,
+        _soft_bodies: &rapier3d::dynamics::SoftBodySet,
+        _event: &rapier3d::dynamics::SoftBodyTearEvent,
+    ) {
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct GlandColliders {
+    sensor: ColliderHandle,
+    solid: ColliderHandle,
 }
 
 /// Why a world cannot be built from a model.
@@ -91,9 +174,13 @@ pub struct SimWorld {
     joints: [MotorJoint; 3],
     links: Vec<(String, RigidBodyHandle)>,
     needle: RigidBodyHandle,
+    end_effector: Option<RigidBodyHandle>,
     needle_from_tip: Isometry3<f64>,
     config: SimConfig,
     steps: u64,
+    gland: Option<GlandColliders>,
+    log: EventLog,
+    step_events: Vec<EventKind>,
 }
 
 /// A glam pose to an f64 isometry.
@@ -220,14 +307,26 @@ impl SimWorld {
             });
         }
         let joints: [MotorJoint; 3] = [joints[0], joints[1], joints[2]];
+        let end_effector = links
+            .iter()
+            .find(|(n, _)| n == "end_effector")
+            .map(|(_, h)| *h);
+        let gland = config
+            .gland
+            .map(|g| insert_gland(&mut world, needle, &g))
+            .transpose()?;
         let mut sim = Self {
             world,
             joints,
             links,
             needle,
+            end_effector,
             needle_from_tip: model.needle_from_tip,
             config,
             steps: 0,
+            gland,
+            log: EventLog::default(),
+            step_events: Vec::new(),
         };
         for id in JointId::ALL {
             let effort = model.joint(id).limits.effort;
@@ -265,8 +364,58 @@ impl SimWorld {
 
     /// Advances the world by one time step.
     pub fn step(&mut self) {
-        self.world.step();
+        self.step_events.clear();
+        match self.gland {
+            None => self.world.step(),
+            Some(gland) => {
+                self.world.step_with_events(&(), &self.log);
+                let raw = self.log.0.get_mut().map(std::mem::take).unwrap_or_default();
+                for e in raw {
+                    if let Some(kind) = self.classify(&gland, e) {
+                        self.step_events.push(kind);
+                    }
+                }
+            }
+        }
         self.steps += 1;
+    }
+
+    /// The contacts the physics reported in the last step.
+    pub fn step_events(&self) -> &[EventKind] {
+        &self.step_events
+    }
+
+    fn classify(&self, gland: &GlandColliders, e: CollisionEvent) -> Option<EventKind> {
+        let (a, b) = (e.collider1(), e.collider2());
+        let (mine, other) = if a == gland.sensor || a == gland.solid {
+            (a, b)
+        } else if b == gland.sensor || b == gland.solid {
+            (b, a)
+        } else {
+            return None;
+        };
+        let body = self.world.colliders.get(other)?.parent()?;
+        let started = e.started();
+        Some(if mine == gland.sensor {
+            if body != self.needle {
+                return None;
+            }
+            if started {
+                EventKind::NeedleEntersGland
+            } else {
+                EventKind::NeedleLeavesGland
+            }
+        } else if Some(body) == self.end_effector {
+            if started {
+                EventKind::EndEffectorTouchesGland
+            } else {
+                EventKind::EndEffectorLeavesGland
+            }
+        } else if started {
+            EventKind::RobotTouchesGland
+        } else {
+            EventKind::RobotLeavesGland
+        })
     }
 
     /// Simulated time since the world was built, seconds.
@@ -347,4 +496,63 @@ impl SimWorld {
         }
         None
     }
+}
+
+/// Puts the gland in the world as a fixed body with two balls: a sensor that
+/// only the needle is seen by, and a solid that everything but the needle
+/// touches. The needle's colliders join their own group for that.
+fn insert_gland(
+    world: &mut PhysicsWorld,
+    needle: RigidBodyHandle,
+    gland: &Gland,
+) -> Result<GlandColliders, SimError> {
+    if !(gland.radius.is_finite()
+        && gland.radius > 0.0
+        && gland.centre.iter().all(|c| c.is_finite()))
+    {
+        return Err(SimError::Setting {
+            field: "gland",
+            problem: format!("needs a finite centre and a positive radius, got {gland:?}"),
+        });
+    }
+    // Every robot collider belongs to one group only, so that the filters below separate them.
+    for (_, c) in world.colliders.iter_mut() {
+        let group = if c.parent() == Some(needle) {
+            NEEDLE_GROUP
+        } else {
+            ROBOT_GROUP
+        };
+        c.set_collision_groups(InteractionGroups::new(
+            group,
+            Group::ALL,
+            InteractionTestMode::And,
+        ));
+    }
+    let c = gland.centre;
+    let body = world.insert_body(
+        RigidBodyBuilder::fixed().translation(Vector::new(c.x as f32, c.y as f32, c.z as f32)),
+    );
+    let r = gland.radius as f32;
+    let sensor = world.insert_collider(
+        ColliderBuilder::ball(r)
+            .sensor(true)
+            .active_events(ActiveEvents::COLLISION_EVENTS)
+            .collision_groups(InteractionGroups::new(
+                GLAND_GROUP,
+                NEEDLE_GROUP,
+                InteractionTestMode::And,
+            )),
+        Some(body),
+    );
+    let solid = world.insert_collider(
+        ColliderBuilder::ball(r)
+            .active_events(ActiveEvents::COLLISION_EVENTS)
+            .collision_groups(InteractionGroups::new(
+                GLAND_GROUP,
+                Group::ALL.difference(NEEDLE_GROUP),
+                InteractionTestMode::And,
+            )),
+        Some(body),
+    );
+    Ok(GlandColliders { sensor, solid })
 }

@@ -1,13 +1,16 @@
 //! What the command line prints: serialisable reports in user units (mm, deg)
 //! and their terminal rendering. No computation beyond unit conversion.
 
+pub mod collision;
+pub mod reach;
+
+use crate::collision::{Assessment, Constraint, Reason};
 use crate::frames::Frame;
 use crate::geometry::{Gland, mm, point_mm};
-use crate::kinematics::{
-    IkSolution, JointValues, LimitCheck, LimitSide, LimitViolation, fk_frames,
-};
+use crate::kinematics::{JointValues, LimitCheck, LimitSide, LimitViolation, fk_frames};
 use crate::model::{JointId, RobotModel};
 use crate::rom::{Interval, NotesFigures, RangeOfMotion, urdf_interval};
+use collision::CollisionUser;
 use nalgebra::Point3;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -36,42 +39,63 @@ impl From<&JointValues> for JointsUser {
 /// Why a target or configuration is refused, for JSON.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ReasonUser {
-    /// What stops it: `joint_limit` for now.
+    /// What stops it: `joint_limit`, `needle_inside_end_effector` or `clearance`.
     pub kind: &'static str,
-    /// The joint at fault.
-    pub joint: JointId,
-    /// The value asked for, in the joint's user unit.
+    /// The constraint, as the reach report counts it.
+    pub constraint: Constraint,
+    /// The joint at fault, for a joint limit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub joint: Option<JointId>,
+    /// The value asked for (joint value, insertion, least clearance), in `unit`.
     pub value: f64,
-    /// The limit it passes, same unit.
+    /// The bound it breaks (limit, insertion at which the tip emerges, gap), same unit.
     pub limit: f64,
-    /// How far past the limit, same unit.
+    /// How far past the bound, same unit.
     pub excess: f64,
-    /// `lower` or `upper`.
-    pub side: LimitSide,
+    /// `lower` or `upper`, for a joint limit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub side: Option<LimitSide>,
     /// `mm` or `deg`.
     pub unit: &'static str,
     /// One sentence.
     pub message: String,
 }
 
+impl From<&Reason> for ReasonUser {
+    fn from(r: &Reason) -> Self {
+        let (value, limit, excess, unit) = r.user_numbers();
+        let (kind, joint, side) = match r {
+            Reason::Limit(v) => ("joint_limit", Some(v.joint), Some(v.side)),
+            Reason::NeedleInsideEndEffector { .. } => ("needle_inside_end_effector", None, None),
+            Reason::Clearance { .. } => ("clearance", None, None),
+        };
+        Self {
+            kind,
+            constraint: r.constraint(),
+            joint,
+            value,
+            limit,
+            excess,
+            side,
+            unit,
+            message: r.to_string(),
+        }
+    }
+}
+
 impl From<&LimitViolation> for ReasonUser {
     fn from(v: &LimitViolation) -> Self {
-        let j = v.joint;
-        Self {
-            kind: "joint_limit",
-            joint: j,
-            value: j.to_user(v.value),
-            limit: j.to_user(v.limit),
-            excess: j.to_user(v.excess()),
-            side: v.side,
-            unit: j.user_unit(),
-            message: v.to_string(),
-        }
+        Self::from(&Reason::Limit(*v))
     }
 }
 
 fn reasons(check: &LimitCheck) -> Vec<ReasonUser> {
     check.violations().map(ReasonUser::from).collect()
+}
+
+/// Every reason of an assessment, for JSON.
+pub fn assessment_reasons(a: &Assessment) -> Vec<ReasonUser> {
+    a.reasons().map(ReasonUser::from).collect()
 }
 
 /// A frame's pose in the robot frame.
@@ -173,7 +197,7 @@ impl FkReport {
     }
 }
 
-/// `ik`: the joint values for one target.
+/// `ik`: the joint values for one target, and every check on them.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct IkReport {
     /// The target in the robot frame, mm.
@@ -187,28 +211,31 @@ pub struct IkReport {
     pub rotation_deg: f64,
     /// Insertion, mm.
     pub insertion_mm: f64,
-    /// Whether the robot can put its tip there.
+    /// Whether the robot can put its tip there (limits and collisions).
     pub reachable: bool,
     /// Every reason it cannot (empty when reachable).
     pub reasons: Vec<ReasonUser>,
+    /// Needle, end effector and gland at the setpoint, reached from the rest position.
+    pub collisions: CollisionUser,
 }
 
 impl IkReport {
-    /// The report of one solution.
+    /// The report of one assessed target.
     pub fn new(
         target_robot: &Point3<f64>,
         target_mri: Option<&Point3<f64>>,
-        sol: &IkSolution,
+        a: &Assessment,
     ) -> Self {
-        let j = JointsUser::from(&sol.joints);
+        let j = JointsUser::from(&a.solution.joints);
         Self {
             target_robot_mm: point_mm(target_robot),
             target_mri_mm: target_mri.map(point_mm),
             translation_mm: j.translation_mm,
             rotation_deg: j.rotation_deg,
             insertion_mm: j.insertion_mm,
-            reachable: sol.limits.ok(),
-            reasons: reasons(&sol.limits),
+            reachable: a.ok(),
+            reasons: assessment_reasons(a),
+            collisions: a.into(),
         }
     }
 
@@ -239,6 +266,8 @@ impl IkReport {
                 let _ = writeln!(s, "  {}", r.message);
             }
         }
+        let _ = writeln!(s, "collision checks:");
+        s.push_str(&self.collisions.render());
         s
     }
 }
@@ -576,6 +605,32 @@ pub struct SimTargetReport {
     pub settle_time_ms: Option<f64>,
     /// `settled`, `held_at_limit`, `not_settled`, `diverged` or `rejected`.
     pub outcome: serde_json::Value,
+    /// Contacts the physics reported while running it, in time order.
+    pub events: Vec<SimEventUser>,
+}
+
+/// A contact event of the physics, user units.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct SimEventUser {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// `needle_enters_gland`, `needle_leaves_gland`, `end_effector_touches_gland`, ...
+    pub kind: crate::sim::EventKind,
+    /// The motion phase it happened in.
+    pub phase: crate::sim::Phase,
+    /// The needle tip then, robot frame, mm.
+    pub tip_mm: [f64; 3],
+}
+
+impl From<&crate::sim::SimEvent> for SimEventUser {
+    fn from(e: &crate::sim::SimEvent) -> Self {
+        Self {
+            time_s: e.time,
+            kind: e.kind,
+            phase: e.phase,
+            tip_mm: point_mm(&e.tip),
+        }
+    }
 }
 
 /// The summary of a `simulate` run.
@@ -718,34 +773,31 @@ impl SimReport {
 }
 
 impl SimTargetReport {
-    /// A target refused before any motion.
-    pub fn rejected(
-        index: usize,
-        target: Option<&Point3<f64>>,
-        sol: &IkSolution,
-        fk: &Point3<f64>,
-    ) -> Self {
+    /// A target refused before any motion, with every reason.
+    pub fn rejected(index: usize, target: Option<&Point3<f64>>, a: &Assessment) -> Self {
         Self {
             index,
             target_mm: target.map(point_mm),
-            commanded: (&sol.joints).into(),
+            commanded: (&a.solution.joints).into(),
             reachable: false,
-            reasons: reasons(&sol.limits),
+            reasons: assessment_reasons(a),
             executed: false,
             achieved: None,
             tip_mm: None,
-            fk_commanded_mm: point_mm(fk),
+            fk_commanded_mm: point_mm(&a.collisions.needle.tip()),
             tip_deviation_mm: None,
             settle_time_ms: None,
             outcome: serde_json::json!({ "kind": "rejected" }),
+            events: Vec::new(),
         }
     }
 
     /// A target the physics ran; numbers only where the run measured them.
+    /// `a` is its assessment (raw joint setpoints run even when it fails).
     pub fn executed(
         index: usize,
         target: Option<&Point3<f64>>,
-        limits: &LimitCheck,
+        a: &Assessment,
         run: &crate::sim::TargetRun,
     ) -> Self {
         let measured =
@@ -754,8 +806,8 @@ impl SimTargetReport {
             index,
             target_mm: target.map(point_mm),
             commanded: (&run.commanded).into(),
-            reachable: limits.ok(),
-            reasons: reasons(limits),
+            reachable: a.ok(),
+            reasons: assessment_reasons(a),
             executed: true,
             achieved: measured.then(|| (&run.achieved).into()),
             tip_mm: measured.then(|| point_mm(&run.tip)),
@@ -766,6 +818,7 @@ impl SimTargetReport {
                 .filter(|_| run.outcome.measured())
                 .map(|t| t * 1e3),
             outcome: serde_json::to_value(&run.outcome).unwrap_or(serde_json::Value::Null),
+            events: run.events.iter().map(SimEventUser::from).collect(),
         }
     }
 }

@@ -10,6 +10,7 @@ use crate::geometry::{Gland, mm, point_mm};
 use crate::kinematics::{JointValues, LimitCheck, LimitSide, LimitViolation, fk_frames};
 use crate::model::{JointId, RobotModel};
 use crate::rom::{Interval, NotesFigures, RangeOfMotion, urdf_interval};
+use crate::sim::EventKind;
 use collision::CollisionUser;
 use nalgebra::Point3;
 use serde::Serialize;
@@ -654,6 +655,10 @@ pub struct SimSummary {
     pub settle_time_ms: Option<Stats>,
     /// Simulated time, s.
     pub simulated_s: f64,
+    /// Times the physics saw the needle enter the gland.
+    pub needle_entries: usize,
+    /// Times it saw the end effector (or another robot link) touch the gland.
+    pub robot_gland_contacts: usize,
 }
 
 /// `simulate`: every target and the summary.
@@ -700,6 +705,14 @@ impl SimReport {
                 tip_deviation_mm: Stats::of(&devs),
                 settle_time_ms: Stats::of(&settles),
                 simulated_s,
+                needle_entries: count_events(&results, &[EventKind::NeedleEntersGland]),
+                robot_gland_contacts: count_events(
+                    &results,
+                    &[
+                        EventKind::EndEffectorTouchesGland,
+                        EventKind::RobotTouchesGland,
+                    ],
+                ),
             },
             results,
         }
@@ -754,6 +767,11 @@ impl SimReport {
             "{} targets: {} settled, {} held at a limit, {} rejected, {} faults; {:.1} s simulated",
             m.targets, m.settled, m.held_at_limit, m.rejected, m.faults, m.simulated_s
         );
+        let _ = writeln!(
+            s,
+            "physics events: the needle entered the gland {} times; the robot touched the gland {} times",
+            m.needle_entries, m.robot_gland_contacts
+        );
         if let Some(d) = m.tip_deviation_mm {
             let _ = writeln!(
                 s,
@@ -770,6 +788,14 @@ impl SimReport {
         }
         s
     }
+}
+
+fn count_events(results: &[SimTargetReport], kinds: &[EventKind]) -> usize {
+    results
+        .iter()
+        .flat_map(|r| &r.events)
+        .filter(|e| kinds.contains(&e.kind))
+        .count()
 }
 
 impl SimTargetReport {

@@ -17,6 +17,7 @@
 //! Units: SI (metres, radians) inside; millimetres and degrees at every
 //! user-facing surface.
 
+pub mod calibration;
 pub mod collision;
 pub mod frames;
 pub mod geometry;

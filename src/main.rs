@@ -3,11 +3,17 @@
 use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
 use nalgebra::Point3;
+use needle_twin::calibration::file::{
+    read_observations, write_observations as write_observations_csv,
+};
+use needle_twin::calibration::study::{Method, StudyConfig};
+use needle_twin::calibration::{self, Noise, least_squares, observe, s5_poses};
 use needle_twin::collision::{Assessment, Scene};
 use needle_twin::geometry::{Sampling, point_m, sample_in_gland};
 use needle_twin::kinematics::{IkSolution, JointValues, Kinematics};
 use needle_twin::model::RobotModel;
 use needle_twin::reach::{Ranges, ReachConfig, analyse, place_spans};
+use needle_twin::report::calibration::{CalibrateReport, ObservationsReport};
 use needle_twin::report::reach::ReachReport;
 use needle_twin::report::{CheckReport, FkReport, IkReport, RomReport};
 use needle_twin::report::{SimReport, SimTargetReport};
@@ -95,6 +101,49 @@ enum Command {
         #[arg(long, value_enum, default_value_t = LimitsArg::Urdf)]
         limits: LimitsArg,
     },
+    /// Robot-to-MRI calibration from markers: Monte Carlo of both methods, or from an observations file.
+    Calibrate {
+        /// Marker noise: the displacement (fixed) or its RMS (gaussian), mm.
+        #[arg(
+            long,
+            value_name = "MM",
+            default_value_t = 1.0,
+            allow_negative_numbers = true
+        )]
+        noise_mm: f64,
+        /// The noise model.
+        #[arg(long, value_enum, default_value_t = NoiseArg::Fixed)]
+        noise_model: NoiseArg,
+        /// Monte Carlo trials.
+        #[arg(long, value_name = "N", default_value_t = 10_000)]
+        trials: usize,
+        /// Seed (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Which method(s).
+        #[arg(long, value_enum, default_value_t = MethodArg::Both)]
+        method: MethodArg,
+        /// The markers that get noise, e.g. 1,2,3 (the notes' choice).
+        #[arg(long, value_name = "LIST", default_value = "1,2,3,4", value_parser = parse_markers)]
+        noisy_markers: [bool; 4],
+        /// The step d of the pose sequence (translation and needle extension), mm.
+        #[arg(
+            long,
+            value_name = "MM",
+            default_value_t = 10.0,
+            allow_negative_numbers = true
+        )]
+        step_mm: f64,
+        /// Gland targets (volume-uniform) over which TRE is measured, besides the centre.
+        #[arg(long, value_name = "N", default_value_t = 100)]
+        gland_targets: usize,
+        /// Calibrate from this observations CSV instead of simulating.
+        #[arg(long, value_name = "FILE", conflicts_with = "write_observations")]
+        observations: Option<PathBuf>,
+        /// Write one simulated observation set (the seed's first trial) as CSV, and stop.
+        #[arg(long, value_name = "FILE")]
+        write_observations: Option<PathBuf>,
+    },
     /// Execute IK solutions in the physics and measure where the simulated tip lands.
     Simulate {
         /// A tip target in the robot frame, mm, as X,Y,Z (repeatable).
@@ -132,6 +181,24 @@ enum SamplingArg {
     Volume,
     /// The notes' sampling: distance uniform in [0, R], which crowds the centre.
     UniformLength,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
+enum NoiseArg {
+    /// Exactly the given displacement in a uniformly random direction (the notes').
+    Fixed,
+    /// Isotropic Gaussian with the given RMS displacement.
+    Gaussian,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
+enum MethodArg {
+    /// The notes' six-step procedure.
+    Stepwise,
+    /// Least-squares rigid registration over all markers and poses.
+    LeastSquares,
+    /// Both, side by side.
+    Both,
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
@@ -332,6 +399,119 @@ fn run(cli: Cli) -> Outcome {
             let report = RomReport::new(&model, &gland, scenario.rectal_wall_gap(), &rom, &notes);
             emit(cli.json, &report, RomReport::render)
         }
+        Command::Calibrate {
+            noise_mm,
+            noise_model,
+            trials,
+            seed,
+            method,
+            noisy_markers,
+            step_mm,
+            gland_targets,
+            observations,
+            write_observations,
+        } => {
+            let scenario = ctx.scenario()?;
+            let model = ctx.model_for(&scenario)?;
+            if let Some(path) = observations {
+                let obs = read_observations(&path)?;
+                let reg =
+                    least_squares(&model, &obs).with_context(|| format!("{}", path.display()))?;
+                let report = ObservationsReport::new(&path.display().to_string(), &reg);
+                return emit(cli.json, &report, ObservationsReport::render);
+            }
+            finite_args(&[("--noise-mm", noise_mm), ("--step-mm", step_mm)])?;
+            if noise_mm < 0.0 {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "argument --noise-mm: must not be negative, got {noise_mm}"
+                )));
+            }
+            if trials == 0 {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "argument --trials: must be at least 1"
+                )));
+            }
+            let step = needle_twin::geometry::m(step_mm);
+            let home = JointValues::home(&model);
+            let room_t = model.translation.limits.upper - home.translation;
+            let room_d = model.insertion.limits.upper - model.insertion.limits.lower;
+            if !(step > 0.0 && step <= room_t && step <= room_d) {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "argument --step-mm: must be positive and leave the poses inside the joint limits (at most {:.3} mm here), got {step_mm}",
+                    1e3 * room_t.min(room_d)
+                )));
+            }
+            let noise = match noise_model {
+                NoiseArg::Fixed => Noise::Fixed {
+                    radius: noise_mm / 1e3,
+                },
+                NoiseArg::Gaussian => Noise::Gaussian {
+                    rms: noise_mm / 1e3,
+                },
+            };
+            let seed = seed.unwrap_or(scenario.seed);
+            let truth = scenario.mri_from_robot_true();
+            if let Some(path) = write_observations {
+                let mut rng = StdRng::seed_from_u64(seed);
+                let obs = observe(
+                    &model,
+                    &truth,
+                    &s5_poses(&model, step),
+                    noise,
+                    noisy_markers,
+                    &mut rng,
+                );
+                write_observations_csv(&path, &obs)?;
+                if !cli.json {
+                    println!("{}: {} observations written", path.display(), obs.len());
+                } else {
+                    println!(
+                        "{}",
+                        serde_json::json!({ "file": path.display().to_string(), "observations": obs.len() })
+                    );
+                }
+                return Ok(());
+            }
+            let gland = scenario.gland();
+            let mut target_rng = StdRng::seed_from_u64(seed ^ 0x7A56_E7F1);
+            let mut targets = vec![gland.centre];
+            targets.extend(
+                (0..gland_targets)
+                    .map(|_| sample_in_gland(&gland, Sampling::Volume, &mut target_rng)),
+            );
+            let methods = match method {
+                MethodArg::Stepwise => vec![Method::Stepwise],
+                MethodArg::LeastSquares => vec![Method::LeastSquares],
+                MethodArg::Both => vec![Method::Stepwise, Method::LeastSquares],
+            };
+            let config = StudyConfig {
+                trials,
+                seed,
+                noise,
+                noisy: noisy_markers,
+                step,
+                methods,
+                targets,
+            };
+            let bar = progress_bar(trials as u64, cli.json, "trials");
+            let study = calibration::study::run(&model, &truth, &config, &|| bar.inc(1))
+                .map_err(|e| Failure::Internal(e.into()))?;
+            bar.finish_and_clear();
+            let report = CalibrateReport::new(
+                &study,
+                seed,
+                match noise_model {
+                    NoiseArg::Fixed => "fixed",
+                    NoiseArg::Gaussian => "gaussian",
+                },
+                noise_mm,
+                (1..=4u8)
+                    .filter(|k| noisy_markers[*k as usize - 1])
+                    .collect(),
+                step_mm,
+            );
+            emit(cli.json, &report, CalibrateReport::render)
+        }
         Command::Simulate {
             targets,
             targets_csv,
@@ -467,6 +647,37 @@ fn default_path(relative: &str) -> PathBuf {
     } else {
         here.to_path_buf()
     }
+}
+
+/// A progress bar on stderr, drawn only when stderr is a terminal and the
+/// output is not JSON.
+fn progress_bar(len: u64, json: bool, unit: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal as _;
+    if json || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+        "{{bar:40}} {{pos}}/{{len}} {unit} {{elapsed}} (eta {{eta}})"
+    )) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// A marker list like `1,2,3` as a mask over markers 1..4.
+fn parse_markers(s: &str) -> Result<[bool; 4], String> {
+    let mut out = [false; 4];
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let k: usize = part
+            .parse()
+            .map_err(|_| format!("'{part}' is not a marker number 1..4"))?;
+        if !(1..=4).contains(&k) {
+            return Err(format!("marker {k} does not exist: markers are 1..4"));
+        }
+        out[k - 1] = true;
+    }
+    Ok(out)
 }
 
 /// `X,Y,Z` as three finite numbers.

@@ -330,3 +330,121 @@ fn reach_covers_the_gland_with_the_derived_ranges_but_not_with_the_notes() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--samples"));
 }
+
+#[test]
+fn calibrating_from_observations_made_from_fk_and_a_known_transform_recovers_it() {
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+    // A transform of our own choosing, unrelated to the scenario's.
+    let known = Isometry3::from_parts(
+        Translation3::new(12.0, -30.0, 101.5),
+        UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1),
+    );
+    let poses = [
+        (0.0, 0.0, 0.0),
+        (20.0, 0.0, 0.0),
+        (0.0, 25.0, 0.0),
+        (0.0, 25.0, 40.0),
+    ];
+    let mut csv =
+        String::from("pose,translation_mm,rotation_deg,insertion_mm,marker,x_mm,y_mm,z_mm\n");
+    for (i, (t, r, d)) in poses.iter().enumerate() {
+        let fk = json(&[
+            "fk",
+            "--translation-mm",
+            &t.to_string(),
+            "--rotation-deg",
+            &r.to_string(),
+            "--insertion-mm",
+            &d.to_string(),
+            "--json",
+        ]);
+        for (k, m) in fk["markers_mm"].as_array().unwrap().iter().enumerate() {
+            let p = known * Point3::new(f(&m[0]), f(&m[1]), f(&m[2]));
+            csv.push_str(&format!(
+                "{i},{t},{r},{d},{},{:.9},{:.9},{:.9}\n",
+                k + 1,
+                p.x,
+                p.y,
+                p.z
+            ));
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("obs.csv");
+    std::fs::write(&file, csv).unwrap();
+    let v = json(&[
+        "calibrate",
+        "--observations",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    let m = &v["mri_from_robot_mm"];
+    let expected = known.to_homogeneous();
+    for r in 0..4 {
+        for c in 0..4 {
+            assert_close(
+                &format!("matrix [{r}][{c}]"),
+                f(&m[r][c]),
+                expected[(r, c)],
+                1e-6,
+            );
+        }
+    }
+    assert!(f(&v["fre_mm"]) < 1e-6);
+    assert_close("needle angle", f(&v["needle_angle_deg"]), 45.0, 1e-6);
+}
+
+#[test]
+fn the_shipped_observations_example_calibrates_near_the_scenario_truth() {
+    let v = json(&[
+        "calibrate",
+        "--observations",
+        "assets/observations.csv",
+        "--json",
+    ]);
+    assert_eq!(v["observations"], 12);
+    // The scenario's truth: translation (2, -45, -80) mm; the example has
+    // 0.3 mm RMS noise, so the origin lands within a millimetre or so.
+    let m = &v["mri_from_robot_mm"];
+    for (r, t) in [2.0, -45.0, -80.0].into_iter().enumerate() {
+        assert_close(&format!("translation {r}"), f(&m[r][3]), t, 1.5);
+    }
+}
+
+#[test]
+fn calibrate_refuses_bad_arguments_and_bad_files_naming_them() {
+    for (args, needle) in [
+        (vec!["calibrate", "--noisy-markers", "1,5"], "marker 5"),
+        (vec!["calibrate", "--step-mm", "0"], "--step-mm"),
+        (vec!["calibrate", "--trials", "0"], "--trials"),
+        (vec!["calibrate", "--noise-mm", "-1"], "--noise-mm"),
+        (
+            vec!["calibrate", "--observations", "no/such.csv"],
+            "no/such.csv",
+        ),
+    ] {
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("line.csv");
+    std::fs::write(
+        &file,
+        "pose,translation_mm,rotation_deg,insertion_mm,marker,x_mm,y_mm,z_mm\n\
+         0,0,0,0,4,0,0,0\n1,10,0,0,4,0,0,10\n2,20,0,0,4,0,0,20\n",
+    )
+    .unwrap();
+    let out = run(&["calibrate", "--observations", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("collinear"));
+    std::fs::write(
+        &file,
+        "pose,translation_mm,rotation_deg,insertion_mm,marker,x_mm,y_mm,z_mm\n0,0,0,0,7,0,0,0\n",
+    )
+    .unwrap();
+    let out = run(&["calibrate", "--observations", file.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 2") && err.contains("marker"), "{err}");
+}

@@ -1,6 +1,7 @@
 //! What the command line prints: serialisable reports in user units (mm, deg)
 //! and their terminal rendering. No computation beyond unit conversion.
 
+pub mod calibration;
 pub mod collision;
 pub mod reach;
 

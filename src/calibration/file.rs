@@ -1,0 +1,166 @@
+//! Marker observations as a CSV file, one row per marker per pose:
+//! `pose,translation_mm,rotation_deg,insertion_mm,marker,x_mm,y_mm,z_mm`
+//! (pose an integer label, the joint values of that pose, the marker 1..4 and
+//! where the scanner saw it, MRI frame, mm).
+
+use super::Observation;
+use crate::geometry::{mm, point_m};
+use crate::kinematics::JointValues;
+use crate::model::MARKER_COUNT;
+use std::path::Path;
+
+/// Why an observations file cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ObservationsError {
+    /// Unreadable, or not the expected CSV.
+    #[error("{file}: {problem}")]
+    File {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A row with a bad value.
+    #[error("{file}: line {line}: {problem}")]
+    Row {
+        /// The file.
+        file: String,
+        /// 1-based line (the header is line 1).
+        line: usize,
+        /// What is wrong, naming the field.
+        problem: String,
+    },
+}
+
+#[derive(serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+struct Row {
+    pose: usize,
+    translation_mm: f64,
+    rotation_deg: f64,
+    insertion_mm: f64,
+    marker: u8,
+    x_mm: f64,
+    y_mm: f64,
+    z_mm: f64,
+}
+
+/// Reads and checks an observations file.
+pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsError> {
+    let file = path.display().to_string();
+    let mut reader = csv::Reader::from_path(path).map_err(|e| ObservationsError::File {
+        file: file.clone(),
+        problem: format!("cannot read the observations: {e}"),
+    })?;
+    let row_err = |line: usize, problem: String| ObservationsError::Row {
+        file: file.clone(),
+        line,
+        problem,
+    };
+    let mut out: Vec<Observation> = Vec::new();
+    for (i, row) in reader.deserialize::<Row>().enumerate() {
+        let line = i + 2;
+        let r = row.map_err(|e| {
+            row_err(
+                line,
+                format!(
+                    "expected columns pose,translation_mm,rotation_deg,insertion_mm,marker,x_mm,y_mm,z_mm: {e}"
+                ),
+            )
+        })?;
+        for (name, v) in [
+            ("translation_mm", r.translation_mm),
+            ("rotation_deg", r.rotation_deg),
+            ("insertion_mm", r.insertion_mm),
+            ("x_mm", r.x_mm),
+            ("y_mm", r.y_mm),
+            ("z_mm", r.z_mm),
+        ] {
+            if !v.is_finite() {
+                return Err(row_err(
+                    line,
+                    format!("field {name} is not a finite number"),
+                ));
+            }
+        }
+        if !(1..=MARKER_COUNT as u8).contains(&r.marker) {
+            return Err(row_err(
+                line,
+                format!(
+                    "field marker: {} is not a marker 1..{MARKER_COUNT}",
+                    r.marker
+                ),
+            ));
+        }
+        let joints = JointValues::from_user(r.translation_mm, r.rotation_deg, r.insertion_mm);
+        if let Some(o) = out.iter().find(|o| o.pose == r.pose)
+            && o.joints != joints
+        {
+            return Err(row_err(
+                line,
+                format!(
+                    "pose {}: joint values differ from the pose's earlier rows",
+                    r.pose
+                ),
+            ));
+        }
+        if out.iter().any(|o| o.pose == r.pose && o.marker == r.marker) {
+            return Err(row_err(
+                line,
+                format!("pose {}: marker {} appears twice", r.pose, r.marker),
+            ));
+        }
+        out.push(Observation {
+            pose: r.pose,
+            joints,
+            marker: r.marker,
+            mri: point_m([r.x_mm, r.y_mm, r.z_mm]),
+        });
+    }
+    if out.is_empty() {
+        return Err(ObservationsError::File {
+            file,
+            problem: "no observations".into(),
+        });
+    }
+    Ok(out)
+}
+
+/// Writes observations in the same format, completely or not at all: the
+/// rows go to a temporary file beside `path`, renamed over it at the end.
+pub fn write_observations(
+    path: &Path,
+    observations: &[Observation],
+) -> Result<(), ObservationsError> {
+    let file = path.display().to_string();
+    let err = |e: String| ObservationsError::File {
+        file: file.clone(),
+        problem: format!("cannot write: {e}"),
+    };
+    let mut partial = path.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = std::path::PathBuf::from(partial);
+    let result = (|| -> Result<(), String> {
+        let mut w = csv::Writer::from_path(&partial).map_err(|e| e.to_string())?;
+        for o in observations {
+            w.serialize(Row {
+                pose: o.pose,
+                translation_mm: mm(o.joints.translation),
+                rotation_deg: o.joints.rotation.to_degrees(),
+                insertion_mm: mm(o.joints.insertion),
+                marker: o.marker,
+                x_mm: mm(o.mri.x),
+                y_mm: mm(o.mri.y),
+                z_mm: mm(o.mri.z),
+            })
+            .map_err(|e| e.to_string())?;
+        }
+        w.flush().map_err(|e| e.to_string())?;
+        drop(w);
+        std::fs::rename(&partial, path).map_err(|e| e.to_string())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&partial);
+    }
+    result.map_err(err)
+}

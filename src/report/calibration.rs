@@ -1,0 +1,354 @@
+//! `calibrate`: the Monte Carlo comparison of the two methods beside FWM's
+//! predictions, or one registration from an observations file.
+
+use super::Stats;
+use crate::calibration::Registration;
+use crate::calibration::study::{Method, Study};
+use crate::geometry::mm;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// FWM's predictions in mm.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PredictionUser {
+    /// Fiducials (markers x poses).
+    pub fiducials: usize,
+    /// RMS fiducial localisation error.
+    pub fle_rms_mm: f64,
+    /// Eq. 10: RMS FRE.
+    pub fre_rms_mm: f64,
+    /// Eq. 46 at the gland centre: RMS TRE.
+    pub tre_centre_rms_mm: f64,
+    /// Eq. 46 over the gland targets: RMS TRE.
+    pub tre_targets_rms_mm: f64,
+    /// Whether the formulas apply (every marker equally noisy).
+    pub applies: bool,
+}
+
+/// Picks one distribution of a method's row.
+type StatOf = fn(&MethodUser) -> Option<Stats>;
+
+/// One method's error distributions.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct MethodUser {
+    /// The method.
+    pub method: Method,
+    /// Trials whose observations it refused.
+    pub failures: usize,
+    /// Rotation error, degrees.
+    pub rotation_error_deg: Option<Stats>,
+    /// Origin error, mm.
+    pub translation_error_mm: Option<Stats>,
+    /// Needle-angle error, degrees.
+    pub needle_angle_error_deg: Option<Stats>,
+    /// TRE at the gland centre, mm.
+    pub tre_centre_mm: Option<Stats>,
+    /// Its RMS, mm (what eq. 46 predicts).
+    pub tre_centre_rms_mm: f64,
+    /// TRE over the gland targets (all trials and targets), mm.
+    pub tre_targets_mm: Option<Stats>,
+    /// Its RMS, mm.
+    pub tre_targets_rms_mm: f64,
+}
+
+/// The whole `calibrate` study.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CalibrateReport {
+    /// Trials.
+    pub trials: usize,
+    /// Seed.
+    pub seed: u64,
+    /// `fixed` or `gaussian`.
+    pub noise_model: String,
+    /// Displacement (fixed) or RMS (gaussian), mm.
+    pub noise_mm: f64,
+    /// Markers that get noise.
+    pub noisy_markers: Vec<u8>,
+    /// The step of the pose sequence, mm.
+    pub step_mm: f64,
+    /// Gland targets for TRE (besides the centre).
+    pub gland_targets: usize,
+    /// Per method.
+    pub methods: Vec<MethodUser>,
+    /// Least-squares FRE, mm.
+    pub fre_mm: Option<Stats>,
+    /// Its RMS, mm (what eq. 10 predicts).
+    pub fre_rms_mm: Option<f64>,
+    /// FWM's predictions.
+    pub predicted: PredictionUser,
+    /// One sentence comparing the methods.
+    pub verdict: String,
+}
+
+fn rms(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+impl CalibrateReport {
+    /// The report of `study`; its first target is the gland centre.
+    pub fn new(
+        study: &Study,
+        seed: u64,
+        noise_model: &str,
+        noise_mm: f64,
+        noisy_markers: Vec<u8>,
+        step_mm: f64,
+    ) -> Self {
+        let trials = study.results.first().map_or(0, |(_, r)| r.len());
+        let methods: Vec<MethodUser> = study
+            .results
+            .iter()
+            .map(|(m, rows)| {
+                let ok: Vec<_> = rows.iter().flatten().collect();
+                let rot: Vec<f64> = ok.iter().map(|t| t.rotation.to_degrees()).collect();
+                let tr: Vec<f64> = ok.iter().map(|t| mm(t.translation)).collect();
+                let na: Vec<f64> = ok
+                    .iter()
+                    .filter_map(|t| t.needle_angle.map(f64::to_degrees))
+                    .collect();
+                let centre: Vec<f64> = ok.iter().map(|t| mm(t.tre[0])).collect();
+                let targets: Vec<f64> = ok
+                    .iter()
+                    .flat_map(|t| t.tre[1..].iter().map(|x| mm(*x)))
+                    .collect();
+                MethodUser {
+                    method: *m,
+                    failures: rows.len() - ok.len(),
+                    rotation_error_deg: Stats::of(&rot),
+                    translation_error_mm: Stats::of(&tr),
+                    needle_angle_error_deg: Stats::of(&na),
+                    tre_centre_mm: Stats::of(&centre),
+                    tre_centre_rms_mm: rms(&centre),
+                    tre_targets_mm: Stats::of(&targets),
+                    tre_targets_rms_mm: rms(&targets),
+                }
+            })
+            .collect();
+        let p = &study.predicted;
+        let fre_mm: Vec<f64> = study.fre.iter().map(|f| mm(*f)).collect();
+        let predicted = PredictionUser {
+            fiducials: p.fiducials,
+            fle_rms_mm: mm(p.fle_rms),
+            fre_rms_mm: mm(p.fre_rms),
+            tre_centre_rms_mm: mm(p.tre_rms[0]),
+            tre_targets_rms_mm: mm(rms(&p.tre_rms[1..])),
+            applies: p.applies,
+        };
+        let find = |m: Method| methods.iter().find(|x| x.method == m);
+        let verdict = match (find(Method::Stepwise), find(Method::LeastSquares)) {
+            (Some(s), Some(l)) if l.tre_targets_rms_mm > 0.0 => format!(
+                "least squares is {:.1} times more accurate than the stepwise procedure over the gland (RMS TRE {:.3} mm against {:.3} mm)",
+                s.tre_targets_rms_mm / l.tre_targets_rms_mm,
+                l.tre_targets_rms_mm,
+                s.tre_targets_rms_mm
+            ),
+            _ => String::new(),
+        };
+        Self {
+            trials,
+            seed,
+            noise_model: noise_model.to_string(),
+            noise_mm,
+            noisy_markers,
+            step_mm,
+            gland_targets: p.tre_rms.len().saturating_sub(1),
+            methods,
+            fre_rms_mm: (!fre_mm.is_empty()).then(|| rms(&fre_mm)),
+            fre_mm: Stats::of(&fre_mm),
+            predicted,
+            verdict,
+        }
+    }
+
+    /// The side-by-side table.
+    pub fn render(&self) -> String {
+        let mut s = String::new();
+        let markers: Vec<String> = self.noisy_markers.iter().map(u8::to_string).collect();
+        let _ = writeln!(
+            s,
+            "calibrate: {} trials, {} noise {:.3} mm on markers {}, step {:.3} mm, seed {}; {} fiducials; TRE at the gland centre and {} gland targets",
+            self.trials,
+            self.noise_model,
+            self.noise_mm,
+            markers.join(","),
+            self.step_mm,
+            self.seed,
+            self.predicted.fiducials,
+            self.gland_targets
+        );
+        let mut header = format!("{:<26}", "");
+        let mut sub = format!("{:<26}", "");
+        for m in &self.methods {
+            let name = match m.method {
+                Method::Stepwise => "stepwise",
+                Method::LeastSquares => "least squares",
+            };
+            let _ = write!(header, " {name:^29}");
+            let _ = write!(sub, " {:>9}{:>10}{:>10}", "mean", "p95", "max");
+        }
+        let _ = writeln!(s, "{header}");
+        let _ = writeln!(s, "{sub}");
+        let rows: [(&str, StatOf); 5] = [
+            ("rotation error (deg)", |m| m.rotation_error_deg),
+            ("origin error (mm)", |m| m.translation_error_mm),
+            ("needle angle error (deg)", |m| m.needle_angle_error_deg),
+            ("TRE gland centre (mm)", |m| m.tre_centre_mm),
+            ("TRE gland targets (mm)", |m| m.tre_targets_mm),
+        ];
+        for (label, get) in rows {
+            let _ = write!(s, "{label:<26}");
+            for m in &self.methods {
+                match get(m) {
+                    Some(st) => {
+                        let _ = write!(s, " {:>9.4}{:>10.4}{:>10.4}", st.mean, st.p95, st.max);
+                    }
+                    None => {
+                        let _ = write!(s, " {:>29}", "-");
+                    }
+                }
+            }
+            let _ = writeln!(s);
+        }
+        let _ = write!(s, "{:<26}", "RMS TRE centre / gland");
+        for m in &self.methods {
+            let _ = write!(
+                s,
+                " {:>29}",
+                format!("{:.4} / {:.4}", m.tre_centre_rms_mm, m.tre_targets_rms_mm)
+            );
+        }
+        let _ = writeln!(s);
+        let p = &self.predicted;
+        let _ = writeln!(
+            s,
+            "FWM eq. 46 predicts RMS TRE {:.4} mm at the centre, {:.4} mm over the gland{}",
+            p.tre_centre_rms_mm,
+            p.tre_targets_rms_mm,
+            if p.applies {
+                ""
+            } else {
+                " (assumes every marker equally noisy: not so here)"
+            }
+        );
+        if let (Some(f), Some(rms)) = (self.fre_mm, self.fre_rms_mm) {
+            let _ = writeln!(
+                s,
+                "least-squares FRE: mean {:.4} mm, p95 {:.4} mm, max {:.4} mm, RMS {:.4} mm; eq. 10 predicts RMS {:.4} mm",
+                f.mean, f.p95, f.max, rms, p.fre_rms_mm
+            );
+        }
+        for m in &self.methods {
+            if m.failures > 0 {
+                let _ = writeln!(
+                    s,
+                    "{:?}: {} trials refused their data",
+                    m.method, m.failures
+                );
+            }
+        }
+        if !self.verdict.is_empty() {
+            let _ = writeln!(s, "{}", self.verdict);
+        }
+        s
+    }
+}
+
+/// One observation's residual, mm.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ResidualUser {
+    /// Pose label.
+    pub pose: usize,
+    /// Marker.
+    pub marker: u8,
+    /// Length of the residual.
+    pub residual_mm: f64,
+    /// Observed minus fitted, MRI frame.
+    pub vector_mm: [f64; 3],
+}
+
+/// `calibrate --observations`: one least-squares registration.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ObservationsReport {
+    /// The file.
+    pub file: String,
+    /// Rows used.
+    pub observations: usize,
+    /// Distinct poses.
+    pub poses: usize,
+    /// The estimated `mri_from_robot` as a 4x4 homogeneous matrix, rows, translation in mm.
+    pub mri_from_robot_mm: [[f64; 4]; 4],
+    /// RMS residual.
+    pub fre_mm: f64,
+    /// The needle angle the observations show, degrees.
+    pub needle_angle_deg: Option<f64>,
+    /// Per row.
+    pub residuals: Vec<ResidualUser>,
+}
+
+impl ObservationsReport {
+    /// The report of `reg` computed from `file`.
+    pub fn new(file: &str, reg: &Registration) -> Self {
+        let m = reg.mri_from_robot.iso.to_homogeneous();
+        let mut out = [[0.0; 4]; 4];
+        for (r, row) in out.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = if c == 3 && r < 3 {
+                    mm(m[(r, c)])
+                } else {
+                    m[(r, c)]
+                };
+            }
+        }
+        let mut poses: Vec<usize> = reg.residuals.iter().map(|r| r.pose).collect();
+        poses.sort_unstable();
+        poses.dedup();
+        Self {
+            file: file.to_string(),
+            observations: reg.residuals.len(),
+            poses: poses.len(),
+            mri_from_robot_mm: out,
+            fre_mm: mm(reg.fre),
+            needle_angle_deg: reg.needle_angle.map(f64::to_degrees),
+            residuals: reg
+                .residuals
+                .iter()
+                .map(|r| ResidualUser {
+                    pose: r.pose,
+                    marker: r.marker,
+                    residual_mm: mm(r.vector.norm()),
+                    vector_mm: [mm(r.vector.x), mm(r.vector.y), mm(r.vector.z)],
+                })
+                .collect(),
+        }
+    }
+
+    /// The matrix, FRE and residuals.
+    pub fn render(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{}: {} observations at {} poses, least-squares registration",
+            self.file, self.observations, self.poses
+        );
+        let _ = writeln!(s, "mri_from_robot (translation in mm):");
+        for row in &self.mri_from_robot_mm {
+            let _ = writeln!(
+                s,
+                "  [{:>12.6} {:>12.6} {:>12.6} {:>12.4}]",
+                row[0], row[1], row[2], row[3]
+            );
+        }
+        let _ = writeln!(s, "FRE (RMS residual): {:.4} mm", self.fre_mm);
+        if let Some(a) = self.needle_angle_deg {
+            let _ = writeln!(s, "needle angle: {a:.4} deg");
+        }
+        let _ = writeln!(s, "residuals:  pose  marker  mm");
+        for r in &self.residuals {
+            let _ = writeln!(s, "  {:>14} {:>7} {:>8.4}", r.pose, r.marker, r.residual_mm);
+        }
+        s
+    }
+}

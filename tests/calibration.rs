@@ -1,0 +1,229 @@
+//! Calibration (SPEC.md S4, S5): the notes' stepwise procedure and the
+//! least-squares registration recover the ground truth from exact
+//! observations, Monte Carlo confirms the Fitzpatrick-West-Maurer predictions,
+//! degenerate input is refused with its reason, and the needle-deflection
+//! figures of S4 come out of the code.
+
+mod common;
+
+use common::{assert_close, model, root};
+use nalgebra::{Point3, Vector3};
+use needle_twin::calibration::needle::{chord, deflected_tip, max_deflection};
+use needle_twin::calibration::study::{self, Method, StudyConfig};
+use needle_twin::calibration::{
+    CalibrationError, Noise, least_squares, observe, register, rotation_error, s5_poses, stepwise,
+    translation_error,
+};
+use needle_twin::frames::Transform;
+use needle_twin::scenario::Scenario;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+fn truth() -> Transform {
+    Scenario::from_file(root().join("assets/scenario.toml"))
+        .unwrap()
+        .mri_from_robot_true()
+}
+
+fn gland_centre() -> Point3<f64> {
+    Scenario::from_file(root().join("assets/scenario.toml"))
+        .unwrap()
+        .gland()
+        .centre
+}
+
+#[test]
+fn without_noise_both_methods_recover_the_ground_truth_exactly() {
+    let m = model();
+    let truth = truth();
+    let step = 0.010;
+    let obs = observe(
+        &m,
+        &truth,
+        &s5_poses(&m, step),
+        Noise::None,
+        [true; 4],
+        &mut StdRng::seed_from_u64(1),
+    );
+    let s = stepwise(&m, &obs, step).unwrap();
+    let ls = least_squares(&m, &obs).unwrap();
+    for (what, e, angle) in [
+        ("stepwise", s.mri_from_robot, s.needle_angle),
+        ("least squares", ls.mri_from_robot, ls.needle_angle),
+    ] {
+        assert_close(
+            &format!("{what} rotation error deg"),
+            rotation_error(&e, &truth).to_degrees(),
+            0.0,
+            1e-9,
+        );
+        assert_close(
+            &format!("{what} origin error mm"),
+            translation_error(&e, &truth) * 1e3,
+            0.0,
+            1e-9,
+        );
+        assert_close(
+            &format!("{what} needle angle deg"),
+            angle.unwrap().to_degrees(),
+            45.0,
+            1e-9,
+        );
+    }
+    assert!(ls.fre < 1e-12, "FRE {}", ls.fre);
+}
+
+fn study_config(trials: usize, noisy: [bool; 4]) -> StudyConfig {
+    StudyConfig {
+        trials,
+        seed: 20231118,
+        noise: Noise::Fixed { radius: 1e-3 },
+        noisy,
+        step: 0.010,
+        methods: vec![Method::Stepwise, Method::LeastSquares],
+        targets: vec![gland_centre()],
+    }
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for x in v {
+        s += x * x;
+        n += 1;
+    }
+    (s / n as f64).sqrt()
+}
+
+#[test]
+fn with_the_notes_1_mm_noise_least_squares_tre_matches_fwm_eq_46_within_10_percent() {
+    let m = model();
+    let s = study::run(&m, &truth(), &study_config(10_000, [true; 4]), &|| {}).unwrap();
+    let predicted = s.predicted.tre_rms[0];
+    let (_, ls) = s
+        .results
+        .iter()
+        .find(|(m, _)| *m == Method::LeastSquares)
+        .unwrap();
+    let measured = rms(ls.iter().map(|t| t.as_ref().unwrap().tre[0]));
+    assert!(
+        (measured / predicted - 1.0).abs() < 0.10,
+        "TRE at the gland centre: Monte Carlo RMS {:.4} mm, eq. 46 {:.4} mm",
+        measured * 1e3,
+        predicted * 1e3
+    );
+    // Eq. 10 for the FRE, the same way.
+    let fre = rms(s.fre.iter().copied());
+    assert!(
+        (fre / s.predicted.fre_rms - 1.0).abs() < 0.05,
+        "FRE: Monte Carlo RMS {:.4} mm, eq. 10 {:.4} mm",
+        fre * 1e3,
+        s.predicted.fre_rms * 1e3
+    );
+    // The stepwise procedure uses marker 4 alone for the origin and two
+    // differences for the axes: it is worse.
+    let (_, sw) = s
+        .results
+        .iter()
+        .find(|(m, _)| *m == Method::Stepwise)
+        .unwrap();
+    let stepwise_tre = rms(sw.iter().flatten().map(|t| t.tre[0]));
+    assert!(
+        stepwise_tre > 2.0 * measured,
+        "stepwise {stepwise_tre} vs LS {measured}"
+    );
+}
+
+#[test]
+fn the_study_does_not_depend_on_the_thread_count() {
+    let m = model();
+    let t = truth();
+    let c = study_config(500, [true, true, true, false]);
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| study::run(&m, &t, &c, &|| {}).unwrap())
+    };
+    let one = run(1);
+    assert!(
+        !one.predicted.applies,
+        "M4 is noiseless, so FWM does not apply"
+    );
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}
+
+#[test]
+fn the_notes_needle_deflection_figures_come_out_of_the_code() {
+    // S4: L = 113.137 mm, 1 mm tolerance: theta < 2 asin(1 / 226.274) = 0.5064 deg.
+    let theta = max_deflection(1e-3, 0.113_137).unwrap();
+    assert_close("max deflection deg", theta.to_degrees(), 0.5064, 5e-5);
+    assert_close(
+        "chord at that angle mm",
+        chord(0.113_137, theta) * 1e3,
+        1.0,
+        1e-12,
+    );
+    // The deflected tip lies on the sphere of radius L about the base, the
+    // chord away from the straight tip, in the requested direction.
+    let base = Point3::new(0.0, 0.0, 0.014);
+    let tip = Point3::new(0.05, 0.0, 0.064);
+    let bent = deflected_tip(&base, &tip, theta, 0.0, &Vector3::z());
+    assert_close(
+        "length kept mm",
+        (bent - base).norm() * 1e3,
+        (tip - base).norm() * 1e3,
+        1e-9,
+    );
+    assert_close(
+        "tip moved mm",
+        (bent - tip).norm() * 1e3,
+        chord((tip - base).norm(), theta) * 1e3,
+        1e-9,
+    );
+    assert!(
+        bent.z > tip.z,
+        "deflected towards +z (azimuth 0 from the reference)"
+    );
+    assert_eq!(max_deflection(1.0, 0.1), None);
+}
+
+#[test]
+fn degenerate_marker_sets_are_refused_with_the_reason() {
+    let p = |x: f64, y: f64, z: f64| Point3::new(x, y, z);
+    let line = [
+        p(0.0, 0.0, 0.0),
+        p(0.01, 0.0, 0.0),
+        p(0.02, 0.0, 0.0),
+        p(0.03, 0.0, 0.0),
+    ];
+    assert!(matches!(
+        register(&line, &line),
+        Err(CalibrationError::Collinear { .. })
+    ));
+    let same = [p(0.01, 0.0, 0.0); 4];
+    assert_eq!(
+        register(&same, &same),
+        Err(CalibrationError::TooFewPoints { got: 1 })
+    );
+    let good = [p(0.0, 0.0, 0.0), p(0.01, 0.0, 0.0), p(0.0, 0.01, 0.0)];
+    assert_eq!(
+        register(&good, &good[..2]),
+        Err(CalibrationError::CountMismatch { robot: 3, mri: 2 })
+    );
+    let mut nan = good;
+    nan[1].y = f64::NAN;
+    assert_eq!(
+        register(&good, &nan),
+        Err(CalibrationError::NonFinite {
+            what: "MRI",
+            index: 1
+        })
+    );
+    // Three points suffice, and a planar set is not mirrored.
+    let t = truth();
+    let seen: Vec<Point3<f64>> = good.iter().map(|q| t.apply(q)).collect();
+    let iso = register(&good, &seen).unwrap();
+    assert!(iso.rotation.angle_to(&t.iso.rotation) < 1e-12);
+}

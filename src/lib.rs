@@ -24,6 +24,7 @@ pub mod geometry;
 pub mod kinematics;
 pub mod model;
 pub mod reach;
+pub mod record;
 pub mod report;
 pub mod rom;
 pub mod scenario;

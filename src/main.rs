@@ -7,13 +7,18 @@ use needle_twin::calibration::file::{
     read_observations, write_observations as write_observations_csv,
 };
 use needle_twin::calibration::study::{Method, StudyConfig};
-use needle_twin::calibration::{self, Noise, least_squares, observe, s5_poses};
+use needle_twin::calibration::{self, Noise, least_squares, observe, s5_poses, stepwise};
 use needle_twin::collision::{Assessment, Scene};
 use needle_twin::geometry::{Sampling, point_m, sample_in_gland};
 use needle_twin::kinematics::{IkSolution, JointValues, Kinematics};
 use needle_twin::model::RobotModel;
 use needle_twin::reach::{Ranges, ReachConfig, analyse, place_spans};
+use needle_twin::record::sim::{
+    ReplayReport, SimProvenance, SimSettings, plan_entries, simulate_recorded,
+};
+use needle_twin::record::{self, Recorder};
 use needle_twin::report::calibration::{CalibrateReport, ObservationsReport};
+use needle_twin::report::inspect::InspectReport;
 use needle_twin::report::reach::ReachReport;
 use needle_twin::report::{CheckReport, FkReport, IkReport, RomReport};
 use needle_twin::report::{SimReport, SimTargetReport};
@@ -143,6 +148,9 @@ enum Command {
         /// Write one simulated observation set (the seed's first trial) as CSV, and stop.
         #[arg(long, value_name = "FILE")]
         write_observations: Option<PathBuf>,
+        /// Record the calibration to this Rerun file (.rrd).
+        #[arg(long, value_name = "FILE.rrd")]
+        record: Option<PathBuf>,
     },
     /// Execute IK solutions in the physics and measure where the simulated tip lands.
     Simulate {
@@ -167,6 +175,22 @@ enum Command {
         /// Physics time step, ms.
         #[arg(long, value_name = "MS")]
         dt_ms: Option<f64>,
+        /// Record the run to this Rerun file (.rrd).
+        #[arg(long, value_name = "FILE.rrd")]
+        record: Option<PathBuf>,
+        /// Steps logged per simulated second in the recording (at least the physics rate: every step).
+        #[arg(long, value_name = "HZ", default_value_t = 100.0)]
+        record_hz: f64,
+    },
+    /// Summarise a recording: entities, timelines, final tip error per target.
+    Inspect {
+        /// The recording.
+        file: PathBuf,
+    },
+    /// Re-run what a recording recorded and say whether the physics reproduces it exactly.
+    Replay {
+        /// The recording.
+        file: PathBuf,
     },
     /// Validate a URDF as a needle guide.
     Check {
@@ -410,14 +434,60 @@ fn run(cli: Cli) -> Outcome {
             gland_targets,
             observations,
             write_observations,
+            record,
         } => {
             let scenario = ctx.scenario()?;
             let model = ctx.model_for(&scenario)?;
+            let scenario_text = std::fs::read_to_string(&scenario.path).unwrap_or_default();
+            let open_recording =
+                |what: &str, config: serde_json::Value| -> Result<Option<Recorder>, Failure> {
+                    let Some(path) = &record else {
+                        return Ok(None);
+                    };
+                    let provenance = serde_json::json!({
+                        "program": record::sim::program(),
+                        "command_line": std::env::args().collect::<Vec<_>>(),
+                        "kind": what,
+                        "config": config,
+                        "scenario_file": scenario.path.display().to_string(),
+                        "scenario_text": scenario_text,
+                        "urdf_file": model.source,
+                        "urdf_text": model.urdf_text,
+                    });
+                    let config_text = config.to_string();
+                    let id = record::recording_id(
+                        what,
+                        &[
+                            scenario_text.as_bytes(),
+                            model.urdf_text.as_bytes(),
+                            config_text.as_bytes(),
+                        ],
+                    );
+                    let mut rec = Recorder::create(path, &id)?;
+                    rec.document(
+                        record::sim::PROVENANCE,
+                        &serde_json::to_string_pretty(&provenance).unwrap_or_default(),
+                        "text/plain",
+                    );
+                    record::calibration::truth(
+                        &mut rec,
+                        &scenario.mri_from_robot_true(),
+                        &scenario.gland(),
+                    );
+                    Ok(Some(rec))
+                };
             if let Some(path) = observations {
                 let obs = read_observations(&path)?;
                 let reg =
                     least_squares(&model, &obs).with_context(|| format!("{}", path.display()))?;
-                let report = ObservationsReport::new(&path.display().to_string(), &reg);
+                let mut report = ObservationsReport::new(&path.display().to_string(), &reg);
+                if let Some(mut rec) = open_recording(
+                    "calibrate-observations",
+                    serde_json::json!({ "observations": path.display().to_string() }),
+                )? {
+                    record::calibration::observations(&mut rec, &obs, None, Some(&reg));
+                    report.recording = Some(rec.finish()?.display().to_string());
+                }
                 return emit(cli.json, &report, ObservationsReport::render);
             }
             finite_args(&[("--noise-mm", noise_mm), ("--step-mm", step_mm)])?;
@@ -497,7 +567,30 @@ fn run(cli: Cli) -> Outcome {
             let study = calibration::study::run(&model, &truth, &config, &|| bar.inc(1))
                 .map_err(|e| Failure::Internal(e.into()))?;
             bar.finish_and_clear();
-            let report = CalibrateReport::new(
+            let recording = match open_recording(
+                "calibrate",
+                serde_json::json!({
+                    "trials": trials,
+                    "seed": seed,
+                    "noise_model": format!("{noise_model:?}"),
+                    "noise_mm": noise_mm,
+                    "noisy_markers": noisy_markers,
+                    "step_mm": step_mm,
+                    "gland_targets": gland_targets,
+                    "method": format!("{method:?}"),
+                }),
+            )? {
+                None => None,
+                Some(mut rec) => {
+                    let obs = calibration::study::trial_observations(&model, &truth, &config, 0);
+                    let sw = stepwise(&model, &obs, step).ok();
+                    let ls = least_squares(&model, &obs).ok();
+                    record::calibration::observations(&mut rec, &obs, sw.as_ref(), ls.as_ref());
+                    record::calibration::study(&mut rec, &study, &config.targets);
+                    Some(rec.finish()?.display().to_string())
+                }
+            };
+            let mut report = CalibrateReport::new(
                 &study,
                 seed,
                 match noise_model {
@@ -510,6 +603,7 @@ fn run(cli: Cli) -> Outcome {
                     .collect(),
                 step_mm,
             );
+            report.recording = recording;
             emit(cli.json, &report, CalibrateReport::render)
         }
         Command::Simulate {
@@ -520,7 +614,15 @@ fn run(cli: Cli) -> Outcome {
             joints,
             stiffness,
             dt_ms,
+            record,
+            record_hz,
         } => {
+            finite_args(&[("--record-hz", record_hz)])?;
+            if record_hz <= 0.0 {
+                return Err(Failure::Input(anyhow::anyhow!(
+                    "argument --record-hz: must be positive, got {record_hz}"
+                )));
+            }
             let scenario = ctx.scenario()?;
             let model = ctx.model_for(&scenario)?;
             let mut tip_targets: Vec<Point3<f64>> = targets.iter().map(|t| point_m(*t)).collect();
@@ -579,13 +681,69 @@ fn run(cli: Cli) -> Outcome {
                     execute,
                 });
             }
-            let (runs, simulated_s) = simulate(
-                &model,
-                config,
-                ControlConfig::default(),
-                &plan,
-                &mut |_, _, _| {},
-            )?;
+            let mut recorder = None;
+            let (runs, simulated_s) = match &record {
+                None => simulate(
+                    &model,
+                    config,
+                    ControlConfig::default(),
+                    &plan,
+                    &mut |_, _, _| {},
+                )?,
+                Some(path) => {
+                    let scenario_text = std::fs::read_to_string(&scenario.path).unwrap_or_default();
+                    let provenance = SimProvenance {
+                        program: record::sim::program(),
+                        command_line: std::env::args().collect(),
+                        seed: seed.unwrap_or(scenario.seed),
+                        scenario_file: scenario.path.display().to_string(),
+                        scenario_text,
+                        urdf_file: model.source.clone(),
+                        urdf_text: model.urdf_text.clone(),
+                        sim: SimSettings::from(&config),
+                        plan: plan_entries(&plan),
+                    };
+                    let id_inputs = serde_json::to_string(&(
+                        &provenance.sim,
+                        &provenance.plan,
+                        provenance.seed,
+                        record_hz,
+                    ))
+                    .map_err(|e| Failure::Internal(e.into()))?;
+                    let id = record::recording_id(
+                        "simulate",
+                        &[
+                            provenance.scenario_text.as_bytes(),
+                            provenance.urdf_text.as_bytes(),
+                            id_inputs.as_bytes(),
+                        ],
+                    );
+                    let mut rec = Recorder::create(path, &id)?;
+                    let notes = assessed
+                        .iter()
+                        .zip(&plan)
+                        .map(|(a, p)| {
+                            if p.execute {
+                                Vec::new()
+                            } else {
+                                a.reasons().map(|r| r.to_string()).collect()
+                            }
+                        })
+                        .collect();
+                    let out = simulate_recorded(
+                        &mut rec,
+                        &model,
+                        &scenario.mri_from_robot_true(),
+                        config,
+                        &plan,
+                        notes,
+                        record_hz,
+                        &provenance,
+                    )?;
+                    recorder = Some(rec);
+                    out
+                }
+            };
             let results = plan
                 .iter()
                 .zip(&runs)
@@ -596,8 +754,32 @@ fn run(cli: Cli) -> Outcome {
                     None => SimTargetReport::rejected(i + 1, p.target.as_ref(), a),
                 })
                 .collect();
-            let report = SimReport::new(&config, results, simulated_s);
+            let mut report = SimReport::new(&config, results, simulated_s);
+            if let Some(rec) = recorder {
+                report.recording = Some(rec.finish()?.display().to_string());
+            }
             emit(cli.json, &report, SimReport::render)
+        }
+        Command::Inspect { file } => {
+            let recording = record::read::read(&file)?;
+            let bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+            emit(
+                cli.json,
+                &InspectReport::new(&recording, bytes),
+                InspectReport::render,
+            )
+        }
+        Command::Replay { file } => {
+            let report = record::sim::replay(&file)?;
+            emit(cli.json, &report, ReplayReport::render)?;
+            if report.reproduced {
+                Ok(())
+            } else {
+                Err(Failure::Internal(anyhow::anyhow!(
+                    "{}: the physics did not reproduce the recorded tips",
+                    file.display()
+                )))
+            }
         }
         Command::Check { file } => {
             let model = RobotModel::from_file(&file)?;

@@ -88,6 +88,24 @@ fn trial_rng(seed: u64, trial: usize) -> StdRng {
     StdRng::seed_from_u64(seed ^ (trial as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03))
 }
 
+/// The observations of trial `trial`, as [`run`] draws them.
+pub fn trial_observations(
+    model: &RobotModel,
+    truth: &Transform,
+    config: &StudyConfig,
+    trial: usize,
+) -> Vec<super::Observation> {
+    let mut rng = trial_rng(config.seed, trial);
+    observe(
+        model,
+        truth,
+        &s5_poses(model, config.step),
+        config.noise,
+        config.noisy,
+        &mut rng,
+    )
+}
+
 /// Runs the study. `tick` is called once per finished trial (for a progress bar).
 pub fn run(
     model: &RobotModel,
@@ -121,8 +139,7 @@ pub fn run(
     let per_trial: Vec<(Vec<Option<MethodTrial>>, Option<f64>)> = (0..config.trials)
         .into_par_iter()
         .map(|trial| {
-            let mut rng = trial_rng(config.seed, trial);
-            let obs = observe(model, truth, &poses, config.noise, config.noisy, &mut rng);
+            let obs = trial_observations(model, truth, config, trial);
             let mut fre = None;
             let row = config
                 .methods

@@ -78,6 +78,8 @@ pub struct CalibrateReport {
     pub predicted: PredictionUser,
     /// One sentence comparing the methods.
     pub verdict: String,
+    /// The recording written, when one was asked for.
+    pub recording: Option<String>,
 }
 
 fn rms(v: &[f64]) -> f64 {
@@ -160,6 +162,7 @@ impl CalibrateReport {
             fre_mm: Stats::of(&fre_mm),
             predicted,
             verdict,
+            recording: None,
         }
     }
 
@@ -252,6 +255,9 @@ impl CalibrateReport {
         if !self.verdict.is_empty() {
             let _ = writeln!(s, "{}", self.verdict);
         }
+        if let Some(r) = &self.recording {
+            let _ = writeln!(s, "recording: {r}");
+        }
         s
     }
 }
@@ -286,6 +292,8 @@ pub struct ObservationsReport {
     pub needle_angle_deg: Option<f64>,
     /// Per row.
     pub residuals: Vec<ResidualUser>,
+    /// The recording written, when one was asked for.
+    pub recording: Option<String>,
 }
 
 impl ObservationsReport {
@@ -322,6 +330,7 @@ impl ObservationsReport {
                     vector_mm: [mm(r.vector.x), mm(r.vector.y), mm(r.vector.z)],
                 })
                 .collect(),
+            recording: None,
         }
     }
 
@@ -348,6 +357,9 @@ impl ObservationsReport {
         let _ = writeln!(s, "residuals:  pose  marker  mm");
         for r in &self.residuals {
             let _ = writeln!(s, "  {:>14} {:>7} {:>8.4}", r.pose, r.marker, r.residual_mm);
+        }
+        if let Some(r) = &self.recording {
+            let _ = writeln!(s, "recording: {r}");
         }
         s
     }

@@ -3,6 +3,7 @@
 
 pub mod calibration;
 pub mod collision;
+pub mod inspect;
 pub mod reach;
 
 use crate::collision::{Assessment, Constraint, Reason};
@@ -675,6 +676,8 @@ pub struct SimReport {
     pub results: Vec<SimTargetReport>,
     /// Summary.
     pub summary: SimSummary,
+    /// The recording written, when one was asked for.
+    pub recording: Option<String>,
 }
 
 impl SimReport {
@@ -716,6 +719,7 @@ impl SimReport {
                 ),
             },
             results,
+            recording: None,
         }
     }
 
@@ -786,6 +790,9 @@ impl SimReport {
                 "settling: mean {:.0} ms, p95 {:.0} ms, max {:.0} ms",
                 t.mean, t.p95, t.max
             );
+        }
+        if let Some(r) = &self.recording {
+            let _ = writeln!(s, "recording: {r} (open with: rerun {r})");
         }
         s
     }

@@ -9,7 +9,7 @@ pub use control::SimEvent;
 pub use control::{ControlConfig, Controller, Outcome, Phase, TargetRun, Trapezoid};
 pub use world::{EventKind, SimConfig, SimError, SimWorld};
 
-use crate::kinematics::IkSolution;
+use crate::kinematics::{IkSolution, JointValues};
 use crate::model::RobotModel;
 use nalgebra::Point3;
 
@@ -25,6 +25,25 @@ pub struct Planned {
     pub execute: bool,
 }
 
+/// Watches a simulation run: each target's start and end, and every step.
+pub trait SimObserver {
+    /// Target `index` (0-based in the plan) is about to run (or be skipped, when rejected).
+    fn target_started(&mut self, _index: usize, _planned: &Planned, _world: &SimWorld) {}
+    /// After every physics step, with the phase and the setpoint of that step.
+    fn step(&mut self, _world: &SimWorld, _phase: Phase, _setpoint: &JointValues) {}
+    /// Target `index` ended (`run` is none when it was rejected).
+    fn target_finished(&mut self, _index: usize, _planned: &Planned, _run: Option<&TargetRun>) {}
+}
+
+/// A step callback alone is an observer.
+struct StepOnly<'o, 'a>(&'o mut control::Observer<'a>);
+
+impl SimObserver for StepOnly<'_, '_> {
+    fn step(&mut self, world: &SimWorld, phase: Phase, setpoint: &JointValues) {
+        (self.0)(world, phase, setpoint);
+    }
+}
+
 /// Executes the planned setpoints one after another in one world, as the
 /// robot would: each starts where the previous one left the guide. Rejected
 /// entries give `None` and cost no motion. Also returns the simulated time, s.
@@ -35,14 +54,29 @@ pub fn simulate(
     plan: &[Planned],
     observe: &mut control::Observer,
 ) -> Result<(Vec<Option<TargetRun>>, f64), SimError> {
+    simulate_observed(model, sim, control, plan, &mut StepOnly(observe))
+}
+
+/// [`simulate`] with an observer that also hears each target's start and end.
+pub fn simulate_observed(
+    model: &RobotModel,
+    sim: SimConfig,
+    control: ControlConfig,
+    plan: &[Planned],
+    observer: &mut dyn SimObserver,
+) -> Result<(Vec<Option<TargetRun>>, f64), SimError> {
     let mut world = SimWorld::new(model, sim)?;
     let controller = Controller::new(model, control);
-    let runs = plan
-        .iter()
-        .map(|p| {
-            p.execute
-                .then(|| controller.execute(&mut world, &p.solution.joints, observe))
-        })
-        .collect();
+    let mut runs = Vec::with_capacity(plan.len());
+    for (i, p) in plan.iter().enumerate() {
+        observer.target_started(i, p, &world);
+        let run = p.execute.then(|| {
+            controller.execute(&mut world, &p.solution.joints, &mut |w, phase, q| {
+                observer.step(w, phase, q)
+            })
+        });
+        observer.target_finished(i, p, run.as_ref());
+        runs.push(run);
+    }
     Ok((runs, world.time()))
 }

@@ -1,0 +1,576 @@
+//! Recording a simulation: the robot's links moving on the `sim_time`
+//! timeline (and the `target` sequence), the tip trail, joint values and
+//! tracking error as scalar plots, contact and outcome events as a text log;
+//! and, as static data, everything needed to run it again ([`SimProvenance`])
+//! and what it measured ([`SimResults`]), which [`replay`] compares.
+
+use super::scene::{self, LinkTree};
+use super::{Recorder, mm3, transform_mm};
+use crate::geometry::Gland;
+use crate::kinematics::{IkSolution, JointValues, Kinematics};
+use crate::model::RobotModel;
+use crate::sim::{
+    ControlConfig, EventKind, Phase, Planned, SimConfig, SimObserver, SimWorld, TargetRun,
+    simulate_observed,
+};
+use nalgebra::{Isometry3, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Entity of the static inputs of the run.
+pub const PROVENANCE: &str = "run/provenance";
+/// Entity of the measured tips.
+pub const RESULTS: &str = "run/results";
+/// Entity of the event log.
+pub const EVENTS: &str = "events";
+/// Entity of the moving tip.
+pub const TIP: &str = "world/robot/tip";
+
+/// One planned entry as the recording keeps it (SI).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanEntry {
+    /// The tip target, robot frame, m (none for raw joint setpoints).
+    pub target_m: Option<[f64; 3]>,
+    /// Setpoint: translation m, rotation rad, insertion m.
+    pub joints: [f64; 3],
+    /// Whether it ran.
+    pub execute: bool,
+}
+
+/// The physics settings as the recording keeps them (SI).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimSettings {
+    /// Time step, s.
+    pub dt_s: f64,
+    /// Gravity, robot frame, m/s^2.
+    pub gravity_robot: [f64; 3],
+    /// Motor stiffness, 1/s^2.
+    pub stiffness: f64,
+    /// Motor damping, 1/s.
+    pub damping: f64,
+    /// Rapier length unit, m.
+    pub length_unit_m: f64,
+    /// Solver iterations.
+    pub solver_iterations: usize,
+    /// Gland centre (robot frame, m) and radius (m).
+    pub gland: Option<([f64; 3], f64)>,
+}
+
+impl From<&SimConfig> for SimSettings {
+    fn from(c: &SimConfig) -> Self {
+        let g = c.gravity_robot;
+        Self {
+            dt_s: c.dt,
+            gravity_robot: [g.x, g.y, g.z],
+            stiffness: c.stiffness,
+            damping: c.damping,
+            length_unit_m: c.length_unit,
+            solver_iterations: c.solver_iterations,
+            gland: c
+                .gland
+                .map(|g| ([g.centre.x, g.centre.y, g.centre.z], g.radius)),
+        }
+    }
+}
+
+impl SimSettings {
+    /// Back to a physics configuration.
+    pub fn to_config(&self) -> SimConfig {
+        let mut c = SimConfig::with_gravity(Vector3::from(self.gravity_robot));
+        c.dt = self.dt_s;
+        c.stiffness = self.stiffness;
+        c.damping = self.damping;
+        c.length_unit = self.length_unit_m;
+        c.solver_iterations = self.solver_iterations;
+        c.gland = self.gland.map(|(centre, radius)| Gland {
+            centre: Point3::from(centre),
+            radius,
+        });
+        c
+    }
+}
+
+/// Everything a simulation run needs to be run again.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimProvenance {
+    /// `needle-twin <version>`.
+    pub program: String,
+    /// The command line as given.
+    pub command_line: Vec<String>,
+    /// The seed of the run.
+    pub seed: u64,
+    /// The scenario file and its text.
+    pub scenario_file: String,
+    /// The scenario text as read.
+    pub scenario_text: String,
+    /// The URDF file and its text.
+    pub urdf_file: String,
+    /// The URDF text as read.
+    pub urdf_text: String,
+    /// The physics settings.
+    pub sim: SimSettings,
+    /// The plan, in order.
+    pub plan: Vec<PlanEntry>,
+}
+
+/// What the run measured: per plan entry the simulated tip at the
+/// measurement (robot frame, m), none when it was rejected or diverged.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimResults {
+    /// Per plan entry.
+    pub tips_m: Vec<Option<[f64; 3]>>,
+}
+
+/// The plan entries of `plan`.
+pub fn plan_entries(plan: &[Planned]) -> Vec<PlanEntry> {
+    plan.iter()
+        .map(|p| PlanEntry {
+            target_m: p.target.map(|t| [t.x, t.y, t.z]),
+            joints: [
+                p.solution.joints.translation,
+                p.solution.joints.rotation,
+                p.solution.joints.insertion,
+            ],
+            execute: p.execute,
+        })
+        .collect()
+}
+
+/// Logs a simulation as it runs; see the module docs.
+pub struct SimRecorder<'r> {
+    rec: &'r mut Recorder,
+    tree: LinkTree,
+    kin: Kinematics,
+    every: u64,
+    notes: Vec<Vec<String>>,
+    trail: Vec<[f32; 3]>,
+    tips: Vec<Option<[f64; 3]>>,
+}
+
+/// Scalar plot entities.
+const PLOT_COMMANDED: &str = "plots/joints/commanded";
+const PLOT_ACHIEVED: &str = "plots/joints/achieved";
+/// Distance of the simulated tip from the FK of the step's setpoint, mm.
+pub const PLOT_TIP_ERROR: &str = "plots/tip_error_mm";
+
+impl<'r> SimRecorder<'r> {
+    /// Starts recording onto `rec`: logs the static scene (MRI frame, robot
+    /// in it, link geometry, gland, targets). Steps are logged at `hz`
+    /// (every step when `hz` is at least the physics rate). `notes` holds,
+    /// per plan entry, the reasons it was refused (empty when it runs).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        rec: &'r mut Recorder,
+        model: &RobotModel,
+        mri_from_robot: &crate::frames::Transform,
+        config: &SimConfig,
+        plan: &[Planned],
+        notes: Vec<Vec<String>>,
+        hz: f64,
+    ) -> Self {
+        let tree = LinkTree::new(&model.urdf);
+        rec.robot_in_world(mri_from_robot);
+        scene::robot_geometry(rec, model, &tree);
+        if let Some(g) = &config.gland {
+            scene::gland(rec, g);
+        }
+        let targets: Vec<(usize, Point3<f64>)> = plan
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| p.target.map(|t| (i, t)))
+            .collect();
+        scene::targets(rec, &targets);
+        let every = if hz > 0.0 && hz * config.dt < 1.0 {
+            (1.0 / (hz * config.dt)).round().max(1.0) as u64
+        } else {
+            1
+        };
+        Self {
+            rec,
+            tree,
+            kin: Kinematics::new(model),
+            every,
+            notes,
+            trail: Vec::new(),
+            tips: vec![None; plan.len()],
+        }
+    }
+
+    /// Steps between logged steps.
+    pub fn every(&self) -> u64 {
+        self.every
+    }
+
+    /// Logs every link's transform relative to its parent link, and the tip.
+    fn log_pose(&mut self, world: &SimWorld) {
+        let poses: HashMap<&str, Isometry3<f64>> = world.link_poses().collect();
+        for (link, pose) in &poses {
+            let Some(path) = self.tree.path(link) else {
+                continue;
+            };
+            let relative = match self.tree.parent(link).and_then(|p| poses.get(p)) {
+                Some(parent) => parent.inverse() * pose,
+                None => *pose,
+            };
+            let path = path.to_string();
+            self.rec.log(&path, &transform_mm(&relative));
+        }
+        let tip = mm3(&world.tip());
+        self.rec.log(
+            TIP,
+            &rerun::Points3D::new([tip])
+                .with_radii([0.6])
+                .with_colors([[255, 200, 0, 255]]),
+        );
+    }
+
+    fn log_joints(&mut self, world: &SimWorld, setpoint: &JointValues) {
+        let achieved = world.joint_positions();
+        for (base, q) in [(PLOT_COMMANDED, setpoint), (PLOT_ACHIEVED, &achieved)] {
+            for (name, v) in [
+                ("translation_mm", q.translation * 1e3),
+                ("rotation_deg", q.rotation.to_degrees()),
+                ("insertion_mm", q.insertion * 1e3),
+            ] {
+                self.rec
+                    .log(&format!("{base}/{name}"), &rerun::Scalars::single(v));
+            }
+        }
+        let error = (world.tip() - self.kin.fk(setpoint)).norm() * 1e3;
+        self.rec.log(PLOT_TIP_ERROR, &rerun::Scalars::single(error));
+    }
+
+    fn event(&mut self, text: String, level: &str) {
+        self.rec.log(
+            EVENTS,
+            &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::from(level)),
+        );
+    }
+
+    /// Logs the measured tips as a static document and hands the recorder back.
+    pub fn finish(self) -> &'r mut Recorder {
+        let results = SimResults { tips_m: self.tips };
+        let text = serde_json::to_string_pretty(&results).unwrap_or_default();
+        self.rec.document(RESULTS, &text, "text/plain");
+        self.rec
+    }
+}
+
+fn event_text(kind: EventKind) -> &'static str {
+    match kind {
+        EventKind::NeedleEntersGland => "needle enters the gland",
+        EventKind::NeedleLeavesGland => "needle leaves the gland",
+        EventKind::EndEffectorTouchesGland => "END EFFECTOR TOUCHES THE GLAND",
+        EventKind::EndEffectorLeavesGland => "end effector leaves the gland",
+        EventKind::RobotTouchesGland => "ROBOT TOUCHES THE GLAND",
+        EventKind::RobotLeavesGland => "robot leaves the gland",
+    }
+}
+
+impl SimObserver for SimRecorder<'_> {
+    fn target_started(&mut self, index: usize, planned: &Planned, world: &SimWorld) {
+        self.rec.set_sequence("target", index as i64 + 1);
+        self.rec.set_sim_time(world.time());
+        self.trail.clear();
+        let q = &planned.solution.joints;
+        let what = match planned.target {
+            Some(t) => format!(
+                "target t{}: ({:.3}, {:.3}, {:.3}) mm",
+                index + 1,
+                t.x * 1e3,
+                t.y * 1e3,
+                t.z * 1e3
+            ),
+            None => format!("setpoint t{}", index + 1),
+        };
+        let setpoint = format!(
+            "translation {:.3} mm, rotation {:.3} deg, insertion {:.3} mm",
+            q.translation * 1e3,
+            q.rotation.to_degrees(),
+            q.insertion * 1e3
+        );
+        if planned.execute {
+            self.event(format!("{what}: start, {setpoint}"), "INFO");
+        } else {
+            let why = self
+                .notes
+                .get(index)
+                .map(|n| n.join("; "))
+                .unwrap_or_default();
+            self.event(format!("{what}: rejected before any motion: {why}"), "WARN");
+        }
+        if index == 0 {
+            self.log_pose(world);
+        }
+    }
+
+    fn step(&mut self, world: &SimWorld, phase: Phase, setpoint: &JointValues) {
+        self.rec.set_sim_time(world.time());
+        for kind in world.step_events() {
+            let level = match kind {
+                EventKind::EndEffectorTouchesGland | EventKind::RobotTouchesGland => "WARN",
+                _ => "INFO",
+            };
+            let tip = world.tip();
+            self.event(
+                format!(
+                    "{} ({phase:?}), tip ({:.3}, {:.3}, {:.3}) mm",
+                    event_text(*kind),
+                    tip.x * 1e3,
+                    tip.y * 1e3,
+                    tip.z * 1e3
+                ),
+                level,
+            );
+        }
+        if world.steps().is_multiple_of(self.every) {
+            self.log_pose(world);
+            self.log_joints(world, setpoint);
+            if phase != Phase::Withdraw {
+                self.trail.push(mm3(&world.tip()));
+            }
+        }
+    }
+
+    fn target_finished(&mut self, index: usize, _planned: &Planned, run: Option<&TargetRun>) {
+        let Some(run) = run else {
+            return;
+        };
+        let end = self.rec_time_after(run);
+        // The trail and the landing belong to the measurement, before the withdrawal.
+        self.rec.set_sim_time(run.time_span.1);
+        let path = scene::target_path(index);
+        let measured = run.outcome.measured();
+        if measured {
+            let tip = mm3(&run.tip);
+            self.trail.push(tip);
+            self.tips[index] = Some([run.tip.x, run.tip.y, run.tip.z]);
+            self.rec.log(
+                &format!("{path}/landed"),
+                &rerun::Points3D::new([tip])
+                    .with_radii([0.8])
+                    .with_colors([[40, 200, 90, 255]])
+                    .with_labels([format!("t{} landed", index + 1)]),
+            );
+        }
+        let trail = std::mem::take(&mut self.trail);
+        self.rec.log(
+            &format!("{path}/trail"),
+            &rerun::LineStrips3D::new([trail]).with_radii([0.15]),
+        );
+        let deviation = run.tip_deviation() * 1e3;
+        let text = format!(
+            "t{}: {} at {:.3} s, tip {:.5} mm from the FK of its setpoint",
+            index + 1,
+            serde_json::to_value(&run.outcome)
+                .ok()
+                .and_then(|v| v["kind"].as_str().map(str::to_string))
+                .unwrap_or_default(),
+            run.time_span.1,
+            deviation
+        );
+        self.event(text, if measured { "INFO" } else { "ERROR" });
+        self.rec.set_sim_time(end);
+    }
+}
+
+impl SimRecorder<'_> {
+    fn rec_time_after(&self, run: &TargetRun) -> f64 {
+        run.events
+            .last()
+            .map_or(run.time_span.1, |e| e.time.max(run.time_span.1))
+    }
+}
+
+/// Runs `plan` in the physics while recording it onto `rec` (see
+/// [`SimRecorder::new`]), then logs the provenance and the results.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_recorded(
+    rec: &mut Recorder,
+    model: &RobotModel,
+    mri_from_robot: &crate::frames::Transform,
+    config: SimConfig,
+    plan: &[Planned],
+    notes: Vec<Vec<String>>,
+    hz: f64,
+    provenance: &SimProvenance,
+) -> Result<(Vec<Option<TargetRun>>, f64), crate::sim::SimError> {
+    let text = serde_json::to_string_pretty(provenance).unwrap_or_default();
+    rec.document(PROVENANCE, &text, "text/plain");
+    let mut observer = SimRecorder::new(rec, model, mri_from_robot, &config, plan, notes, hz);
+    let out = simulate_observed(model, config, ControlConfig::default(), plan, &mut observer)?;
+    observer.finish();
+    Ok(out)
+}
+
+/// How a replay compared with its recording.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReplayReport {
+    /// The recording.
+    pub file: String,
+    /// The program that recorded it.
+    pub recorded_by: String,
+    /// The program replaying it.
+    pub replayed_by: String,
+    /// Plan entries.
+    pub targets: usize,
+    /// Entries whose measured tips are bit for bit the same.
+    pub identical: usize,
+    /// Largest tip difference, mm (0 when identical).
+    pub max_difference_mm: f64,
+    /// Entries measured in one run but not the other.
+    pub mismatched: usize,
+    /// Whether the physics reproduced the recording exactly.
+    pub reproduced: bool,
+}
+
+impl ReplayReport {
+    /// One paragraph.
+    pub fn render(&self) -> String {
+        format!(
+            "{}: recorded by {}, replayed by {}\n{} of {} targets reproduced bit for bit; largest tip difference {:.9} mm; {} measured in one run only\n{}\n",
+            self.file,
+            self.recorded_by,
+            self.replayed_by,
+            self.identical,
+            self.targets,
+            self.max_difference_mm,
+            self.mismatched,
+            if self.reproduced {
+                "reproduced: yes"
+            } else {
+                "reproduced: NO"
+            }
+        )
+    }
+}
+
+/// Why a replay cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The file is not a readable recording.
+    #[error(transparent)]
+    Read(#[from] super::read::ReadError),
+    /// It holds no (valid) provenance.
+    #[error("{file}: {message}")]
+    Provenance {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The recorded URDF no longer loads.
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
+    /// The physics refused the recorded settings.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+}
+
+/// Re-runs the simulation a recording describes and compares its tips with the recorded ones.
+pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
+    let recording = super::read::read(path)?;
+    let file = recording.file.clone();
+    let bad = |message: String| ReplayError::Provenance {
+        file: file.clone(),
+        message,
+    };
+    let text = recording.document(PROVENANCE).ok_or_else(|| {
+        bad(format!(
+            "no {PROVENANCE}: not a recording needle-twin wrote"
+        ))
+    })?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(format!("{PROVENANCE}: {e}")))?;
+    if let Some(kind) = value.get("kind").and_then(|k| k.as_str()) {
+        return Err(bad(format!(
+            "a recording of `{kind}`: replay re-runs simulations (`simulate --record` and the main job)"
+        )));
+    }
+    let provenance: SimProvenance =
+        serde_json::from_value(value).map_err(|e| bad(format!("{PROVENANCE}: {e}")))?;
+    let recorded: SimResults = recording
+        .document(RESULTS)
+        .ok_or_else(|| bad(format!("no {RESULTS}: the run did not finish")))
+        .and_then(|t| serde_json::from_str(&t).map_err(|e| bad(format!("{RESULTS}: {e}"))))?;
+    let model = RobotModel::from_urdf_str(&provenance.urdf_text, &provenance.urdf_file)?;
+    let kin = Kinematics::new(&model);
+    let plan: Vec<Planned> = provenance
+        .plan
+        .iter()
+        .map(|e| {
+            let joints = JointValues {
+                translation: e.joints[0],
+                rotation: e.joints[1],
+                insertion: e.joints[2],
+            };
+            Planned {
+                target: e.target_m.map(Point3::from),
+                solution: IkSolution {
+                    joints,
+                    limits: kin.check_limits(&joints),
+                },
+                execute: e.execute,
+            }
+        })
+        .collect();
+    let (runs, _) = crate::sim::simulate(
+        &model,
+        provenance.sim.to_config(),
+        ControlConfig::default(),
+        &plan,
+        &mut |_, _, _| {},
+    )?;
+    let mut identical = 0;
+    let mut mismatched = 0;
+    let mut max_diff: f64 = 0.0;
+    for (i, run) in runs.iter().enumerate() {
+        let now = run
+            .as_ref()
+            .filter(|r| r.outcome.measured())
+            .map(|r| [r.tip.x, r.tip.y, r.tip.z]);
+        match (recorded.tips_m.get(i).copied().flatten(), now) {
+            (Some(a), Some(b)) => {
+                if a == b {
+                    identical += 1;
+                } else {
+                    let d = (Vector3::from(a) - Vector3::from(b)).norm() * 1e3;
+                    max_diff = max_diff.max(d);
+                }
+            }
+            (None, None) => identical += 1,
+            _ => mismatched += 1,
+        }
+    }
+    let targets = plan.len();
+    Ok(ReplayReport {
+        file,
+        recorded_by: provenance.program.clone(),
+        replayed_by: program(),
+        targets,
+        identical,
+        max_difference_mm: max_diff,
+        mismatched,
+        reproduced: identical == targets && recorded.tips_m.len() == targets,
+    })
+}
+
+/// `needle-twin <version>`.
+pub fn program() -> String {
+    format!("needle-twin {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// The recorded target and landed tip of entry `index` (0-based), robot frame, mm.
+pub fn target_and_landing(
+    recording: &super::read::Recording,
+    index: usize,
+) -> (Option<[f32; 3]>, Option<[f32; 3]>) {
+    let path = scene::target_path(index);
+    let first =
+        |rows: Vec<(Option<f64>, Vec<[f32; 3]>)>| rows.last().and_then(|(_, p)| p.first().copied());
+    (
+        first(recording.points(&path)),
+        first(recording.points(&format!("{path}/landed"))),
+    )
+}

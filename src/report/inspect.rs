@@ -144,11 +144,13 @@ impl InspectReport {
         }
         let _ = writeln!(
             s,
-            "entities ({}):  static rows  temporal rows",
-            self.entities.len()
+            "{:<72} {:>6} {:>8}",
+            format!("entities ({}), rows:", self.entities.len()),
+            "static",
+            "temporal"
         );
         for (e, r) in &self.entities {
-            let _ = writeln!(s, "  {e:<58} {:>6} {:>8}", r.static_rows, r.temporal_rows);
+            let _ = writeln!(s, "  {e:<70} {:>6} {:>8}", r.static_rows, r.temporal_rows);
         }
         if !self.targets.is_empty() {
             let _ = writeln!(

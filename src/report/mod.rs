@@ -774,7 +774,7 @@ impl SimReport {
         );
         let _ = writeln!(
             s,
-            "physics events: the needle entered the gland {} times; the robot touched the gland {} times",
+            "physics events: needle entries into the gland {}, robot contacts with the gland {}",
             m.needle_entries, m.robot_gland_contacts
         );
         if let Some(d) = m.tip_deviation_mm {

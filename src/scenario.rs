@@ -32,15 +32,29 @@ pub enum ScenarioError {
         message: String,
     },
     /// A field whose value is out of range.
-    #[error("{file}: field '{field}': {problem}")]
+    #[error("{file}: {}field '{field}': {problem}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
     Invalid {
         /// The file.
         file: String,
         /// The dotted field name.
         field: String,
+        /// The line it is on, when it is in the file (not a default).
+        line: Option<usize>,
         /// What is wrong with it.
         problem: String,
     },
+}
+
+/// The 1-based line of the dotted `field` in TOML `text`, if it is there.
+pub fn field_line(text: &str, field: &str) -> Option<usize> {
+    let root = toml::de::DeTable::parse(text).ok()?;
+    let mut keys = field.split('.');
+    let mut node = root.get_ref().get(keys.next()?)?;
+    for key in keys {
+        node = node.get_ref().get(key)?;
+    }
+    let start = node.span().start;
+    Some(text[..start.min(text.len())].matches('\n').count() + 1)
 }
 
 /// A rigid transform as a user writes it: millimetres and URDF-style
@@ -67,12 +81,26 @@ impl RigidMm {
     }
 }
 
-/// `[gland]`: the prostate sphere, in the robot frame.
+/// The frame a position is given in.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GivenFrame {
+    /// The robot's home frame (translation 0).
+    #[default]
+    Robot,
+    /// The MRI scanner frame, through the true registration.
+    Mri,
+}
+
+/// `[gland]`: the prostate sphere.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct GlandSection {
-    /// Centre in the robot frame, mm.
+    /// Centre, mm, in `frame`.
     pub centre_mm: [f64; 3],
+    /// The frame of `centre_mm` (default `robot`).
+    #[serde(default)]
+    pub frame: GivenFrame,
     /// Radius, mm.
     pub radius_mm: f64,
     /// Smallest allowed distance between end effector and gland (the rectal wall), mm.
@@ -87,6 +115,172 @@ pub struct RegistrationSection {
     pub mri_from_robot_true: RigidMm,
 }
 
+/// How marker observations are perturbed.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseModelName {
+    /// Exact observations.
+    None,
+    /// Each noisy marker displaced by exactly `noise_mm` in a random direction (the notes').
+    Fixed,
+    /// Isotropic Gaussian with RMS `noise_mm`.
+    Gaussian,
+}
+
+/// `[markers]`: the simulated observations the calibration starts from.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MarkersSection {
+    /// `none`, `fixed` or `gaussian`.
+    pub noise_model: NoiseModelName,
+    /// Displacement (fixed) or RMS (gaussian), mm.
+    pub noise_mm: f64,
+    /// Which markers get noise (1..4).
+    pub noisy: Vec<u8>,
+    /// The step of the calibration poses, mm.
+    pub step_mm: f64,
+}
+
+impl Default for MarkersSection {
+    fn default() -> Self {
+        Self {
+            noise_model: NoiseModelName::Fixed,
+            noise_mm: 1.0,
+            noisy: vec![1, 2, 3, 4],
+            step_mm: 10.0,
+        }
+    }
+}
+
+/// The calibration method of the campaign.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CalibrationMethodName {
+    /// The notes' six steps.
+    Stepwise,
+    /// Rigid least squares over all markers and poses.
+    LeastSquares,
+}
+
+/// `[calibration]`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CalibrationSection {
+    /// `stepwise` or `least-squares`.
+    pub method: CalibrationMethodName,
+}
+
+impl Default for CalibrationSection {
+    fn default() -> Self {
+        Self {
+            method: CalibrationMethodName::LeastSquares,
+        }
+    }
+}
+
+/// How the needle bends (SPEC.md S4).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeflectionModelName {
+    /// A straight needle.
+    None,
+    /// Every needle bends by exactly `angle_deg` at its base, towards a random side.
+    Fixed,
+    /// The bend is Rayleigh distributed (an isotropic Gaussian tilt) with RMS `angle_deg`.
+    Gaussian,
+}
+
+/// `[deflection]`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeflectionSection {
+    /// `none`, `fixed` or `gaussian`.
+    pub model: DeflectionModelName,
+    /// The angle (fixed) or its RMS (gaussian), degrees.
+    pub angle_deg: f64,
+}
+
+impl Default for DeflectionSection {
+    fn default() -> Self {
+        Self {
+            model: DeflectionModelName::Fixed,
+            angle_deg: 0.25,
+        }
+    }
+}
+
+/// `[targets]`: what the campaign aims at.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TargetsSection {
+    /// The notes' cases: S6 cases 1 to 4 (robot frame) and the S7 gland centre.
+    pub notes_cases: bool,
+    /// Random gland targets.
+    pub random: usize,
+    /// `volume` or `uniform-length`.
+    pub sampling: crate::geometry::Sampling,
+    /// A CSV of MRI targets (header `x_mm,y_mm,z_mm`), relative to this file.
+    pub csv_mri: Option<PathBuf>,
+}
+
+impl Default for TargetsSection {
+    fn default() -> Self {
+        Self {
+            notes_cases: true,
+            random: 100,
+            sampling: crate::geometry::Sampling::Volume,
+            csv_mri: None,
+        }
+    }
+}
+
+/// `[physics]`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsSection {
+    /// Time step, ms.
+    pub dt_ms: f64,
+    /// Motor stiffness, 1/s^2 (damping is critical, 2 sqrt(k)).
+    pub stiffness_per_s2: f64,
+    /// Rapier's length unit, m.
+    pub length_unit_m: f64,
+    /// Gravity in the MRI frame, m/s^2 (patient supine: (0, -9.81, 0)).
+    pub gravity_mri_m_per_s2: [f64; 3],
+}
+
+impl Default for PhysicsSection {
+    fn default() -> Self {
+        Self {
+            dt_ms: 1.0,
+            stiffness_per_s2: 1e6,
+            length_unit_m: 0.01,
+            gravity_mri_m_per_s2: [0.0, -9.81, 0.0],
+        }
+    }
+}
+
+/// `[output]`: where the main job writes.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    /// Folder for the results, relative to the working directory.
+    pub dir: PathBuf,
+    /// Write a Rerun recording.
+    pub record: bool,
+    /// Logged steps per simulated second.
+    pub record_hz: f64,
+}
+
+impl Default for OutputSection {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("runs"),
+            record: true,
+            record_hz: 100.0,
+        }
+    }
+}
+
 /// The scenario file as written.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -99,6 +293,27 @@ pub struct Scenario {
     pub gland: GlandSection,
     /// The ground-truth registration.
     pub registration: RegistrationSection,
+    /// Marker observation noise.
+    #[serde(default)]
+    pub markers: MarkersSection,
+    /// The calibration method.
+    #[serde(default)]
+    pub calibration: CalibrationSection,
+    /// Needle deflection.
+    #[serde(default)]
+    pub deflection: DeflectionSection,
+    /// The campaign's targets.
+    #[serde(default)]
+    pub targets: TargetsSection,
+    /// Physics settings.
+    #[serde(default)]
+    pub physics: PhysicsSection,
+    /// Output paths.
+    #[serde(default)]
+    pub output: OutputSection,
+    /// The text as read (not a TOML field).
+    #[serde(skip)]
+    pub text: String,
     /// Where the file was read from (not a TOML field).
     #[serde(skip)]
     pub path: PathBuf,
@@ -124,6 +339,8 @@ impl Scenario {
             file: file.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
+        let mut s = s;
+        s.text = text.to_string();
         s.validate(file)?;
         Ok(s)
     }
@@ -132,6 +349,7 @@ impl Scenario {
         let bad = |field: &str, problem: String| ScenarioError::Invalid {
             file: file.to_string(),
             field: field.to_string(),
+            line: field_line(&self.text, field),
             problem,
         };
         let finite = |field: &str, v: &[f64]| {
@@ -163,7 +381,63 @@ impl Scenario {
             &t.translation_mm,
         )?;
         finite("registration.mri_from_robot_true.rpy_deg", &t.rpy_deg)?;
+
+        let mk = &self.markers;
+        finite("markers.noise_mm", &[mk.noise_mm])?;
+        if mk.noise_mm < 0.0 {
+            return Err(bad("markers.noise_mm", format!("must not be negative, got {}", mk.noise_mm)));
+        }
+        if let Some(k) = mk.noisy.iter().find(|k| !(1..=4).contains(*k)) {
+            return Err(bad("markers.noisy", format!("marker {k} does not exist: markers are 1..4")));
+        }
+        finite("markers.step_mm", &[mk.step_mm])?;
+        if mk.step_mm <= 0.0 {
+            return Err(bad("markers.step_mm", format!("must be positive, got {}", mk.step_mm)));
+        }
+        let d = &self.deflection;
+        finite("deflection.angle_deg", &[d.angle_deg])?;
+        if !(0.0..90.0).contains(&d.angle_deg) {
+            return Err(bad(
+                "deflection.angle_deg",
+                format!("must be in [0, 90) degrees, got {}", d.angle_deg),
+            ));
+        }
+        let ph = &self.physics;
+        finite("physics.dt_ms", &[ph.dt_ms])?;
+        if !(ph.dt_ms > 0.0 && ph.dt_ms <= 100.0) {
+            return Err(bad("physics.dt_ms", format!("must be in (0, 100] ms, got {}", ph.dt_ms)));
+        }
+        finite("physics.stiffness_per_s2", &[ph.stiffness_per_s2])?;
+        if ph.stiffness_per_s2 <= 0.0 {
+            return Err(bad(
+                "physics.stiffness_per_s2",
+                format!("must be positive, got {}", ph.stiffness_per_s2),
+            ));
+        }
+        finite("physics.length_unit_m", &[ph.length_unit_m])?;
+        if ph.length_unit_m <= 0.0 {
+            return Err(bad(
+                "physics.length_unit_m",
+                format!("must be positive, got {}", ph.length_unit_m),
+            ));
+        }
+        finite("physics.gravity_mri_m_per_s2", &ph.gravity_mri_m_per_s2)?;
+        finite("output.record_hz", &[self.output.record_hz])?;
+        if self.output.record_hz <= 0.0 {
+            return Err(bad(
+                "output.record_hz",
+                format!("must be positive, got {}", self.output.record_hz),
+            ));
+        }
         Ok(())
+    }
+
+    /// A path given in the scenario, resolved against the scenario file's folder.
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        match self.path.parent() {
+            Some(dir) if p.is_relative() => dir.join(p),
+            _ => p.to_path_buf(),
+        }
     }
 
     /// The URDF path, resolved against the scenario file's folder.
@@ -176,8 +450,13 @@ impl Scenario {
 
     /// The gland in the robot frame, metres.
     pub fn gland(&self) -> Gland {
+        let given = point_m(self.gland.centre_mm);
+        let centre = match self.gland.frame {
+            GivenFrame::Robot => given,
+            GivenFrame::Mri => self.mri_from_robot_true().inverse().apply(&given),
+        };
         Gland {
-            centre: point_m(self.gland.centre_mm),
+            centre,
             radius: m(self.gland.radius_mm),
         }
     }
@@ -192,7 +471,7 @@ impl Scenario {
     pub fn gravity_robot(&self) -> Vector3<f64> {
         self.mri_from_robot_true()
             .inverse()
-            .apply_vector(&Vector3::new(0.0, -9.81, 0.0))
+            .apply_vector(&Vector3::from(self.physics.gravity_mri_m_per_s2))
     }
 
     /// The ground truth `mri_from_robot`.

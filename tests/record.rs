@@ -108,7 +108,7 @@ fn a_recording_holds_the_targets_the_moving_links_the_tip_trail_and_the_plots() 
 
     // Scalar series on sim_time: joints and the tracking error.
     let error = rec.scalars(PLOT_TIP_ERROR);
-    assert_eq!(error.len(), tip_rows - 1);
+    assert_eq!(error.len(), tip_rows, "one tracking error per logged step");
     assert!(error.windows(2).all(|w| w[0].0 <= w[1].0), "in time order");
     let inserted = rec.scalars("plots/joints/achieved/insertion_mm");
     let max = inserted.iter().map(|(_, v)| *v).fold(0.0, f64::max);

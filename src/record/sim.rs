@@ -5,7 +5,7 @@
 //! and what it measured ([`SimResults`]), which [`replay`] compares.
 
 use super::scene::{self, LinkTree};
-use super::{Recorder, mm3, transform_mm};
+use super::{Recorder, mm3};
 use crate::geometry::Gland;
 use crate::kinematics::{IkSolution, JointValues, Kinematics};
 use crate::model::RobotModel;
@@ -137,15 +137,106 @@ pub fn plan_entries(plan: &[Planned]) -> Vec<PlanEntry> {
         .collect()
 }
 
-/// Logs a simulation as it runs; see the module docs.
+/// What one logged step shows: each link's pose relative to its parent
+/// link (mm, f32, as Rerun stores it), the tip, the setpoint and the joints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepSample {
+    /// Simulated time of the target's own run, s.
+    pub time: f64,
+    /// Motion phase.
+    pub phase: Phase,
+    /// Per link of the [`LinkTree`] order: translation (mm) and rotation (x, y, z, w).
+    pub links: Vec<([f32; 3], [f32; 4])>,
+    /// The simulated tip, robot frame, m.
+    pub tip: Point3<f64>,
+    /// The setpoint of the step.
+    pub setpoint: JointValues,
+    /// The joints as the physics holds them.
+    pub achieved: JointValues,
+}
+
+/// Samples a world at the recording rate: what [`SimRecorder`] logs, kept
+/// so that runs made in parallel can be logged one after another afterwards.
+pub struct Sampler {
+    links: Vec<String>,
+    parents: Vec<Option<usize>>,
+    every: u64,
+}
+
+impl Sampler {
+    /// For `model`'s links, logging every `every` steps.
+    pub fn new(model: &RobotModel, every: u64) -> Self {
+        let tree = LinkTree::new(&model.urdf);
+        let links: Vec<String> = model.urdf.links.iter().map(|l| l.name.clone()).collect();
+        let parents = links
+            .iter()
+            .map(|l| tree.parent(l).and_then(|p| links.iter().position(|x| x == p)))
+            .collect();
+        Self {
+            links,
+            parents,
+            every: every.max(1),
+        }
+    }
+
+    /// Steps between samples for `hz` at time step `dt` (every step when `hz >= 1 / dt`).
+    pub fn every_for(hz: f64, dt: f64) -> u64 {
+        if hz > 0.0 && hz * dt < 1.0 {
+            (1.0 / (hz * dt)).round().max(1.0) as u64
+        } else {
+            1
+        }
+    }
+
+    /// Whether the world's current step is one to log.
+    pub fn due(&self, world: &SimWorld) -> bool {
+        world.steps().is_multiple_of(self.every)
+    }
+
+    /// The sample of the world now.
+    pub fn sample(&self, world: &SimWorld, phase: Phase, setpoint: &JointValues) -> StepSample {
+        let poses: HashMap<&str, Isometry3<f64>> = world.link_poses().collect();
+        let links = self
+            .links
+            .iter()
+            .zip(&self.parents)
+            .map(|(l, parent)| {
+                let pose = poses.get(l.as_str()).copied().unwrap_or_else(Isometry3::identity);
+                let relative = match parent.and_then(|p| poses.get(self.links[p].as_str())) {
+                    Some(pp) => pp.inverse() * pose,
+                    None => pose,
+                };
+                let t = relative.translation.vector * 1e3;
+                let q = relative.rotation;
+                (
+                    [t.x as f32, t.y as f32, t.z as f32],
+                    [q.i as f32, q.j as f32, q.k as f32, q.w as f32],
+                )
+            })
+            .collect();
+        StepSample {
+            time: world.time(),
+            phase,
+            links,
+            tip: world.tip(),
+            setpoint: *setpoint,
+            achieved: world.joint_positions(),
+        }
+    }
+}
+
+/// Logs a simulation; see the module docs. Times are the run's own plus an
+/// offset, so runs made in separate worlds follow one another on `sim_time`.
 pub struct SimRecorder<'r> {
     rec: &'r mut Recorder,
-    tree: LinkTree,
+    paths: Vec<Option<String>>,
     kin: Kinematics,
-    every: u64,
+    sampler: Sampler,
     notes: Vec<Vec<String>>,
     trail: Vec<[f32; 3]>,
     tips: Vec<Option<[f64; 3]>>,
+    /// Added to every time logged.
+    pub offset: f64,
 }
 
 /// Scalar plot entities.
@@ -165,7 +256,8 @@ impl<'r> SimRecorder<'r> {
         model: &RobotModel,
         mri_from_robot: &crate::frames::Transform,
         config: &SimConfig,
-        plan: &[Planned],
+        targets: &[(usize, Point3<f64>)],
+        entries: usize,
         notes: Vec<Vec<String>>,
         hz: f64,
     ) -> Self {
@@ -175,59 +267,52 @@ impl<'r> SimRecorder<'r> {
         if let Some(g) = &config.gland {
             scene::gland(rec, g);
         }
-        let targets: Vec<(usize, Point3<f64>)> = plan
+        scene::targets(rec, targets);
+        let paths = model
+            .urdf
+            .links
             .iter()
-            .enumerate()
-            .filter_map(|(i, p)| p.target.map(|t| (i, t)))
+            .map(|l| tree.path(&l.name).map(str::to_string))
             .collect();
-        scene::targets(rec, &targets);
-        let every = if hz > 0.0 && hz * config.dt < 1.0 {
-            (1.0 / (hz * config.dt)).round().max(1.0) as u64
-        } else {
-            1
-        };
         Self {
             rec,
-            tree,
+            paths,
             kin: Kinematics::new(model),
-            every,
+            sampler: Sampler::new(model, Sampler::every_for(hz, config.dt)),
             notes,
             trail: Vec::new(),
-            tips: vec![None; plan.len()],
+            tips: vec![None; entries],
+            offset: 0.0,
         }
     }
 
-    /// Steps between logged steps.
-    pub fn every(&self) -> u64 {
-        self.every
+    /// The sampler this recorder logs with.
+    pub fn sampler(&self) -> &Sampler {
+        &self.sampler
     }
 
-    /// Logs every link's transform relative to its parent link, and the tip.
-    fn log_pose(&mut self, world: &SimWorld) {
-        let poses: HashMap<&str, Isometry3<f64>> = world.link_poses().collect();
-        for (link, pose) in &poses {
-            let Some(path) = self.tree.path(link) else {
-                continue;
-            };
-            let relative = match self.tree.parent(link).and_then(|p| poses.get(p)) {
-                Some(parent) => parent.inverse() * pose,
-                None => *pose,
-            };
-            let path = path.to_string();
-            self.rec.log(&path, &transform_mm(&relative));
+    /// Logs one sample: every link's transform relative to its parent, the
+    /// tip, the joints and the tracking error.
+    pub fn log_sample(&mut self, s: &StepSample) {
+        self.rec.set_sim_time(self.offset + s.time);
+        for (path, (t, q)) in self.paths.iter().zip(&s.links) {
+            if let Some(path) = path {
+                self.rec.log(
+                    path,
+                    &rerun::Transform3D::from_translation_rotation(
+                        *t,
+                        rerun::Quaternion::from_xyzw(*q),
+                    ),
+                );
+            }
         }
-        let tip = mm3(&world.tip());
         self.rec.log(
             TIP,
-            &rerun::Points3D::new([tip])
+            &rerun::Points3D::new([mm3(&s.tip)])
                 .with_radii([0.6])
                 .with_colors([[255, 200, 0, 255]]),
         );
-    }
-
-    fn log_joints(&mut self, world: &SimWorld, setpoint: &JointValues) {
-        let achieved = world.joint_positions();
-        for (base, q) in [(PLOT_COMMANDED, setpoint), (PLOT_ACHIEVED, &achieved)] {
+        for (base, q) in [(PLOT_COMMANDED, &s.setpoint), (PLOT_ACHIEVED, &s.achieved)] {
             for (name, v) in [
                 ("translation_mm", q.translation * 1e3),
                 ("rotation_deg", q.rotation.to_degrees()),
@@ -237,8 +322,30 @@ impl<'r> SimRecorder<'r> {
                     .log(&format!("{base}/{name}"), &rerun::Scalars::single(v));
             }
         }
-        let error = (world.tip() - self.kin.fk(setpoint)).norm() * 1e3;
+        let error = (s.tip - self.kin.fk(&s.setpoint)).norm() * 1e3;
         self.rec.log(PLOT_TIP_ERROR, &rerun::Scalars::single(error));
+        if s.phase != Phase::Withdraw {
+            self.trail.push(mm3(&s.tip));
+        }
+    }
+
+    /// Logs a contact event at run time `time`.
+    pub fn log_event(&mut self, time: f64, kind: EventKind, phase: Phase, tip: &Point3<f64>) {
+        self.rec.set_sim_time(self.offset + time);
+        let level = match kind {
+            EventKind::EndEffectorTouchesGland | EventKind::RobotTouchesGland => "WARN",
+            _ => "INFO",
+        };
+        self.event(
+            format!(
+                "{} ({phase:?}), tip ({:.3}, {:.3}, {:.3}) mm",
+                event_text(kind),
+                tip.x * 1e3,
+                tip.y * 1e3,
+                tip.z * 1e3
+            ),
+            level,
+        );
     }
 
     fn event(&mut self, text: String, level: &str) {
@@ -246,6 +353,75 @@ impl<'r> SimRecorder<'r> {
             EVENTS,
             &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::from(level)),
         );
+    }
+
+    /// Marks the start of plan entry `index` at run time `time`.
+    pub fn start_target(&mut self, index: usize, planned: &Planned, time: f64) {
+        self.rec.set_sequence("target", index as i64 + 1);
+        self.rec.set_sim_time(self.offset + time);
+        self.trail.clear();
+        let q = &planned.solution.joints;
+        let what = match planned.target {
+            Some(t) => format!(
+                "target t{}: ({:.3}, {:.3}, {:.3}) mm",
+                index + 1,
+                t.x * 1e3,
+                t.y * 1e3,
+                t.z * 1e3
+            ),
+            None => format!("setpoint t{}", index + 1),
+        };
+        let setpoint = format!(
+            "translation {:.3} mm, rotation {:.3} deg, insertion {:.3} mm",
+            q.translation * 1e3,
+            q.rotation.to_degrees(),
+            q.insertion * 1e3
+        );
+        if planned.execute {
+            self.event(format!("{what}: start, {setpoint}"), "INFO");
+        } else {
+            let why = self.notes.get(index).map(|n| n.join("; ")).unwrap_or_default();
+            self.event(format!("{what}: rejected before any motion: {why}"), "WARN");
+        }
+    }
+
+    /// Logs the end of plan entry `index`: its trail and landing at the
+    /// measurement, and its outcome. `landed` is where the tip ends up in
+    /// the robot frame (the simulated tip, or the deflected one).
+    pub fn finish_target(&mut self, index: usize, run: &TargetRun, landed: &Point3<f64>) {
+        self.rec.set_sim_time(self.offset + run.time_span.1);
+        let path = scene::target_path(index);
+        let measured = run.outcome.measured();
+        if measured {
+            self.trail.push(mm3(&run.tip));
+            if landed != &run.tip {
+                self.trail.push(mm3(landed));
+            }
+            self.tips[index] = Some([run.tip.x, run.tip.y, run.tip.z]);
+            self.rec.log(
+                &format!("{path}/landed"),
+                &rerun::Points3D::new([mm3(landed)])
+                    .with_radii([0.8])
+                    .with_colors([[40, 200, 90, 255]])
+                    .with_labels([format!("t{} landed", index + 1)]),
+            );
+        }
+        let trail = std::mem::take(&mut self.trail);
+        self.rec.log(
+            &format!("{path}/trail"),
+            &rerun::LineStrips3D::new([trail]).with_radii([0.15]),
+        );
+        let text = format!(
+            "t{}: {} at {:.3} s, tip {:.5} mm from the FK of its setpoint",
+            index + 1,
+            serde_json::to_value(&run.outcome)
+                .ok()
+                .and_then(|v| v["kind"].as_str().map(str::to_string))
+                .unwrap_or_default(),
+            self.offset + run.time_span.1,
+            run.tip_deviation() * 1e3
+        );
+        self.event(text, if measured { "INFO" } else { "ERROR" });
     }
 
     /// Logs the measured tips as a static document and hands the recorder back.
@@ -268,118 +444,32 @@ fn event_text(kind: EventKind) -> &'static str {
     }
 }
 
-impl SimObserver for SimRecorder<'_> {
+/// Records a run in one world as it happens.
+struct Live<'a, 'r>(&'a mut SimRecorder<'r>);
+
+impl SimObserver for Live<'_, '_> {
     fn target_started(&mut self, index: usize, planned: &Planned, world: &SimWorld) {
-        self.rec.set_sequence("target", index as i64 + 1);
-        self.rec.set_sim_time(world.time());
-        self.trail.clear();
-        let q = &planned.solution.joints;
-        let what = match planned.target {
-            Some(t) => format!(
-                "target t{}: ({:.3}, {:.3}, {:.3}) mm",
-                index + 1,
-                t.x * 1e3,
-                t.y * 1e3,
-                t.z * 1e3
-            ),
-            None => format!("setpoint t{}", index + 1),
-        };
-        let setpoint = format!(
-            "translation {:.3} mm, rotation {:.3} deg, insertion {:.3} mm",
-            q.translation * 1e3,
-            q.rotation.to_degrees(),
-            q.insertion * 1e3
-        );
-        if planned.execute {
-            self.event(format!("{what}: start, {setpoint}"), "INFO");
-        } else {
-            let why = self
-                .notes
-                .get(index)
-                .map(|n| n.join("; "))
-                .unwrap_or_default();
-            self.event(format!("{what}: rejected before any motion: {why}"), "WARN");
-        }
+        self.0.start_target(index, planned, world.time());
         if index == 0 {
-            self.log_pose(world);
+            let s = self.0.sampler.sample(world, Phase::Retract, &planned.solution.joints);
+            self.0.log_sample(&s);
         }
     }
 
     fn step(&mut self, world: &SimWorld, phase: Phase, setpoint: &JointValues) {
-        self.rec.set_sim_time(world.time());
         for kind in world.step_events() {
-            let level = match kind {
-                EventKind::EndEffectorTouchesGland | EventKind::RobotTouchesGland => "WARN",
-                _ => "INFO",
-            };
-            let tip = world.tip();
-            self.event(
-                format!(
-                    "{} ({phase:?}), tip ({:.3}, {:.3}, {:.3}) mm",
-                    event_text(*kind),
-                    tip.x * 1e3,
-                    tip.y * 1e3,
-                    tip.z * 1e3
-                ),
-                level,
-            );
+            self.0.log_event(world.time(), *kind, phase, &world.tip());
         }
-        if world.steps().is_multiple_of(self.every) {
-            self.log_pose(world);
-            self.log_joints(world, setpoint);
-            if phase != Phase::Withdraw {
-                self.trail.push(mm3(&world.tip()));
-            }
+        if self.0.sampler.due(world) {
+            let s = self.0.sampler.sample(world, phase, setpoint);
+            self.0.log_sample(&s);
         }
     }
 
     fn target_finished(&mut self, index: usize, _planned: &Planned, run: Option<&TargetRun>) {
-        let Some(run) = run else {
-            return;
-        };
-        let end = self.rec_time_after(run);
-        // The trail and the landing belong to the measurement, before the withdrawal.
-        self.rec.set_sim_time(run.time_span.1);
-        let path = scene::target_path(index);
-        let measured = run.outcome.measured();
-        if measured {
-            let tip = mm3(&run.tip);
-            self.trail.push(tip);
-            self.tips[index] = Some([run.tip.x, run.tip.y, run.tip.z]);
-            self.rec.log(
-                &format!("{path}/landed"),
-                &rerun::Points3D::new([tip])
-                    .with_radii([0.8])
-                    .with_colors([[40, 200, 90, 255]])
-                    .with_labels([format!("t{} landed", index + 1)]),
-            );
+        if let Some(run) = run {
+            self.0.finish_target(index, run, &run.tip);
         }
-        let trail = std::mem::take(&mut self.trail);
-        self.rec.log(
-            &format!("{path}/trail"),
-            &rerun::LineStrips3D::new([trail]).with_radii([0.15]),
-        );
-        let deviation = run.tip_deviation() * 1e3;
-        let text = format!(
-            "t{}: {} at {:.3} s, tip {:.5} mm from the FK of its setpoint",
-            index + 1,
-            serde_json::to_value(&run.outcome)
-                .ok()
-                .and_then(|v| v["kind"].as_str().map(str::to_string))
-                .unwrap_or_default(),
-            run.time_span.1,
-            deviation
-        );
-        self.event(text, if measured { "INFO" } else { "ERROR" });
-        self.rec.set_sim_time(end);
-    }
-}
-
-impl SimRecorder<'_> {
-    fn rec_time_after(&self, run: &TargetRun) -> f64 {
-        run.events
-            .last()
-            .map_or(run.time_span.1, |e| e.time.max(run.time_span.1))
     }
 }
 
@@ -398,9 +488,21 @@ pub fn simulate_recorded(
 ) -> Result<(Vec<Option<TargetRun>>, f64), crate::sim::SimError> {
     let text = serde_json::to_string_pretty(provenance).unwrap_or_default();
     rec.document(PROVENANCE, &text, "text/plain");
-    let mut observer = SimRecorder::new(rec, model, mri_from_robot, &config, plan, notes, hz);
-    let out = simulate_observed(model, config, ControlConfig::default(), plan, &mut observer)?;
-    observer.finish();
+    let targets: Vec<(usize, Point3<f64>)> = plan
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.target.map(|t| (i, t)))
+        .collect();
+    let mut recorder =
+        SimRecorder::new(rec, model, mri_from_robot, &config, &targets, plan.len(), notes, hz);
+    let out = simulate_observed(
+        model,
+        config,
+        ControlConfig::default(),
+        plan,
+        &mut Live(&mut recorder),
+    )?;
+    recorder.finish();
     Ok(out)
 }
 

@@ -18,6 +18,7 @@
 //! user-facing surface.
 
 pub mod calibration;
+pub mod campaign;
 pub mod collision;
 pub mod frames;
 pub mod geometry;

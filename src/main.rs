@@ -17,7 +17,10 @@ use needle_twin::record::sim::{
     ReplayReport, SimProvenance, SimSettings, plan_entries, simulate_recorded,
 };
 use needle_twin::record::{self, Recorder};
+use needle_twin::campaign;
+use needle_twin::record::sim::Sampler;
 use needle_twin::report::calibration::{CalibrateReport, ObservationsReport};
+use needle_twin::report::campaign::{CampaignSummary, TargetRow, write_csv};
 use needle_twin::report::inspect::InspectReport;
 use needle_twin::report::reach::ReachReport;
 use needle_twin::report::{CheckReport, FkReport, IkReport, RomReport};
@@ -62,6 +65,24 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The main job: the scenario end to end (calibration, planning, physics, errors), with a summary, a results CSV and a recording.
+    Run {
+        /// Random gland targets (default: the scenario's).
+        #[arg(long, value_name = "N")]
+        targets: Option<usize>,
+        /// Seed (default: the scenario's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Folder for the results and the recording (default: the scenario's, `runs`).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Do not write a recording.
+        #[arg(long)]
+        no_record: bool,
+        /// Logged steps per simulated second in the recording (default: the scenario's).
+        #[arg(long, value_name = "HZ")]
+        record_hz: Option<f64>,
+    },
     /// Forward kinematics: the tip and every frame (markers included) in the robot frame.
     Fk {
         /// Translation along the robot z axis, mm.
@@ -297,14 +318,21 @@ fn run(cli: Cli) -> Outcome {
         scenario: cli.scenario.clone(),
         urdf: cli.urdf.clone(),
     };
-    let Some(command) = cli.command else {
-        use clap::CommandFactory;
-        let mut cmd = Cli::command();
-        cmd.print_long_help()
-            .map_err(|e| Failure::Internal(e.into()))?;
-        return Ok(());
-    };
+    let command = cli.command.unwrap_or(Command::Run {
+        targets: None,
+        seed: None,
+        out: None,
+        no_record: false,
+        record_hz: None,
+    });
     match command {
+        Command::Run {
+            targets,
+            seed,
+            out,
+            no_record,
+            record_hz,
+        } => run_campaign(&ctx, cli.json, targets, seed, out, no_record, record_hz),
         Command::Fk {
             translation_mm,
             rotation_deg,
@@ -702,6 +730,7 @@ fn run(cli: Cli) -> Outcome {
                         urdf_text: model.urdf_text.clone(),
                         sim: SimSettings::from(&config),
                         plan: plan_entries(&plan),
+                        separate_worlds: false,
                     };
                     let id_inputs = serde_json::to_string(&(
                         &provenance.sim,
@@ -786,6 +815,139 @@ fn run(cli: Cli) -> Outcome {
             emit(cli.json, &CheckReport::new(&model), CheckReport::render)
         }
     }
+}
+
+/// The main job: every input checked before any output is written.
+fn run_campaign(
+    ctx: &Context,
+    json: bool,
+    n_targets: Option<usize>,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    no_record: bool,
+    record_hz: Option<f64>,
+) -> Outcome {
+    let started = std::time::Instant::now();
+    let scenario = ctx.scenario()?;
+    let model = ctx.model_for(&scenario)?;
+    let seed = seed.unwrap_or(scenario.seed);
+    let hz = record_hz.unwrap_or(scenario.output.record_hz);
+    finite_args(&[("--record-hz", hz)])?;
+    if hz <= 0.0 {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "argument --record-hz: must be positive, got {hz}"
+        )));
+    }
+    let truth = scenario.mri_from_robot_true();
+    let targets = campaign::targets(&model, &scenario, n_targets, seed)?;
+    if targets.is_empty() {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "{}: no targets: set targets.random, targets.notes_cases or targets.csv_mri",
+            scenario.path.display()
+        )));
+    }
+    let calibration = campaign::calibrate(&model, &scenario, seed)
+        .with_context(|| format!("{}", scenario.path.display()))?;
+    let ph = &scenario.physics;
+    let mut config = SimConfig::with_gravity(scenario.gravity_robot()).with_gland(scenario.gland());
+    config.dt = ph.dt_ms / 1e3;
+    config.stiffness = ph.stiffness_per_s2;
+    config.damping = 2.0 * ph.stiffness_per_s2.sqrt();
+    config.length_unit = ph.length_unit_m;
+    let record = !no_record && scenario.output.record;
+    let sampler = record.then(|| Sampler::new(&model, Sampler::every_for(hz, config.dt)));
+    let bar = progress_bar(targets.len() as u64, json, "targets");
+    let outcomes = campaign::execute(
+        &model,
+        &scenario,
+        &calibration,
+        &targets,
+        &config,
+        seed,
+        sampler.as_ref(),
+        &|| bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    let simulated_s: f64 = outcomes
+        .iter()
+        .filter_map(|o| o.run.as_ref().map(|r| r.ended_at))
+        .sum();
+    let rows: Vec<TargetRow> = outcomes
+        .iter()
+        .enumerate()
+        .map(|(i, o)| TargetRow::new(i + 1, o))
+        .collect();
+
+    // Outputs, now that everything ran.
+    let dir = out.unwrap_or_else(|| scenario.output.dir.clone());
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+    let stem = scenario
+        .path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "scenario".into());
+    let name = format!("{stem}-seed{seed}");
+    let csv_path = dir.join(format!("{name}.csv"));
+    write_csv(&csv_path, &rows).map_err(|e| Failure::Input(anyhow::anyhow!(e)))?;
+    let mut recording = None;
+    if record {
+        let plan: Vec<Planned> = outcomes
+            .iter()
+            .map(|o| Planned {
+                target: Some(o.believed_robot),
+                solution: o.assessment.solution,
+                execute: o.reachable(),
+            })
+            .collect();
+        let provenance = SimProvenance {
+            program: record::sim::program(),
+            command_line: std::env::args().collect(),
+            seed,
+            scenario_file: scenario.path.display().to_string(),
+            scenario_text: scenario.text.clone(),
+            urdf_file: model.source.clone(),
+            urdf_text: model.urdf_text.clone(),
+            sim: SimSettings::from(&config),
+            plan: plan_entries(&plan),
+            separate_worlds: true,
+        };
+        let id_inputs = serde_json::to_string(&(&provenance.sim, &provenance.plan, seed, hz))
+            .map_err(|e| Failure::Internal(e.into()))?;
+        let id = record::recording_id(
+            "run",
+            &[
+                scenario.text.as_bytes(),
+                model.urdf_text.as_bytes(),
+                id_inputs.as_bytes(),
+            ],
+        );
+        let rrd = dir.join(format!("{name}.rrd"));
+        let mut rec = Recorder::create(&rrd, &id)?;
+        record::campaign::campaign(
+            &mut rec,
+            &model,
+            &truth,
+            &config,
+            &calibration,
+            &outcomes,
+            hz,
+            &provenance,
+        );
+        recording = Some(rec.finish()?.display().to_string());
+    }
+    let mut summary = CampaignSummary::new(
+        &scenario.path.display().to_string(),
+        seed,
+        &rows,
+        &calibration,
+        &truth,
+        simulated_s,
+        started.elapsed().as_secs_f64(),
+    );
+    summary.results_csv = Some(csv_path.display().to_string());
+    summary.recording = recording;
+    emit(json, &summary, CampaignSummary::render)
 }
 
 /// Where the scenario and the URDF come from.

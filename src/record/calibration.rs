@@ -29,13 +29,13 @@ pub fn truth(rec: &mut Recorder, truth: &Transform, gland: &Gland) {
     );
 }
 
-/// One set of observations and the estimates made from it.
-pub fn observations(
-    rec: &mut Recorder,
-    observations: &[Observation],
-    stepwise: Option<&Estimate>,
-    least_squares: Option<&Registration>,
-) {
+/// An estimated robot frame, named (`stepwise`, `least_squares`).
+pub fn estimated_frame(rec: &mut Recorder, name: &str, mri_from_robot: &Transform) {
+    frame(rec, &format!("world/robot_estimated/{name}"), mri_from_robot, 25.0);
+}
+
+/// The observed markers (MRI frame), labelled by marker and pose.
+pub fn observed_markers(rec: &mut Recorder, observations: &[Observation]) {
     let points: Vec<[f32; 3]> = observations.iter().map(|o| mm3(&o.mri)).collect();
     let labels: Vec<String> = observations
         .iter()
@@ -48,6 +48,16 @@ pub fn observations(
             .with_colors([[255, 160, 0, 255]])
             .with_labels(labels),
     );
+}
+
+/// One set of observations and the estimates made from it.
+pub fn observations(
+    rec: &mut Recorder,
+    observations: &[Observation],
+    stepwise: Option<&Estimate>,
+    least_squares: Option<&Registration>,
+) {
+    observed_markers(rec, observations);
     if let Some(e) = stepwise {
         frame(
             rec,

@@ -9,6 +9,7 @@
 //! (`world/robot/base_link/carriage/end_effector/needle/needle_tip`).
 
 pub mod calibration;
+pub mod campaign;
 pub mod read;
 pub mod scene;
 pub mod sim;

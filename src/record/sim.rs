@@ -112,6 +112,10 @@ pub struct SimProvenance {
     pub sim: SimSettings,
     /// The plan, in order.
     pub plan: Vec<PlanEntry>,
+    /// Each entry ran in a fresh world from rest (the main job), not one
+    /// after another in one world (`simulate`).
+    #[serde(default)]
+    pub separate_worlds: bool,
 }
 
 /// What the run measured: per plan entry the simulated tip at the
@@ -327,6 +331,11 @@ impl<'r> SimRecorder<'r> {
         if s.phase != Phase::Withdraw {
             self.trail.push(mm3(&s.tip));
         }
+    }
+
+    /// Logs one scalar at the current time.
+    pub fn scalar(&mut self, entity: &str, value: f64) {
+        self.rec.log(entity, &rerun::Scalars::single(value));
     }
 
     /// Logs a contact event at run time `time`.
@@ -617,13 +626,23 @@ pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
             }
         })
         .collect();
-    let (runs, _) = crate::sim::simulate(
-        &model,
-        provenance.sim.to_config(),
-        ControlConfig::default(),
-        &plan,
-        &mut |_, _, _| {},
-    )?;
+    let config = provenance.sim.to_config();
+    let runs: Vec<Option<TargetRun>> = if provenance.separate_worlds {
+        let mut runs = Vec::with_capacity(plan.len());
+        for p in &plan {
+            let (mut r, _) = crate::sim::simulate(
+                &model,
+                config,
+                ControlConfig::default(),
+                std::slice::from_ref(p),
+                &mut |_, _, _| {},
+            )?;
+            runs.push(r.pop().flatten());
+        }
+        runs
+    } else {
+        crate::sim::simulate(&model, config, ControlConfig::default(), &plan, &mut |_, _, _| {})?.0
+    };
     let mut identical = 0;
     let mut mismatched = 0;
     let mut max_diff: f64 = 0.0;

@@ -2,6 +2,7 @@
 //! and their terminal rendering. No computation beyond unit conversion.
 
 pub mod calibration;
+pub mod campaign;
 pub mod collision;
 pub mod inspect;
 pub mod reach;

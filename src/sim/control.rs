@@ -74,8 +74,13 @@ impl Trapezoid {
 pub struct ControlConfig {
     /// Time to reach full speed, seconds (sets the acceleration from the URDF velocity).
     pub accel_time: f64,
-    /// Settled when the tip moves slower than this, m/s.
+    /// Settled when the tip moves slower than this, m/s, measured over
+    /// [`ControlConfig::settle_window`] steps.
     pub settle_tip_speed: f64,
+    /// Steps the tip speed is measured over: one f32 rounding of a tip 64 mm
+    /// out (7.5e-9 m) over one 1 ms step would read as 7.5e-6 m/s, above the
+    /// threshold; over 20 steps it reads 3.7e-7 m/s.
+    pub settle_window: usize,
     /// ... and every prismatic joint is this close to its setpoint, m.
     pub settle_error_linear: f64,
     /// ... and the revolute joint this close, rad.
@@ -98,6 +103,7 @@ impl Default for ControlConfig {
             accel_time: 0.1,
             // 0.001 mm/s and 0.1 um: far below the 0.01 mm the twin reports.
             settle_tip_speed: 1e-6,
+            settle_window: 20,
             settle_error_linear: 1e-7,
             // 1e-6 rad is 0.11 um of tip motion at the deepest 113 mm reach
             settle_error_angular: 1e-6,
@@ -174,6 +180,8 @@ pub struct TargetRun {
     pub outcome: Outcome,
     /// The contacts the physics reported during the whole sequence, withdrawal included.
     pub events: Vec<SimEvent>,
+    /// Simulated time when the sequence ended (after the withdrawal), seconds.
+    pub ended_at: f64,
 }
 
 /// A contact event of the physics, timed and placed in the motion sequence.
@@ -384,7 +392,10 @@ impl<'a> Controller<'a> {
             )?;
             self.move_joints(world, &mut drive, &aligned, &goal, Phase::Insert, observe)?;
             let settle_start = world.time();
-            let mut last_tip = world.tip();
+            let window = self.config.settle_window.max(1);
+            let mut recent: std::collections::VecDeque<Point3<f64>> =
+                std::collections::VecDeque::with_capacity(window + 1);
+            recent.push_back(world.tip());
             let mut tip_speed = f64::INFINITY;
             loop {
                 if self.settled(world, &goal, tip_speed) {
@@ -407,9 +418,11 @@ impl<'a> Controller<'a> {
                 }
                 drive.step(world, &goal, &JointValues::default(), Phase::Settle);
                 self.guard(world)?;
-                let tip = world.tip();
-                tip_speed = (tip - last_tip).norm() / world.config().dt;
-                last_tip = tip;
+                recent.push_back(world.tip());
+                if recent.len() > window {
+                    let oldest = recent.pop_front().unwrap_or_else(|| world.tip());
+                    tip_speed = (world.tip() - oldest).norm() / (window as f64 * world.config().dt);
+                }
                 observe(world, Phase::Settle, &goal);
             }
         })();
@@ -442,6 +455,7 @@ impl<'a> Controller<'a> {
             time_span: (start_time, measured_at),
             outcome,
             events: drive.events,
+            ended_at: world.time(),
         }
     }
 }

@@ -1,0 +1,399 @@
+//! The main job (SPEC.md section 4): a scenario end to end. The robot is
+//! calibrated from simulated marker observations; then for each target in
+//! the MRI image:
+//! 1. belief: the estimated registration carries it into the robot frame,
+//!    where the planner checks it against the limits and every collision
+//!    (with the gland as the robot believes it) and solves the IK;
+//! 2. the physics executes the setpoints (its own world per target, from
+//!    rest, so targets run in parallel and the order does not matter);
+//! 3. truth: the simulated tip, deflected as the scenario's needle model
+//!    says, is carried to MRI with the TRUE registration;
+//! 4. the error `tip_mri - target_mri` splits exactly into
+//!    registration `T_true p_believed - p` + control `R_true (tip_sim - p_believed)`
+//!    + deflection `R_true (tip_deflected - tip_sim)`.
+
+use crate::calibration::needle::deflected_tip;
+use crate::calibration::{Noise, Observation, least_squares, observe, s5_poses, stepwise};
+use crate::collision::{Assessment, Scene};
+use crate::frames::Transform;
+use crate::geometry::{Gland, point_m, sample_in_gland};
+use crate::kinematics::{JointValues, Kinematics};
+use crate::model::RobotModel;
+use crate::record::sim::{Sampler, StepSample};
+use crate::scenario::{CalibrationMethodName, DeflectionModelName, NoiseModelName, Scenario};
+use crate::sim::{ControlConfig, Controller, SimConfig, SimWorld, TargetRun};
+use nalgebra::{Point3, Vector3};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use std::path::Path;
+
+/// Why a campaign cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The targets file is unusable.
+    #[error("{file}: {problem}")]
+    Targets {
+        /// The file.
+        file: String,
+        /// What is wrong, naming the line and field.
+        problem: String,
+    },
+    /// The calibration refused its observations.
+    #[error("calibration: {0}")]
+    Calibration(#[from] crate::calibration::CalibrationError),
+    /// The physics refused its settings.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+}
+
+/// Where a target came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetSource {
+    /// The notes' kinematics case k (SPEC.md S6).
+    NotesCase(u8),
+    /// The notes' gland centre (S7).
+    GlandCentre,
+    /// Drawn in the gland.
+    Random,
+    /// From the scenario's CSV.
+    Csv,
+}
+
+/// One target of the campaign, in the MRI image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetSpec {
+    /// `t1`, `t2`, ...
+    pub label: String,
+    /// Where it came from.
+    pub source: TargetSource,
+    /// MRI frame, metres.
+    pub mri: Point3<f64>,
+}
+
+fn stream(seed: u64, purpose: u64, index: u64) -> StdRng {
+    StdRng::seed_from_u64(
+        seed ^ purpose.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03),
+    )
+}
+
+const TARGETS_STREAM: u64 = 1;
+const MARKERS_STREAM: u64 = 2;
+const DEFLECTION_STREAM: u64 = 3;
+
+/// The campaign's targets: the notes' cases, `random` gland targets (the
+/// scenario's count unless overridden) and the scenario's CSV of MRI targets.
+pub fn targets(
+    model: &RobotModel,
+    scenario: &Scenario,
+    random: Option<usize>,
+    seed: u64,
+) -> Result<Vec<TargetSpec>, CampaignError> {
+    let truth = scenario.mri_from_robot_true();
+    let kin = Kinematics::new(model);
+    let gland = scenario.gland();
+    let mut robot_points: Vec<(TargetSource, Point3<f64>)> = Vec::new();
+    if scenario.targets.notes_cases {
+        let cases = [
+            kin.fk(&JointValues::from_user(0.0, 0.0, 45.0)),
+            kin.fk(&JointValues::from_user(0.0, 30.0, 45.0)),
+            kin.fk(&JointValues::from_user(10.0, 30.0, 45.0)),
+            point_m([30.0, -20.0, -50.0]),
+        ];
+        for (k, p) in cases.into_iter().enumerate() {
+            robot_points.push((TargetSource::NotesCase(k as u8 + 1), p));
+        }
+        robot_points.push((TargetSource::GlandCentre, gland.centre));
+    }
+    let n = random.unwrap_or(scenario.targets.random);
+    let mut rng = stream(seed, TARGETS_STREAM, 0);
+    for _ in 0..n {
+        robot_points.push((
+            TargetSource::Random,
+            sample_in_gland(&gland, scenario.targets.sampling, &mut rng),
+        ));
+    }
+    let mut out: Vec<TargetSpec> = robot_points
+        .into_iter()
+        .map(|(source, p)| TargetSpec {
+            label: String::new(),
+            source,
+            mri: truth.apply(&p),
+        })
+        .collect();
+    if let Some(csv) = &scenario.targets.csv_mri {
+        let path = scenario.resolve(csv);
+        for p in read_mri_targets(&path)? {
+            out.push(TargetSpec {
+                label: String::new(),
+                source: TargetSource::Csv,
+                mri: p,
+            });
+        }
+    }
+    for (i, t) in out.iter_mut().enumerate() {
+        t.label = format!("t{}", i + 1);
+    }
+    Ok(out)
+}
+
+/// MRI targets from a CSV with header `x_mm,y_mm,z_mm`.
+pub fn read_mri_targets(path: &Path) -> Result<Vec<Point3<f64>>, CampaignError> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Row {
+        x_mm: f64,
+        y_mm: f64,
+        z_mm: f64,
+    }
+    let file = path.display().to_string();
+    let err = |problem: String| CampaignError::Targets {
+        file: file.clone(),
+        problem,
+    };
+    let mut reader =
+        csv::Reader::from_path(path).map_err(|e| err(format!("cannot read the targets: {e}")))?;
+    let mut out = Vec::new();
+    for (i, row) in reader.deserialize::<Row>().enumerate() {
+        let line = i + 2;
+        let r = row.map_err(|e| err(format!("line {line}: expected columns x_mm,y_mm,z_mm: {e}")))?;
+        for (name, v) in [("x_mm", r.x_mm), ("y_mm", r.y_mm), ("z_mm", r.z_mm)] {
+            if !v.is_finite() {
+                return Err(err(format!("line {line}: field {name} is not a finite number")));
+            }
+        }
+        out.push(point_m([r.x_mm, r.y_mm, r.z_mm]));
+    }
+    Ok(out)
+}
+
+/// The robot's calibration, as the campaign made it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// The method used.
+    pub method: CalibrationMethodName,
+    /// The estimate of `mri_from_robot`.
+    pub estimate: Transform,
+    /// Least-squares FRE, metres.
+    pub fre: Option<f64>,
+    /// The observations it came from.
+    pub observations: Vec<Observation>,
+}
+
+/// Calibrates from one set of simulated observations (the scenario's noise).
+pub fn calibrate(
+    model: &RobotModel,
+    scenario: &Scenario,
+    seed: u64,
+) -> Result<Calibration, CampaignError> {
+    let mk = &scenario.markers;
+    let noise = match mk.noise_model {
+        NoiseModelName::None => Noise::None,
+        NoiseModelName::Fixed => Noise::Fixed {
+            radius: mk.noise_mm / 1e3,
+        },
+        NoiseModelName::Gaussian => Noise::Gaussian {
+            rms: mk.noise_mm / 1e3,
+        },
+    };
+    let noisy = [1u8, 2, 3, 4].map(|k| mk.noisy.contains(&k));
+    let step = mk.step_mm / 1e3;
+    let mut rng = stream(seed, MARKERS_STREAM, 0);
+    let observations = observe(
+        model,
+        &scenario.mri_from_robot_true(),
+        &s5_poses(model, step),
+        noise,
+        noisy,
+        &mut rng,
+    );
+    let (estimate, fre) = match scenario.calibration.method {
+        CalibrationMethodName::Stepwise => (stepwise(model, &observations, step)?.mri_from_robot, None),
+        CalibrationMethodName::LeastSquares => {
+            let r = least_squares(model, &observations)?;
+            (r.mri_from_robot, Some(r.fre))
+        }
+    };
+    Ok(Calibration {
+        method: scenario.calibration.method,
+        estimate,
+        fre,
+        observations,
+    })
+}
+
+/// The targeting error of one target, MRI frame, metres; `total` is exactly
+/// the sum of the three parts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ErrorSplit {
+    /// `tip_mri - target_mri`.
+    pub total: Vector3<f64>,
+    /// Where a perfect robot would have put the tip, minus the target.
+    pub registration: Vector3<f64>,
+    /// The simulated tip against its setpoint's target.
+    pub control: Vector3<f64>,
+    /// The bent needle against the straight one.
+    pub deflection: Vector3<f64>,
+}
+
+/// One target's way through the error chain.
+#[derive(Clone, Debug)]
+pub struct TargetOutcome {
+    /// The target.
+    pub spec: TargetSpec,
+    /// Where the robot believes it is, robot frame, metres.
+    pub believed_robot: Point3<f64>,
+    /// Where it really is, robot frame, metres.
+    pub true_robot: Point3<f64>,
+    /// How far outside the gland the target lies, metres (none when inside).
+    pub outside_gland: Option<f64>,
+    /// The planner's checks (limits, collisions) on the believed target, from rest.
+    pub assessment: Assessment,
+    /// The physics run, when the target was reachable.
+    pub run: Option<TargetRun>,
+    /// The needle's bend: angle and azimuth, radians.
+    pub deflection: Option<(f64, f64)>,
+    /// The tip where it ends up (deflected), robot frame, metres.
+    pub tip_robot: Option<Point3<f64>>,
+    /// The same in MRI (true registration), metres.
+    pub tip_mri: Option<Point3<f64>>,
+    /// The error and its parts, when the tip was measured.
+    pub errors: Option<ErrorSplit>,
+    /// Recording samples, when sampling was asked for.
+    pub samples: Vec<StepSample>,
+}
+
+impl TargetOutcome {
+    /// Whether the planner let it run.
+    pub fn reachable(&self) -> bool {
+        self.outside_gland.is_none() && self.assessment.ok()
+    }
+
+    /// Every reason it was not run.
+    pub fn reasons(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if let Some(d) = self.outside_gland {
+            out.push(format!(
+                "target {}: {:.3} mm outside the gland",
+                self.spec.label,
+                d * 1e3
+            ));
+        }
+        out.extend(self.assessment.reasons().map(|r| r.to_string()));
+        out
+    }
+}
+
+/// Draws the needle's bend for target `index`.
+fn deflection(scenario: &Scenario, seed: u64, index: usize) -> Option<(f64, f64)> {
+    let d = &scenario.deflection;
+    let mut rng = stream(seed, DEFLECTION_STREAM, index as u64);
+    let azimuth = rng.random_range(0.0..std::f64::consts::TAU);
+    let sigma = d.angle_deg.to_radians();
+    match d.model {
+        DeflectionModelName::None => None,
+        DeflectionModelName::Fixed => Some((sigma, azimuth)),
+        DeflectionModelName::Gaussian => {
+            // An isotropic Gaussian tilt of RMS sigma: Rayleigh in size, uniform in direction.
+            let a: f64 = rng.sample(StandardNormal);
+            let b: f64 = rng.sample(StandardNormal);
+            Some((sigma / 2f64.sqrt() * a.hypot(b), azimuth))
+        }
+    }
+}
+
+/// Runs every target through the chain, in parallel (one world per target).
+/// `sampler` collects recording samples; `tick` is called per finished target.
+#[allow(clippy::too_many_arguments)]
+pub fn execute(
+    model: &RobotModel,
+    scenario: &Scenario,
+    calibration: &Calibration,
+    targets: &[TargetSpec],
+    config: &SimConfig,
+    seed: u64,
+    sampler: Option<&Sampler>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<TargetOutcome>, CampaignError> {
+    // Fail early on settings the physics refuses, before any target runs.
+    SimWorld::new(model, *config)?;
+    let truth = scenario.mri_from_robot_true();
+    let estimate = calibration.estimate;
+    let robot_from_mri_est = estimate.inverse();
+    let robot_from_mri_true = truth.inverse();
+    let gland_true = scenario.gland();
+    let gland_mri = truth.apply(&gland_true.centre);
+    // The planner sees the gland in the image, so in its believed robot frame.
+    let believed_gland = Gland {
+        centre: robot_from_mri_est.apply(&gland_mri),
+        radius: gland_true.radius,
+    };
+    let scene = Scene::new(model, believed_gland, scenario.rectal_wall_gap());
+    let controller = Controller::new(model, ControlConfig::default());
+    let pivot_z = model.pivot_z;
+    targets
+        .par_iter()
+        .enumerate()
+        .map(|(i, spec)| {
+            let believed = robot_from_mri_est.apply(&spec.mri);
+            let true_robot = robot_from_mri_true.apply(&spec.mri);
+            let beyond = (spec.mri - gland_mri).norm() - gland_true.radius;
+            let assessment = scene.assess_target(&scene.rest(), &believed);
+            let mut outcome = TargetOutcome {
+                spec: spec.clone(),
+                believed_robot: believed,
+                true_robot,
+                outside_gland: (beyond > 0.0).then_some(beyond),
+                assessment,
+                run: None,
+                deflection: None,
+                tip_robot: None,
+                tip_mri: None,
+                errors: None,
+                samples: Vec::new(),
+            };
+            if outcome.reachable() {
+                let mut world = SimWorld::new(model, *config)?;
+                let mut samples = Vec::new();
+                let q = assessment.solution.joints;
+                if let Some(s) = sampler {
+                    samples.push(s.sample(&world, crate::sim::Phase::Retract, &q));
+                }
+                let run = controller.execute(&mut world, &q, &mut |w, phase, setpoint| {
+                    if let Some(s) = sampler
+                        && s.due(w)
+                    {
+                        samples.push(s.sample(w, phase, setpoint));
+                    }
+                });
+                if run.outcome.measured() {
+                    let bend = deflection(scenario, seed, i);
+                    let pivot = Point3::new(0.0, 0.0, run.achieved.translation + pivot_z);
+                    let tip = match bend {
+                        Some((theta, azimuth)) => {
+                            deflected_tip(&pivot, &run.tip, theta, azimuth, &Vector3::z())
+                        }
+                        None => run.tip,
+                    };
+                    let tip_mri = truth.apply(&tip);
+                    let r = truth.iso.rotation;
+                    outcome.errors = Some(ErrorSplit {
+                        total: tip_mri - spec.mri,
+                        registration: truth.apply(&believed) - spec.mri,
+                        control: r * (run.tip - believed),
+                        deflection: r * (tip - run.tip),
+                    });
+                    outcome.deflection = bend;
+                    outcome.tip_robot = Some(tip);
+                    outcome.tip_mri = Some(tip_mri);
+                }
+                outcome.run = Some(run);
+                outcome.samples = samples;
+            }
+            tick();
+            Ok(outcome)
+        })
+        .collect()
+}

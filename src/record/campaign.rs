@@ -1,0 +1,72 @@
+//! Recording the main job: the targets as the MRI shows them (in the true
+//! robot frame), each target's run one after another on `sim_time` (they
+//! ran in separate worlds, in parallel), where each tip landed, the error
+//! split per target, and the calibration the robot worked with.
+
+use super::Recorder;
+use super::sim::{SimProvenance, SimRecorder};
+use crate::campaign::{Calibration, TargetOutcome};
+use crate::kinematics::IkSolution;
+use crate::model::RobotModel;
+use crate::sim::{Planned, SimConfig};
+use nalgebra::Point3;
+
+/// Logs the whole campaign onto `rec`.
+pub fn campaign(
+    rec: &mut Recorder,
+    model: &RobotModel,
+    truth: &crate::frames::Transform,
+    config: &SimConfig,
+    calibration: &Calibration,
+    outcomes: &[TargetOutcome],
+    hz: f64,
+    provenance: &SimProvenance,
+) {
+    let text = serde_json::to_string_pretty(provenance).unwrap_or_default();
+    rec.document(super::sim::PROVENANCE, &text, "text/plain");
+    let name = match calibration.method {
+        crate::scenario::CalibrationMethodName::Stepwise => "stepwise",
+        crate::scenario::CalibrationMethodName::LeastSquares => "least_squares",
+    };
+    super::calibration::estimated_frame(rec, name, &calibration.estimate);
+    super::calibration::observed_markers(rec, &calibration.observations);
+    let targets: Vec<(usize, Point3<f64>)> = outcomes
+        .iter()
+        .enumerate()
+        .map(|(i, o)| (i, o.true_robot))
+        .collect();
+    let notes = outcomes.iter().map(|o| o.reasons()).collect();
+    let mut r = SimRecorder::new(rec, model, truth, config, &targets, outcomes.len(), notes, hz);
+    let mut offset = 0.0;
+    for (i, o) in outcomes.iter().enumerate() {
+        r.offset = offset;
+        let planned = Planned {
+            target: Some(o.believed_robot),
+            solution: IkSolution {
+                joints: o.assessment.solution.joints,
+                limits: o.assessment.solution.limits,
+            },
+            execute: o.reachable(),
+        };
+        r.start_target(i, &planned, 0.0);
+        let Some(run) = &o.run else {
+            continue;
+        };
+        for s in &o.samples {
+            r.log_sample(s);
+        }
+        for e in &run.events {
+            r.log_event(e.time, e.kind, e.phase, &e.tip);
+        }
+        let landed = o.tip_robot.unwrap_or(run.tip);
+        r.finish_target(i, run, &landed);
+        if let Some(e) = o.errors {
+            r.scalar("plots/error/total_mm", e.total.norm() * 1e3);
+            r.scalar("plots/error/registration_mm", e.registration.norm() * 1e3);
+            r.scalar("plots/error/control_mm", e.control.norm() * 1e3);
+            r.scalar("plots/error/deflection_mm", e.deflection.norm() * 1e3);
+        }
+        offset += run.ended_at;
+    }
+    r.finish();
+}

@@ -1,0 +1,379 @@
+//! The main job's outputs: the per-target results table (CSV, every number
+//! with its unit in the column name) and the summary (terminal and JSON).
+
+use super::Stats;
+use crate::campaign::{Calibration, TargetOutcome, TargetSource};
+use crate::calibration::{rotation_error, translation_error};
+use crate::frames::Transform;
+use crate::geometry::mm;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One target's row of the results file.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TargetRow {
+    /// 1-based.
+    pub index: usize,
+    /// `t1`...
+    pub label: String,
+    /// `notes_case_1`, `gland_centre`, `random`, `csv`.
+    pub source: String,
+    /// Target, MRI frame.
+    pub target_mri_x_mm: f64,
+    /// Target, MRI frame.
+    pub target_mri_y_mm: f64,
+    /// Target, MRI frame.
+    pub target_mri_z_mm: f64,
+    /// Where the robot believes it is, robot frame.
+    pub believed_robot_x_mm: f64,
+    /// Where the robot believes it is, robot frame.
+    pub believed_robot_y_mm: f64,
+    /// Where the robot believes it is, robot frame.
+    pub believed_robot_z_mm: f64,
+    /// Inside the gland.
+    pub in_gland: bool,
+    /// Let through by the planner.
+    pub reachable: bool,
+    /// Why not (`; `-separated).
+    pub reasons: String,
+    /// Setpoint.
+    pub translation_mm: f64,
+    /// Setpoint.
+    pub rotation_deg: f64,
+    /// Setpoint.
+    pub insertion_mm: f64,
+    /// `settled`, `held_at_limit`, `not_settled`, `diverged`, `rejected`.
+    pub outcome: String,
+    /// From the end of the insertion to settled.
+    pub settle_time_ms: Option<f64>,
+    /// The tip (deflected), MRI frame, true registration.
+    pub tip_mri_x_mm: Option<f64>,
+    /// The tip, MRI frame.
+    pub tip_mri_y_mm: Option<f64>,
+    /// The tip, MRI frame.
+    pub tip_mri_z_mm: Option<f64>,
+    /// |tip - target|.
+    pub error_total_mm: Option<f64>,
+    /// |registration part|.
+    pub error_registration_mm: Option<f64>,
+    /// |control part|.
+    pub error_control_mm: Option<f64>,
+    /// |deflection part|.
+    pub error_deflection_mm: Option<f64>,
+    /// The needle's bend.
+    pub deflection_deg: Option<f64>,
+    /// The error vector, MRI frame: tip minus target.
+    pub error_total_x_mm: Option<f64>,
+    /// The error vector, MRI frame.
+    pub error_total_y_mm: Option<f64>,
+    /// The error vector, MRI frame.
+    pub error_total_z_mm: Option<f64>,
+    /// The registration part, MRI frame.
+    pub error_registration_x_mm: Option<f64>,
+    /// The registration part, MRI frame.
+    pub error_registration_y_mm: Option<f64>,
+    /// The registration part, MRI frame.
+    pub error_registration_z_mm: Option<f64>,
+    /// The control part, MRI frame.
+    pub error_control_x_mm: Option<f64>,
+    /// The control part, MRI frame.
+    pub error_control_y_mm: Option<f64>,
+    /// The control part, MRI frame.
+    pub error_control_z_mm: Option<f64>,
+    /// The deflection part, MRI frame.
+    pub error_deflection_x_mm: Option<f64>,
+    /// The deflection part, MRI frame.
+    pub error_deflection_y_mm: Option<f64>,
+    /// The deflection part, MRI frame.
+    pub error_deflection_z_mm: Option<f64>,
+}
+
+fn source_name(s: TargetSource) -> String {
+    match s {
+        TargetSource::NotesCase(k) => format!("notes_case_{k}"),
+        TargetSource::GlandCentre => "gland_centre".into(),
+        TargetSource::Random => "random".into(),
+        TargetSource::Csv => "csv".into(),
+    }
+}
+
+impl TargetRow {
+    /// The row of `o`, 1-based `index`.
+    pub fn new(index: usize, o: &TargetOutcome) -> Self {
+        let q = o.assessment.solution.joints;
+        let outcome = match &o.run {
+            None => "rejected".to_string(),
+            Some(r) => serde_json::to_value(&r.outcome)
+                .ok()
+                .and_then(|v| v["kind"].as_str().map(str::to_string))
+                .unwrap_or_default(),
+        };
+        let e = o.errors;
+        Self {
+            index,
+            label: o.spec.label.clone(),
+            source: source_name(o.spec.source),
+            target_mri_x_mm: mm(o.spec.mri.x),
+            target_mri_y_mm: mm(o.spec.mri.y),
+            target_mri_z_mm: mm(o.spec.mri.z),
+            believed_robot_x_mm: mm(o.believed_robot.x),
+            believed_robot_y_mm: mm(o.believed_robot.y),
+            believed_robot_z_mm: mm(o.believed_robot.z),
+            in_gland: o.outside_gland.is_none(),
+            reachable: o.reachable(),
+            reasons: o.reasons().join("; "),
+            translation_mm: mm(q.translation),
+            rotation_deg: q.rotation.to_degrees(),
+            insertion_mm: mm(q.insertion),
+            outcome,
+            settle_time_ms: o
+                .run
+                .as_ref()
+                .filter(|r| r.outcome.measured())
+                .and_then(|r| r.settle_time)
+                .map(|t| t * 1e3),
+            tip_mri_x_mm: o.tip_mri.map(|p| mm(p.x)),
+            tip_mri_y_mm: o.tip_mri.map(|p| mm(p.y)),
+            tip_mri_z_mm: o.tip_mri.map(|p| mm(p.z)),
+            error_total_mm: e.map(|e| mm(e.total.norm())),
+            error_registration_mm: e.map(|e| mm(e.registration.norm())),
+            error_control_mm: e.map(|e| mm(e.control.norm())),
+            error_deflection_mm: e.map(|e| mm(e.deflection.norm())),
+            deflection_deg: o.deflection.map(|(t, _)| t.to_degrees()),
+            error_total_x_mm: e.map(|e| mm(e.total.x)),
+            error_total_y_mm: e.map(|e| mm(e.total.y)),
+            error_total_z_mm: e.map(|e| mm(e.total.z)),
+            error_registration_x_mm: e.map(|e| mm(e.registration.x)),
+            error_registration_y_mm: e.map(|e| mm(e.registration.y)),
+            error_registration_z_mm: e.map(|e| mm(e.registration.z)),
+            error_control_x_mm: e.map(|e| mm(e.control.x)),
+            error_control_y_mm: e.map(|e| mm(e.control.y)),
+            error_control_z_mm: e.map(|e| mm(e.control.z)),
+            error_deflection_x_mm: e.map(|e| mm(e.deflection.x)),
+            error_deflection_y_mm: e.map(|e| mm(e.deflection.y)),
+            error_deflection_z_mm: e.map(|e| mm(e.deflection.z)),
+        }
+    }
+}
+
+/// Writes the rows as CSV, completely or not at all (a `.partial` file renamed at the end).
+pub fn write_csv(path: &Path, rows: &[TargetRow]) -> Result<(), String> {
+    let mut partial = path.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = std::path::PathBuf::from(partial);
+    let result = (|| -> Result<(), String> {
+        let mut w = csv::Writer::from_path(&partial).map_err(|e| e.to_string())?;
+        for r in rows {
+            w.serialize(r).map_err(|e| e.to_string())?;
+        }
+        w.flush().map_err(|e| e.to_string())?;
+        drop(w);
+        std::fs::rename(&partial, path).map_err(|e| e.to_string())
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&partial);
+    }
+    result.map_err(|e| format!("{}: cannot write the results: {e}", path.display()))
+}
+
+/// One error part over the reached targets, mm.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PartUser {
+    /// `registration`, `control` or `deflection`.
+    pub part: &'static str,
+    /// Mean, p95 and max of its length.
+    pub stats: Option<Stats>,
+    /// RMS of its length.
+    pub rms_mm: f64,
+}
+
+/// The campaign summary.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CampaignSummary {
+    /// The scenario file.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// Targets.
+    pub targets: usize,
+    /// Let through by the planner.
+    pub reachable: usize,
+    /// Measured in the physics (settled or held at a limit).
+    pub reached: usize,
+    /// Calibration method.
+    pub calibration_method: String,
+    /// Least-squares FRE of the calibration, mm.
+    pub calibration_fre_mm: Option<f64>,
+    /// Estimated against true registration: rotation, degrees.
+    pub registration_rotation_error_deg: f64,
+    /// Estimated against true registration: origin, mm.
+    pub registration_origin_error_mm: f64,
+    /// |tip - target| over the reached targets, mm.
+    pub error_mm: Option<Stats>,
+    /// RMS of it, mm.
+    pub error_rms_mm: f64,
+    /// Fraction of reached targets within 1 mm.
+    pub within_1_mm: f64,
+    /// Within 2 mm.
+    pub within_2_mm: f64,
+    /// Within 5 mm.
+    pub within_5_mm: f64,
+    /// The parts.
+    pub parts: Vec<PartUser>,
+    /// The part with the largest RMS.
+    pub largest_error_source: Option<&'static str>,
+    /// Simulated time, s.
+    pub simulated_s: f64,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// The results file.
+    pub results_csv: Option<String>,
+    /// The recording.
+    pub recording: Option<String>,
+    /// Unreachable targets with their reasons.
+    pub unreachable: Vec<(String, String)>,
+}
+
+fn rms(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+impl CampaignSummary {
+    /// Summarises the rows.
+    pub fn new(
+        scenario: &str,
+        seed: u64,
+        rows: &[TargetRow],
+        calibration: &Calibration,
+        truth: &Transform,
+        simulated_s: f64,
+        wall_s: f64,
+    ) -> Self {
+        let reached: Vec<&TargetRow> = rows.iter().filter(|r| r.error_total_mm.is_some()).collect();
+        let errs: Vec<f64> = reached.iter().filter_map(|r| r.error_total_mm).collect();
+        let within = |lim: f64| {
+            if errs.is_empty() {
+                0.0
+            } else {
+                errs.iter().filter(|e| **e <= lim).count() as f64 / errs.len() as f64
+            }
+        };
+        let part = |name: &'static str, get: fn(&TargetRow) -> Option<f64>| {
+            let v: Vec<f64> = reached.iter().filter_map(|r| get(r)).collect();
+            PartUser {
+                part: name,
+                stats: Stats::of(&v),
+                rms_mm: rms(&v),
+            }
+        };
+        let parts = vec![
+            part("registration", |r| r.error_registration_mm),
+            part("control", |r| r.error_control_mm),
+            part("deflection", |r| r.error_deflection_mm),
+        ];
+        let largest = parts
+            .iter()
+            .filter(|p| p.stats.is_some())
+            .max_by(|a, b| a.rms_mm.total_cmp(&b.rms_mm))
+            .map(|p| p.part);
+        Self {
+            scenario: scenario.to_string(),
+            seed,
+            targets: rows.len(),
+            reachable: rows.iter().filter(|r| r.reachable).count(),
+            reached: reached.len(),
+            calibration_method: format!("{:?}", calibration.method),
+            calibration_fre_mm: calibration.fre.map(mm),
+            registration_rotation_error_deg: rotation_error(&calibration.estimate, truth)
+                .to_degrees(),
+            registration_origin_error_mm: mm(translation_error(&calibration.estimate, truth)),
+            error_mm: Stats::of(&errs),
+            error_rms_mm: rms(&errs),
+            within_1_mm: within(1.0),
+            within_2_mm: within(2.0),
+            within_5_mm: within(5.0),
+            parts,
+            largest_error_source: largest,
+            simulated_s,
+            wall_s,
+            results_csv: None,
+            recording: None,
+            unreachable: rows
+                .iter()
+                .filter(|r| !r.reachable)
+                .map(|r| (r.label.clone(), r.reasons.clone()))
+                .collect(),
+        }
+    }
+
+    /// The terminal table.
+    pub fn render(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "needle-twin campaign: {} (seed {})", self.scenario, self.seed);
+        let _ = writeln!(
+            s,
+            "calibration ({}): registration off by {:.3} deg and {:.3} mm{}",
+            self.calibration_method,
+            self.registration_rotation_error_deg,
+            self.registration_origin_error_mm,
+            self.calibration_fre_mm
+                .map(|f| format!(", FRE {f:.3} mm"))
+                .unwrap_or_default()
+        );
+        let _ = writeln!(
+            s,
+            "targets {}   reachable {}   reached {}",
+            self.targets, self.reachable, self.reached
+        );
+        let _ = writeln!(s, "{:<22} {:>9} {:>9} {:>9} {:>9}", "error (mm)", "mean", "p95", "max", "rms");
+        if let Some(e) = self.error_mm {
+            let _ = writeln!(
+                s,
+                "{:<22} {:>9.3} {:>9.3} {:>9.3} {:>9.3}",
+                "total |tip - target|", e.mean, e.p95, e.max, self.error_rms_mm
+            );
+        }
+        for p in &self.parts {
+            if let Some(st) = p.stats {
+                let _ = writeln!(
+                    s,
+                    "{:<22} {:>9.3} {:>9.3} {:>9.3} {:>9.3}",
+                    format!("  {}", p.part),
+                    st.mean,
+                    st.p95,
+                    st.max,
+                    p.rms_mm
+                );
+            }
+        }
+        let _ = writeln!(
+            s,
+            "within 1 mm {:.1} %   within 2 mm {:.1} %   within 5 mm {:.1} %",
+            100.0 * self.within_1_mm,
+            100.0 * self.within_2_mm,
+            100.0 * self.within_5_mm
+        );
+        if let Some(l) = self.largest_error_source {
+            let _ = writeln!(s, "largest error source: {l}");
+        }
+        for (label, why) in &self.unreachable {
+            let _ = writeln!(s, "unreachable {label}: {why}");
+        }
+        let _ = writeln!(
+            s,
+            "{:.1} s simulated in {:.1} s",
+            self.simulated_s, self.wall_s
+        );
+        if let Some(c) = &self.results_csv {
+            let _ = writeln!(s, "results: {c}");
+        }
+        if let Some(r) = &self.recording {
+            let _ = writeln!(s, "recording: {r} (open with: rerun {r})");
+        }
+        s
+    }
+}

@@ -75,7 +75,8 @@ pub struct TargetSpec {
 
 fn stream(seed: u64, purpose: u64, index: u64) -> StdRng {
     StdRng::seed_from_u64(
-        seed ^ purpose.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03),
+        seed ^ purpose.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03),
     )
 }
 
@@ -158,10 +159,13 @@ pub fn read_mri_targets(path: &Path) -> Result<Vec<Point3<f64>>, CampaignError> 
     let mut out = Vec::new();
     for (i, row) in reader.deserialize::<Row>().enumerate() {
         let line = i + 2;
-        let r = row.map_err(|e| err(format!("line {line}: expected columns x_mm,y_mm,z_mm: {e}")))?;
+        let r =
+            row.map_err(|e| err(format!("line {line}: expected columns x_mm,y_mm,z_mm: {e}")))?;
         for (name, v) in [("x_mm", r.x_mm), ("y_mm", r.y_mm), ("z_mm", r.z_mm)] {
             if !v.is_finite() {
-                return Err(err(format!("line {line}: field {name} is not a finite number")));
+                return Err(err(format!(
+                    "line {line}: field {name} is not a finite number"
+                )));
             }
         }
         out.push(point_m([r.x_mm, r.y_mm, r.z_mm]));
@@ -210,7 +214,9 @@ pub fn calibrate(
         &mut rng,
     );
     let (estimate, fre) = match scenario.calibration.method {
-        CalibrationMethodName::Stepwise => (stepwise(model, &observations, step)?.mri_from_robot, None),
+        CalibrationMethodName::Stepwise => {
+            (stepwise(model, &observations, step)?.mri_from_robot, None)
+        }
         CalibrationMethodName::LeastSquares => {
             let r = least_squares(model, &observations)?;
             (r.mri_from_robot, Some(r.fre))

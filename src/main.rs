@@ -8,17 +8,17 @@ use needle_twin::calibration::file::{
 };
 use needle_twin::calibration::study::{Method, StudyConfig};
 use needle_twin::calibration::{self, Noise, least_squares, observe, s5_poses, stepwise};
+use needle_twin::campaign;
 use needle_twin::collision::{Assessment, Scene};
 use needle_twin::geometry::{Sampling, point_m, sample_in_gland};
 use needle_twin::kinematics::{IkSolution, JointValues, Kinematics};
 use needle_twin::model::RobotModel;
 use needle_twin::reach::{Ranges, ReachConfig, analyse, place_spans};
+use needle_twin::record::sim::Sampler;
 use needle_twin::record::sim::{
     ReplayReport, SimProvenance, SimSettings, plan_entries, simulate_recorded,
 };
 use needle_twin::record::{self, Recorder};
-use needle_twin::campaign;
-use needle_twin::record::sim::Sampler;
 use needle_twin::report::calibration::{CalibrateReport, ObservationsReport};
 use needle_twin::report::campaign::{CampaignSummary, TargetRow, write_csv};
 use needle_twin::report::inspect::InspectReport;

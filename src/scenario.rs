@@ -385,14 +385,23 @@ impl Scenario {
         let mk = &self.markers;
         finite("markers.noise_mm", &[mk.noise_mm])?;
         if mk.noise_mm < 0.0 {
-            return Err(bad("markers.noise_mm", format!("must not be negative, got {}", mk.noise_mm)));
+            return Err(bad(
+                "markers.noise_mm",
+                format!("must not be negative, got {}", mk.noise_mm),
+            ));
         }
         if let Some(k) = mk.noisy.iter().find(|k| !(1..=4).contains(*k)) {
-            return Err(bad("markers.noisy", format!("marker {k} does not exist: markers are 1..4")));
+            return Err(bad(
+                "markers.noisy",
+                format!("marker {k} does not exist: markers are 1..4"),
+            ));
         }
         finite("markers.step_mm", &[mk.step_mm])?;
         if mk.step_mm <= 0.0 {
-            return Err(bad("markers.step_mm", format!("must be positive, got {}", mk.step_mm)));
+            return Err(bad(
+                "markers.step_mm",
+                format!("must be positive, got {}", mk.step_mm),
+            ));
         }
         let d = &self.deflection;
         finite("deflection.angle_deg", &[d.angle_deg])?;
@@ -405,7 +414,10 @@ impl Scenario {
         let ph = &self.physics;
         finite("physics.dt_ms", &[ph.dt_ms])?;
         if !(ph.dt_ms > 0.0 && ph.dt_ms <= 100.0) {
-            return Err(bad("physics.dt_ms", format!("must be in (0, 100] ms, got {}", ph.dt_ms)));
+            return Err(bad(
+                "physics.dt_ms",
+                format!("must be in (0, 100] ms, got {}", ph.dt_ms),
+            ));
         }
         finite("physics.stiffness_per_s2", &[ph.stiffness_per_s2])?;
         if ph.stiffness_per_s2 <= 0.0 {

@@ -31,7 +31,12 @@ pub fn truth(rec: &mut Recorder, truth: &Transform, gland: &Gland) {
 
 /// An estimated robot frame, named (`stepwise`, `least_squares`).
 pub fn estimated_frame(rec: &mut Recorder, name: &str, mri_from_robot: &Transform) {
-    frame(rec, &format!("world/robot_estimated/{name}"), mri_from_robot, 25.0);
+    frame(
+        rec,
+        &format!("world/robot_estimated/{name}"),
+        mri_from_robot,
+        25.0,
+    );
 }
 
 /// The observed markers (MRI frame), labelled by marker and pose.

@@ -12,6 +12,7 @@ use crate::sim::{Planned, SimConfig};
 use nalgebra::Point3;
 
 /// Logs the whole campaign onto `rec`.
+#[allow(clippy::too_many_arguments)]
 pub fn campaign(
     rec: &mut Recorder,
     model: &RobotModel,
@@ -36,7 +37,16 @@ pub fn campaign(
         .map(|(i, o)| (i, o.true_robot))
         .collect();
     let notes = outcomes.iter().map(|o| o.reasons()).collect();
-    let mut r = SimRecorder::new(rec, model, truth, config, &targets, outcomes.len(), notes, hz);
+    let mut r = SimRecorder::new(
+        rec,
+        model,
+        truth,
+        config,
+        &targets,
+        outcomes.len(),
+        notes,
+        hz,
+    );
     let mut offset = 0.0;
     for (i, o) in outcomes.iter().enumerate() {
         r.offset = offset;

@@ -174,7 +174,10 @@ impl Sampler {
         let links: Vec<String> = model.urdf.links.iter().map(|l| l.name.clone()).collect();
         let parents = links
             .iter()
-            .map(|l| tree.parent(l).and_then(|p| links.iter().position(|x| x == p)))
+            .map(|l| {
+                tree.parent(l)
+                    .and_then(|p| links.iter().position(|x| x == p))
+            })
             .collect();
         Self {
             links,
@@ -205,7 +208,10 @@ impl Sampler {
             .iter()
             .zip(&self.parents)
             .map(|(l, parent)| {
-                let pose = poses.get(l.as_str()).copied().unwrap_or_else(Isometry3::identity);
+                let pose = poses
+                    .get(l.as_str())
+                    .copied()
+                    .unwrap_or_else(Isometry3::identity);
                 let relative = match parent.and_then(|p| poses.get(self.links[p].as_str())) {
                     Some(pp) => pp.inverse() * pose,
                     None => pose,
@@ -389,7 +395,11 @@ impl<'r> SimRecorder<'r> {
         if planned.execute {
             self.event(format!("{what}: start, {setpoint}"), "INFO");
         } else {
-            let why = self.notes.get(index).map(|n| n.join("; ")).unwrap_or_default();
+            let why = self
+                .notes
+                .get(index)
+                .map(|n| n.join("; "))
+                .unwrap_or_default();
             self.event(format!("{what}: rejected before any motion: {why}"), "WARN");
         }
     }
@@ -460,7 +470,10 @@ impl SimObserver for Live<'_, '_> {
     fn target_started(&mut self, index: usize, planned: &Planned, world: &SimWorld) {
         self.0.start_target(index, planned, world.time());
         if index == 0 {
-            let s = self.0.sampler.sample(world, Phase::Retract, &planned.solution.joints);
+            let s = self
+                .0
+                .sampler
+                .sample(world, Phase::Retract, &planned.solution.joints);
             self.0.log_sample(&s);
         }
     }
@@ -502,8 +515,16 @@ pub fn simulate_recorded(
         .enumerate()
         .filter_map(|(i, p)| p.target.map(|t| (i, t)))
         .collect();
-    let mut recorder =
-        SimRecorder::new(rec, model, mri_from_robot, &config, &targets, plan.len(), notes, hz);
+    let mut recorder = SimRecorder::new(
+        rec,
+        model,
+        mri_from_robot,
+        &config,
+        &targets,
+        plan.len(),
+        notes,
+        hz,
+    );
     let out = simulate_observed(
         model,
         config,
@@ -641,7 +662,14 @@ pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
         }
         runs
     } else {
-        crate::sim::simulate(&model, config, ControlConfig::default(), &plan, &mut |_, _, _| {})?.0
+        crate::sim::simulate(
+            &model,
+            config,
+            ControlConfig::default(),
+            &plan,
+            &mut |_, _, _| {},
+        )?
+        .0
     };
     let mut identical = 0;
     let mut mismatched = 0;

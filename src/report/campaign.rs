@@ -2,8 +2,8 @@
 //! with its unit in the column name) and the summary (terminal and JSON).
 
 use super::Stats;
-use crate::campaign::{Calibration, TargetOutcome, TargetSource};
 use crate::calibration::{rotation_error, translation_error};
+use crate::campaign::{Calibration, TargetOutcome, TargetSource};
 use crate::frames::Transform;
 use crate::geometry::mm;
 use serde::Serialize;
@@ -313,7 +313,11 @@ impl CampaignSummary {
     /// The terminal table.
     pub fn render(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "needle-twin campaign: {} (seed {})", self.scenario, self.seed);
+        let _ = writeln!(
+            s,
+            "needle-twin campaign: {} (seed {})",
+            self.scenario, self.seed
+        );
         let _ = writeln!(
             s,
             "calibration ({}): registration off by {:.3} deg and {:.3} mm{}",
@@ -329,7 +333,11 @@ impl CampaignSummary {
             "targets {}   reachable {}   reached {}",
             self.targets, self.reachable, self.reached
         );
-        let _ = writeln!(s, "{:<22} {:>9} {:>9} {:>9} {:>9}", "error (mm)", "mean", "p95", "max", "rms");
+        let _ = writeln!(
+            s,
+            "{:<22} {:>9} {:>9} {:>9} {:>9}",
+            "error (mm)", "mean", "p95", "max", "rms"
+        );
         if let Some(e) = self.error_mm {
             let _ = writeln!(
                 s,

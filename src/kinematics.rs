@@ -190,6 +190,15 @@ impl Kinematics {
         }
     }
 
+    /// [`Kinematics::ik_joints`] of every point of `points` into `out` (same
+    /// length; extra entries of either are left alone): one tight loop with
+    /// no allocation, for Monte Carlo batches.
+    pub fn ik_batch(&self, points: &[Point3<f64>], out: &mut [JointValues]) {
+        for (p, q) in points.iter().zip(out.iter_mut()) {
+            *q = self.ik_joints(p);
+        }
+    }
+
     /// Inverse kinematics with the joint-limit check.
     #[inline]
     pub fn ik(&self, p: &Point3<f64>) -> IkSolution {

@@ -42,19 +42,24 @@ fn check_points(what: &'static str, points: &[Point3<f64>]) -> Result<(), Calibr
     if let Some(index) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
         return Err(CalibrationError::NonFinite { what, index });
     }
-    let mut distinct: Vec<&Point3<f64>> = Vec::with_capacity(points.len());
+    // Up to three distinct points, without allocating.
+    let mut distinct: [Option<&Point3<f64>>; 3] = [None; 3];
+    let mut found = 0;
     for p in points {
-        if distinct.iter().all(|d| (*d - p).norm() > SAME_POINT) {
-            distinct.push(p);
-        }
-        if distinct.len() >= 3 {
+        if found == 3 {
             break;
         }
+        if distinct[..found]
+            .iter()
+            .flatten()
+            .all(|d| (*d - p).norm() > SAME_POINT)
+        {
+            distinct[found] = Some(p);
+            found += 1;
+        }
     }
-    if distinct.len() < 3 {
-        return Err(CalibrationError::TooFewPoints {
-            got: distinct.len(),
-        });
+    if found < 3 {
+        return Err(CalibrationError::TooFewPoints { got: found });
     }
     let n = points.len() as f64;
     let c = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / n;
@@ -62,7 +67,8 @@ fn check_points(what: &'static str, points: &[Point3<f64>]) -> Result<(), Calibr
         let d = p.coords - c;
         a + d * d.transpose()
     }) / n;
-    let mut ev: Vec<f64> = cov.symmetric_eigenvalues().iter().copied().collect();
+    let e = cov.symmetric_eigenvalues();
+    let mut ev = [e[0], e[1], e[2]];
     ev.sort_by(f64::total_cmp);
     // RMS distance from the best line: the two smaller principal variances.
     let spread = (ev[0].max(0.0) + ev[1].max(0.0)).sqrt();

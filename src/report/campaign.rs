@@ -341,7 +341,7 @@ impl CampaignSummary {
         if let Some(e) = self.error_mm {
             let _ = writeln!(
                 s,
-                "{:<22} {:>9.3} {:>9.3} {:>9.3} {:>9.3}",
+                "{:<22} {:>9.4} {:>9.4} {:>9.4} {:>9.4}",
                 "total |tip - target|", e.mean, e.p95, e.max, self.error_rms_mm
             );
         }
@@ -349,7 +349,7 @@ impl CampaignSummary {
             if let Some(st) = p.stats {
                 let _ = writeln!(
                     s,
-                    "{:<22} {:>9.3} {:>9.3} {:>9.3} {:>9.3}",
+                    "{:<22} {:>9.4} {:>9.4} {:>9.4} {:>9.4}",
                     format!("  {}", p.part),
                     st.mean,
                     st.p95,

@@ -17,7 +17,7 @@ use rapier3d::geometry::{
 use rapier3d::math::{Pose, Vector};
 use rapier3d::pipeline::PhysicsWorld;
 use rapier3d::pipeline::{ActiveEvents, EventHandler};
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 
 /// Settings of the physics world.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -175,6 +175,7 @@ pub struct SimWorld {
     links: Vec<(String, RigidBodyHandle)>,
     needle: RigidBodyHandle,
     end_effector: Option<RigidBodyHandle>,
+    frames: Vec<FixedFrame>,
     needle_from_tip: Isometry3<f64>,
     config: SimConfig,
     steps: u64,
@@ -247,16 +248,17 @@ impl SimWorld {
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
             ..UrdfLoaderOptions::default()
         };
-        let robot = UrdfRobot::from_robot(&model.urdf, options, std::path::Path::new("."));
+        let (physical, frames) = split_frames(&model.urdf);
+        let robot = UrdfRobot::from_robot(&physical, options, std::path::Path::new("."));
         let link_names: Vec<String> = robot
             .links
             .iter()
-            .map(|l| model.urdf.links[l.urdf_link_index].name.clone())
+            .map(|l| physical.links[l.urdf_link_index].name.clone())
             .collect();
         let joint_names: Vec<String> = robot
             .joints
             .iter()
-            .map(|j| model.urdf.joints[j.source_urdf_joint_index()].name.clone())
+            .map(|j| physical.joints[j.source_urdf_joint_index()].name.clone())
             .collect();
 
         let mut world = PhysicsWorld::new();
@@ -321,6 +323,7 @@ impl SimWorld {
             links,
             needle,
             end_effector,
+            frames,
             needle_from_tip: model.needle_from_tip,
             config,
             steps: 0,
@@ -470,9 +473,18 @@ impl SimWorld {
 
     /// Every simulated link's pose in the robot frame, by URDF link name.
     pub fn link_poses(&self) -> impl Iterator<Item = (&str, Isometry3<f64>)> {
-        self.links
+        let bodies = self
+            .links
             .iter()
-            .map(|(n, h)| (n.as_str(), to_iso(self.world.bodies[*h].position())))
+            .map(|(n, h)| (n.as_str(), to_iso(self.world.bodies[*h].position())));
+        let frames = self.frames.iter().filter_map(|f| {
+            let (_, parent) = self.links.iter().find(|(n, _)| *n == f.parent)?;
+            Some((
+                f.name.as_str(),
+                to_iso(self.world.bodies[*parent].position()) * f.parent_from_frame,
+            ))
+        });
+        bodies.chain(frames)
     }
 
     /// A reason the world can no longer be trusted, if any: a body that went
@@ -555,4 +567,44 @@ fn insert_gland(
         Some(body),
     );
     Ok(GlandColliders { sensor, solid })
+}
+
+/// A link fixed to its parent with nothing of its own for the physics to
+/// simulate (no collision geometry, no children): a frame, posed from its parent.
+#[derive(Clone, Debug)]
+struct FixedFrame {
+    name: String,
+    parent: String,
+    parent_from_frame: Isometry3<f64>,
+}
+
+/// The URDF the physics loads, and the frames left out of it. Each fixed
+/// link without collision geometry or children (the needle tip, the four
+/// markers) would be one more multibody link whose mass matrix, Jacobian and
+/// kinematics Rapier recomputes every step, for a frame that never moves
+/// relative to its parent; they are posed from their parents instead. Their
+/// inertia leaves the physics with them: the markers' 1 g each against the
+/// 200 g end effector and 10 g needle.
+fn split_frames(urdf: &urdf_rs::Robot) -> (urdf_rs::Robot, Vec<FixedFrame>) {
+    let is_parent = |link: &str| urdf.joints.iter().any(|j| j.parent.link == link);
+    let mut frames = Vec::new();
+    let mut physical = urdf.clone();
+    physical.joints.retain(|j| {
+        let child = urdf.links.iter().find(|l| l.name == j.child.link);
+        let frame_only = j.joint_type == urdf_rs::JointType::Fixed
+            && child.is_some_and(|l| l.collision.is_empty())
+            && !is_parent(&j.child.link);
+        if frame_only {
+            frames.push(FixedFrame {
+                name: j.child.link.clone(),
+                parent: j.parent.link.clone(),
+                parent_from_frame: crate::model::urdf_pose(&j.origin),
+            });
+        }
+        !frame_only
+    });
+    physical
+        .links
+        .retain(|l| !frames.iter().any(|f| f.name == l.name));
+    (physical, frames)
 }

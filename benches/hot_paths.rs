@@ -1,0 +1,193 @@
+//! Criterion benchmarks of every hot path (issue 8). Run with
+//! `cargo bench --bench hot_paths`; one group with `cargo bench --bench hot_paths -- ik`.
+//! BENCHMARKS.md has the figures and what bounds each.
+
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use nalgebra::Point3;
+use needle_twin::calibration::least_squares::robot_points;
+use needle_twin::calibration::{Noise, observe, register, s5_poses};
+use needle_twin::collision::Scene;
+use needle_twin::geometry::{Sampling, sample_in_gland};
+use needle_twin::kinematics::{JointValues, Kinematics};
+use needle_twin::model::RobotModel;
+use needle_twin::reach::{Ranges, ReachConfig, analyse};
+use needle_twin::record::Recorder;
+use needle_twin::record::sim::{Sampler, SimRecorder};
+use needle_twin::rom::range_of_motion;
+use needle_twin::scenario::Scenario;
+use needle_twin::sim::{ControlConfig, Controller, Phase, SimConfig, SimWorld};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use std::hint::black_box;
+use std::time::Duration;
+
+fn setup() -> (RobotModel, Scenario) {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let scenario = Scenario::from_file(format!("{root}/assets/scenario.toml")).unwrap();
+    let model = RobotModel::from_file(scenario.urdf_path()).unwrap();
+    (model, scenario)
+}
+
+fn gland_targets(s: &Scenario, n: usize) -> Vec<Point3<f64>> {
+    let mut rng = StdRng::seed_from_u64(7);
+    (0..n)
+        .map(|_| sample_in_gland(&s.gland(), Sampling::Volume, &mut rng))
+        .collect()
+}
+
+fn kinematics(c: &mut Criterion) {
+    let (m, s) = setup();
+    let k = Kinematics::new(&m);
+    let p = s.gland().centre;
+    let q = k.ik_joints(&p);
+    let mut g = c.benchmark_group("kinematics");
+    g.bench_function("fk_one", |b| b.iter(|| k.fk(black_box(&q))));
+    g.bench_function("ik_one_with_limits", |b| b.iter(|| k.ik(black_box(&p))));
+    let points = gland_targets(&s, 1_000_000);
+    let mut out = vec![JointValues::default(); points.len()];
+    g.throughput(Throughput::Elements(points.len() as u64));
+    g.sample_size(20);
+    g.bench_function("ik_batch_1m", |b| {
+        b.iter(|| k.ik_batch(black_box(&points), &mut out))
+    });
+    let qs = out.clone();
+    let mut tips = vec![Point3::origin(); qs.len()];
+    g.bench_function("fk_batch_1m", |b| {
+        b.iter(|| {
+            for (q, t) in qs.iter().zip(tips.iter_mut()) {
+                *t = k.fk(q);
+            }
+            black_box(&tips);
+        })
+    });
+    g.finish();
+}
+
+fn collision(c: &mut Criterion) {
+    let (m, s) = setup();
+    let scene = Scene::new(&m, s.gland(), s.rectal_wall_gap());
+    let q = Kinematics::new(&m).ik(&s.gland().centre);
+    let rest = scene.rest();
+    let p = s.gland().centre;
+    let mut g = c.benchmark_group("collision");
+    g.bench_function("parry_check_set", |b| {
+        b.iter(|| scene.assess(black_box(&rest), black_box(&q)))
+    });
+    g.bench_function("closed_form_check_set", |b| {
+        b.iter(|| scene.check_exact(black_box(&q.joints)))
+    });
+    g.bench_function("reach_classify_one", |b| {
+        b.iter(|| scene.classify(black_box(0.0), black_box(&p)))
+    });
+    let rom = range_of_motion(&m, &s.gland()).unwrap();
+    let ranges = Ranges {
+        translation: rom.translation,
+        rotation: rom.rotation,
+        insertion: rom.insertion,
+    };
+    let config = ReachConfig {
+        samples: 1_000_000,
+        seed: 1,
+        sampling: Sampling::Volume,
+    };
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(config.samples as u64));
+    g.bench_function("reach_1m_samples", |b| {
+        b.iter(|| analyse(&scene, &ranges, black_box(&config)))
+    });
+    g.finish();
+}
+
+fn calibration(c: &mut Criterion) {
+    let (m, s) = setup();
+    let obs = observe(
+        &m,
+        &s.mri_from_robot_true(),
+        &s5_poses(&m, 0.01),
+        Noise::Fixed { radius: 1e-3 },
+        [true; 4],
+        &mut StdRng::seed_from_u64(3),
+    );
+    let robot = robot_points(&m, &obs);
+    let mri: Vec<Point3<f64>> = obs.iter().map(|o| o.mri).collect();
+    let mut g = c.benchmark_group("calibration");
+    g.bench_function("register_4_markers_3_poses", |b| {
+        b.iter(|| register(black_box(&robot), black_box(&mri)))
+    });
+    g.finish();
+}
+
+fn physics(c: &mut Criterion) {
+    let (m, s) = setup();
+    let config = SimConfig::with_gravity(s.gravity_robot()).with_gland(s.gland());
+    let q = Kinematics::new(&m).ik_joints(&s.gland().centre);
+    let mut g = c.benchmark_group("physics");
+    // Sleeping is off in SimWorld, so every step does the full work.
+    let mut world = SimWorld::new(&m, config).unwrap();
+    world.set_targets(&q, &JointValues::default());
+    g.bench_function("step_awake_robot", |b| b.iter(|| world.step()));
+    let controller = Controller::new(&m, ControlConfig::default());
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(10));
+    g.bench_function("insertion_of_gland_centre", |b| {
+        b.iter_batched(
+            || SimWorld::new(&m, config).unwrap(),
+            |mut w| controller.execute(&mut w, &q, &mut |_, _, _| {}),
+            BatchSize::LargeInput,
+        )
+    });
+    g.bench_function("world_build", |b| {
+        b.iter(|| SimWorld::new(&m, config).unwrap())
+    });
+    g.finish();
+}
+
+fn recording(c: &mut Criterion) {
+    let (m, s) = setup();
+    let config = SimConfig::with_gravity(s.gravity_robot()).with_gland(s.gland());
+    let world = SimWorld::new(&m, config).unwrap();
+    let sampler = Sampler::new(&m, 10);
+    let q = JointValues::default();
+    // One simulated second at the default 100 Hz: 100 samples.
+    let samples: Vec<_> = (0..100)
+        .map(|_| sampler.sample(&world, Phase::Align, &q))
+        .collect();
+    let dir = std::env::temp_dir().join("needle-twin-bench");
+    let mut g = c.benchmark_group("recording");
+    g.sample_size(20);
+    g.bench_function("one_simulated_second_at_100_hz", |b| {
+        b.iter_batched(
+            || Recorder::create(&dir.join("bench.rrd"), "bench").unwrap(),
+            |mut rec| {
+                let mut r = SimRecorder::new(
+                    &mut rec,
+                    &m,
+                    &s.mri_from_robot_true(),
+                    &config,
+                    &[],
+                    0,
+                    Vec::new(),
+                    100.0,
+                );
+                for (i, smp) in samples.iter().enumerate() {
+                    r.offset = i as f64 * 0.01;
+                    r.log_sample(smp);
+                }
+                r.finish();
+                rec.finish().unwrap()
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    kinematics,
+    collision,
+    calibration,
+    physics,
+    recording
+);
+criterion_main!(benches);

@@ -179,6 +179,27 @@ fn recording(c: &mut Criterion) {
             BatchSize::LargeInput,
         )
     });
+    g.bench_function("one_simulated_second_at_100_hz_as_columns", |b| {
+        b.iter_batched(
+            || Recorder::create(&dir.join("bench-columns.rrd"), "bench").unwrap(),
+            |mut rec| {
+                let mut r = SimRecorder::new(
+                    &mut rec,
+                    &m,
+                    &s.mri_from_robot_true(),
+                    &config,
+                    &[],
+                    0,
+                    Vec::new(),
+                    100.0,
+                );
+                r.log_samples(0, &samples);
+                r.finish();
+                rec.finish().unwrap()
+            },
+            BatchSize::LargeInput,
+        )
+    });
     g.finish();
 }
 

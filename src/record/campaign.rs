@@ -62,9 +62,7 @@ pub fn campaign(
         let Some(run) = &o.run else {
             continue;
         };
-        for s in &o.samples {
-            r.log_sample(s);
-        }
+        r.log_samples(i, &o.samples);
         for e in &run.events {
             r.log_event(e.time, e.kind, e.phase, &e.tip);
         }

@@ -156,6 +156,26 @@ impl Recorder {
         }
     }
 
+    /// Logs whole columns at `entity`: one row per time in `indexes`.
+    pub fn send_columns(
+        &mut self,
+        entity: &str,
+        indexes: Vec<rerun::log::TimeColumn>,
+        columns: impl IntoIterator<Item = rerun::SerializedComponentColumn>,
+    ) {
+        if let Some(rec) = self.stream() {
+            let r = rec.send_columns(entity, indexes, columns);
+            self.note(r);
+        }
+    }
+
+    /// Notes a failure to serialise data for the recording.
+    pub fn note_serialization(&mut self, e: rerun::SerializationError) {
+        if self.first_error.is_none() {
+            self.first_error = Some(e.to_string());
+        }
+    }
+
     /// Sets the `sim_time` timeline, seconds.
     pub fn set_sim_time(&self, seconds: f64) {
         if let Some(rec) = self.stream() {

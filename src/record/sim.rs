@@ -344,6 +344,98 @@ impl<'r> SimRecorder<'r> {
         self.rec.log(entity, &rerun::Scalars::single(value));
     }
 
+    /// Logs many samples of plan entry `index` at once, as columns: the fast
+    /// path for runs recorded after the fact (one Rerun call per entity
+    /// instead of one per entity per sample).
+    pub fn log_samples(&mut self, index: usize, samples: &[StepSample]) {
+        if samples.is_empty() {
+            return;
+        }
+        let times: Vec<f64> = samples.iter().map(|s| self.offset + s.time).collect();
+        let indexes = || {
+            vec![
+                rerun::log::TimeColumn::new_duration_secs("sim_time", times.iter().copied()),
+                rerun::log::TimeColumn::new_sequence(
+                    "target",
+                    std::iter::repeat_n(index as i64 + 1, times.len()),
+                ),
+            ]
+        };
+        for (k, path) in self.paths.clone().iter().enumerate() {
+            let Some(path) = path else {
+                continue;
+            };
+            let columns = rerun::Transform3D::update_fields()
+                .with_many_translation(samples.iter().map(|s| s.links[k].0))
+                .with_many_quaternion(
+                    samples
+                        .iter()
+                        .map(|s| rerun::Quaternion::from_xyzw(s.links[k].1)),
+                )
+                .columns_of_unit_batches();
+            self.send(path, indexes(), columns);
+        }
+        let tips = rerun::Points3D::update_fields()
+            .with_positions(samples.iter().map(|s| mm3(&s.tip)))
+            .columns_of_unit_batches();
+        self.send(TIP, indexes(), tips);
+        let column =
+            |f: &dyn Fn(&StepSample) -> f64| -> Vec<f64> { samples.iter().map(f).collect() };
+        let series = [
+            (
+                format!("{PLOT_COMMANDED}/translation_mm"),
+                column(&|s| s.setpoint.translation * 1e3),
+            ),
+            (
+                format!("{PLOT_COMMANDED}/rotation_deg"),
+                column(&|s| s.setpoint.rotation.to_degrees()),
+            ),
+            (
+                format!("{PLOT_COMMANDED}/insertion_mm"),
+                column(&|s| s.setpoint.insertion * 1e3),
+            ),
+            (
+                format!("{PLOT_ACHIEVED}/translation_mm"),
+                column(&|s| s.achieved.translation * 1e3),
+            ),
+            (
+                format!("{PLOT_ACHIEVED}/rotation_deg"),
+                column(&|s| s.achieved.rotation.to_degrees()),
+            ),
+            (
+                format!("{PLOT_ACHIEVED}/insertion_mm"),
+                column(&|s| s.achieved.insertion * 1e3),
+            ),
+            (
+                PLOT_TIP_ERROR.to_string(),
+                column(&|s| (s.tip - self.kin.fk(&s.setpoint)).norm() * 1e3),
+            ),
+        ];
+        for (entity, values) in series {
+            let columns = rerun::Scalars::update_fields()
+                .with_scalars(values)
+                .columns_of_unit_batches();
+            self.send(&entity, indexes(), columns);
+        }
+        for s in samples {
+            if s.phase != Phase::Withdraw {
+                self.trail.push(mm3(&s.tip));
+            }
+        }
+    }
+
+    fn send<I: IntoIterator<Item = rerun::SerializedComponentColumn>>(
+        &mut self,
+        entity: &str,
+        indexes: Vec<rerun::log::TimeColumn>,
+        columns: Result<I, rerun::SerializationError>,
+    ) {
+        match columns {
+            Ok(c) => self.rec.send_columns(entity, indexes, c),
+            Err(e) => self.rec.note_serialization(e),
+        }
+    }
+
     /// Logs a contact event at run time `time`.
     pub fn log_event(&mut self, time: f64, kind: EventKind, phase: Phase, tip: &Point3<f64>) {
         self.rec.set_sim_time(self.offset + time);

@@ -466,7 +466,7 @@ fn run(cli: Cli) -> Outcome {
         } => {
             let scenario = ctx.scenario()?;
             let model = ctx.model_for(&scenario)?;
-            let scenario_text = std::fs::read_to_string(&scenario.path).unwrap_or_default();
+            let scenario_text = scenario.text.clone();
             let open_recording =
                 |what: &str, config: serde_json::Value| -> Result<Option<Recorder>, Failure> {
                     let Some(path) = &record else {
@@ -719,7 +719,7 @@ fn run(cli: Cli) -> Outcome {
                     &mut |_, _, _| {},
                 )?,
                 Some(path) => {
-                    let scenario_text = std::fs::read_to_string(&scenario.path).unwrap_or_default();
+                    let scenario_text = scenario.text.clone();
                     let provenance = SimProvenance {
                         program: record::sim::program(),
                         command_line: std::env::args().collect(),

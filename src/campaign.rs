@@ -16,15 +16,14 @@ use crate::calibration::needle::deflected_tip;
 use crate::calibration::{Noise, Observation, least_squares, observe, s5_poses, stepwise};
 use crate::collision::{Assessment, Scene};
 use crate::frames::Transform;
-use crate::geometry::{Gland, point_m, sample_in_gland};
+use crate::geometry::{Gland, point_m, rng_stream, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::record::sim::{Sampler, StepSample};
 use crate::scenario::{CalibrationMethodName, DeflectionModelName, NoiseModelName, Scenario};
 use crate::sim::{ControlConfig, Controller, SimConfig, SimWorld, TargetRun};
 use nalgebra::{Point3, Vector3};
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use std::path::Path;
@@ -73,13 +72,6 @@ pub struct TargetSpec {
     pub mri: Point3<f64>,
 }
 
-fn stream(seed: u64, purpose: u64, index: u64) -> StdRng {
-    StdRng::seed_from_u64(
-        seed ^ purpose.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03),
-    )
-}
-
 const TARGETS_STREAM: u64 = 1;
 const MARKERS_STREAM: u64 = 2;
 const DEFLECTION_STREAM: u64 = 3;
@@ -109,7 +101,7 @@ pub fn targets(
         robot_points.push((TargetSource::GlandCentre, gland.centre));
     }
     let n = random.unwrap_or(scenario.targets.random);
-    let mut rng = stream(seed, TARGETS_STREAM, 0);
+    let mut rng = rng_stream(seed, TARGETS_STREAM, 0);
     for _ in 0..n {
         robot_points.push((
             TargetSource::Random,
@@ -126,7 +118,7 @@ pub fn targets(
         .collect();
     if let Some(csv) = &scenario.targets.csv_mri {
         let path = scenario.resolve(csv);
-        for p in read_mri_targets(&path)? {
+        for p in read_points_csv(&path)? {
             out.push(TargetSpec {
                 label: String::new(),
                 source: TargetSource::Csv,
@@ -140,8 +132,9 @@ pub fn targets(
     Ok(out)
 }
 
-/// MRI targets from a CSV with header `x_mm,y_mm,z_mm`.
-pub fn read_mri_targets(path: &Path) -> Result<Vec<Point3<f64>>, CampaignError> {
+/// Points from a CSV with header `x_mm,y_mm,z_mm` (any frame; the caller
+/// says which), metres.
+pub fn read_points_csv(path: &Path) -> Result<Vec<Point3<f64>>, CampaignError> {
     #[derive(serde::Deserialize)]
     #[serde(deny_unknown_fields)]
     struct Row {
@@ -204,7 +197,7 @@ pub fn calibrate(
     };
     let noisy = [1u8, 2, 3, 4].map(|k| mk.noisy.contains(&k));
     let step = mk.step_mm / 1e3;
-    let mut rng = stream(seed, MARKERS_STREAM, 0);
+    let mut rng = rng_stream(seed, MARKERS_STREAM, 0);
     let observations = observe(
         model,
         &scenario.mri_from_robot_true(),
@@ -295,7 +288,7 @@ impl TargetOutcome {
 /// Draws the needle's bend for target `index`.
 fn deflection(scenario: &Scenario, seed: u64, index: usize) -> Option<(f64, f64)> {
     let d = &scenario.deflection;
-    let mut rng = stream(seed, DEFLECTION_STREAM, index as u64);
+    let mut rng = rng_stream(seed, DEFLECTION_STREAM, index as u64);
     let azimuth = rng.random_range(0.0..std::f64::consts::TAU);
     let sigma = d.angle_deg.to_radians();
     match d.model {

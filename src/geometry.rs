@@ -65,6 +65,18 @@ pub enum Sampling {
     UniformLength,
 }
 
+/// An independent generator for one part of a run: `purpose` and `index`
+/// (a chunk, a trial, a target) mixed into the run's `seed`, so that work
+/// split over threads draws the same numbers whatever the thread count.
+/// Distinct inputs to `seed_from_u64` give unrelated streams.
+pub fn rng_stream(seed: u64, purpose: u64, index: u64) -> rand::rngs::StdRng {
+    use rand::SeedableRng;
+    rand::rngs::StdRng::seed_from_u64(
+        seed ^ purpose.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03),
+    )
+}
+
 /// A unit vector in a uniformly random direction: a standard-normal 3-vector,
 /// normalised, as the notes prescribe (SPEC.md S5).
 pub fn random_unit_vector<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {

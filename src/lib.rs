@@ -20,6 +20,7 @@
 pub mod calibration;
 pub mod campaign;
 pub mod collision;
+pub mod files;
 pub mod frames;
 pub mod geometry;
 pub mod kinematics;

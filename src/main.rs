@@ -655,7 +655,7 @@ fn run(cli: Cli) -> Outcome {
             let model = ctx.model_for(&scenario)?;
             let mut tip_targets: Vec<Point3<f64>> = targets.iter().map(|t| point_m(*t)).collect();
             if let Some(path) = &targets_csv {
-                tip_targets.extend(read_targets_csv(path)?);
+                tip_targets.extend(campaign::read_points_csv(path)?);
             }
             let mut rng = StdRng::seed_from_u64(seed.unwrap_or(scenario.seed));
             let gland = scenario.gland();
@@ -1036,35 +1036,6 @@ fn parse_triple(s: &str) -> Result<[f64; 3], String> {
         if !o.is_finite() {
             return Err(format!("'{p}' is not a finite number"));
         }
-    }
-    Ok(out)
-}
-
-/// Tip targets from a CSV with header `x_mm,y_mm,z_mm` (robot frame).
-fn read_targets_csv(path: &Path) -> Result<Vec<Point3<f64>>, Failure> {
-    #[derive(serde::Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Row {
-        x_mm: f64,
-        y_mm: f64,
-        z_mm: f64,
-    }
-    let file = path.display().to_string();
-    let mut reader =
-        csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read the targets"))?;
-    let mut out = Vec::new();
-    for (i, row) in reader.deserialize::<Row>().enumerate() {
-        let line = i + 2;
-        let r =
-            row.with_context(|| format!("{file}: line {line}: expected columns x_mm,y_mm,z_mm"))?;
-        for (name, v) in [("x_mm", r.x_mm), ("y_mm", r.y_mm), ("z_mm", r.z_mm)] {
-            if !v.is_finite() {
-                return Err(Failure::Input(anyhow::anyhow!(
-                    "{file}: line {line}: field {name} is not a finite number"
-                )));
-            }
-        }
-        out.push(point_m([r.x_mm, r.y_mm, r.z_mm]));
     }
     Ok(out)
 }

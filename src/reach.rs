@@ -8,12 +8,10 @@
 //! and the sample count only, never on the thread count.
 
 use crate::collision::{Constraint, Constraints, Scene};
-use crate::geometry::{Sampling, sample_in_gland};
+use crate::geometry::{Sampling, rng_stream, sample_in_gland};
 use crate::kinematics::JointValues;
 use crate::model::JointId;
 use crate::rom::Interval;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 use rayon::prelude::*;
 
 /// Samples per chunk: one generator each, and rayon's unit of work.
@@ -220,13 +218,8 @@ struct Sample {
     fixed: Constraints,
 }
 
-fn chunk_rng(seed: u64, chunk: usize) -> StdRng {
-    // Distinct inputs to seed_from_u64 give independent streams.
-    StdRng::seed_from_u64(seed ^ (chunk as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
-}
-
 fn for_chunk(scene: &Scene, config: &ReachConfig, chunk: usize, mut f: impl FnMut(Sample)) {
-    let mut rng = chunk_rng(config.seed, chunk);
+    let mut rng = rng_stream(config.seed, chunk as u64, 0);
     let start = chunk * CHUNK;
     let end = (start + CHUNK).min(config.samples);
     let from = scene.rest().translation;

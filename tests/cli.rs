@@ -448,3 +448,29 @@ fn calibrate_refuses_bad_arguments_and_bad_files_naming_them() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("line 2") && err.contains("marker"), "{err}");
 }
+
+#[test]
+fn simulate_reads_targets_from_a_csv_and_names_a_bad_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("t.csv");
+    std::fs::write(&good, "x_mm,y_mm,z_mm\n50,0,64.142\n").unwrap();
+    let v = json(&[
+        "simulate",
+        "--targets-csv",
+        good.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(v["summary"]["settled"], 1);
+    assert_close(
+        "target z",
+        f(&v["results"][0]["target_mm"][2]),
+        64.142,
+        1e-9,
+    );
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "x_mm,y_mm,z_mm\n50,0,64.142\n50,zero,64\n").unwrap();
+    let out = run(&["simulate", "--targets-csv", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.csv") && err.contains("line 3"), "{err}");
+}

@@ -126,22 +126,13 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsEr
     Ok(out)
 }
 
-/// Writes observations in the same format, completely or not at all: the
-/// rows go to a temporary file beside `path`, renamed over it at the end.
+/// Writes observations in the same format, completely or not at all.
 pub fn write_observations(
     path: &Path,
     observations: &[Observation],
 ) -> Result<(), ObservationsError> {
-    let file = path.display().to_string();
-    let err = |e: String| ObservationsError::File {
-        file: file.clone(),
-        problem: format!("cannot write: {e}"),
-    };
-    let mut partial = path.as_os_str().to_owned();
-    partial.push(".partial");
-    let partial = std::path::PathBuf::from(partial);
-    let result = (|| -> Result<(), String> {
-        let mut w = csv::Writer::from_path(&partial).map_err(|e| e.to_string())?;
+    crate::files::write_atomically(path, |partial| {
+        let mut w = csv::Writer::from_path(partial).map_err(|e| e.to_string())?;
         for o in observations {
             w.serialize(Row {
                 pose: o.pose,
@@ -155,12 +146,10 @@ pub fn write_observations(
             })
             .map_err(|e| e.to_string())?;
         }
-        w.flush().map_err(|e| e.to_string())?;
-        drop(w);
-        std::fs::rename(&partial, path).map_err(|e| e.to_string())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&partial);
-    }
-    result.map_err(err)
+        w.flush().map_err(|e| e.to_string())
+    })
+    .map_err(|e| ObservationsError::File {
+        file: path.display().to_string(),
+        problem: format!("cannot write: {e}"),
+    })
 }

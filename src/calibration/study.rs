@@ -10,10 +10,9 @@ use super::{
     translation_error,
 };
 use crate::frames::Transform;
+use crate::geometry::rng_stream;
 use crate::model::{MARKER_COUNT, RobotModel};
 use nalgebra::Point3;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 use rayon::prelude::*;
 
 /// A calibration method.
@@ -84,10 +83,6 @@ pub struct Prediction {
     pub applies: bool,
 }
 
-fn trial_rng(seed: u64, trial: usize) -> StdRng {
-    StdRng::seed_from_u64(seed ^ (trial as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03))
-}
-
 /// The observations of trial `trial`, as [`run`] draws them.
 pub fn trial_observations(
     model: &RobotModel,
@@ -95,7 +90,7 @@ pub fn trial_observations(
     config: &StudyConfig,
     trial: usize,
 ) -> Vec<super::Observation> {
-    let mut rng = trial_rng(config.seed, trial);
+    let mut rng = rng_stream(config.seed, 0, trial as u64 + 1);
     observe(
         model,
         truth,
@@ -120,7 +115,7 @@ pub fn run(
         &poses,
         Noise::None,
         [false; MARKER_COUNT],
-        &mut trial_rng(0, 0),
+        &mut rng_stream(0, 0, 0),
     );
     let fiducials: Vec<Point3<f64>> = super::least_squares::robot_points(model, &exact);
     let fid = FiducialConfig::new(&fiducials)?;

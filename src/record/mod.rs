@@ -101,9 +101,7 @@ impl Recorder {
                 message: format!("cannot create {}: {e}", dir.display()),
             })?;
         }
-        let mut partial = path.as_os_str().to_owned();
-        partial.push(".partial");
-        let partial = PathBuf::from(partial);
+        let partial = crate::files::partial_path(path);
         let rec = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
             .recording_id(recording_id)
             .send_properties(false)

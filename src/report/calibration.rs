@@ -19,8 +19,8 @@ pub struct PredictionUser {
     pub fre_rms_mm: f64,
     /// Eq. 46 at the gland centre: RMS TRE.
     pub tre_centre_rms_mm: f64,
-    /// Eq. 46 over the gland targets: RMS TRE.
-    pub tre_targets_rms_mm: f64,
+    /// Eq. 46 over the gland targets: RMS TRE (none without gland targets).
+    pub tre_targets_rms_mm: Option<f64>,
     /// Whether the formulas apply (every marker equally noisy).
     pub applies: bool,
 }
@@ -44,11 +44,11 @@ pub struct MethodUser {
     /// TRE at the gland centre, mm.
     pub tre_centre_mm: Option<Stats>,
     /// Its RMS, mm (what eq. 46 predicts).
-    pub tre_centre_rms_mm: f64,
+    pub tre_centre_rms_mm: Option<f64>,
     /// TRE over the gland targets (all trials and targets), mm.
     pub tre_targets_mm: Option<Stats>,
     /// Its RMS, mm.
-    pub tre_targets_rms_mm: f64,
+    pub tre_targets_rms_mm: Option<f64>,
 }
 
 /// The whole `calibrate` study.
@@ -82,11 +82,12 @@ pub struct CalibrateReport {
     pub recording: Option<String>,
 }
 
-fn rms(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+fn rms_of(v: &[f64]) -> Option<f64> {
+    Stats::of(v).map(|s| s.rms)
+}
+
+fn opt4(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into())
 }
 
 impl CalibrateReport {
@@ -123,9 +124,9 @@ impl CalibrateReport {
                     translation_error_mm: Stats::of(&tr),
                     needle_angle_error_deg: Stats::of(&na),
                     tre_centre_mm: Stats::of(&centre),
-                    tre_centre_rms_mm: rms(&centre),
+                    tre_centre_rms_mm: rms_of(&centre),
                     tre_targets_mm: Stats::of(&targets),
-                    tre_targets_rms_mm: rms(&targets),
+                    tre_targets_rms_mm: rms_of(&targets),
                 }
             })
             .collect();
@@ -136,17 +137,18 @@ impl CalibrateReport {
             fle_rms_mm: mm(p.fle_rms),
             fre_rms_mm: mm(p.fre_rms),
             tre_centre_rms_mm: mm(p.tre_rms[0]),
-            tre_targets_rms_mm: mm(rms(&p.tre_rms[1..])),
+            tre_targets_rms_mm: rms_of(&p.tre_rms[1..].iter().map(|t| mm(*t)).collect::<Vec<_>>()),
             applies: p.applies,
         };
         let find = |m: Method| methods.iter().find(|x| x.method == m);
         let verdict = match (find(Method::Stepwise), find(Method::LeastSquares)) {
-            (Some(s), Some(l)) if l.tre_targets_rms_mm > 0.0 => format!(
-                "least squares is {:.1} times more accurate than the stepwise procedure over the gland (RMS TRE {:.3} mm against {:.3} mm)",
-                s.tre_targets_rms_mm / l.tre_targets_rms_mm,
-                l.tre_targets_rms_mm,
-                s.tre_targets_rms_mm
-            ),
+            (Some(s), Some(l)) => match (s.tre_targets_rms_mm, l.tre_targets_rms_mm) {
+                (Some(s), Some(l)) if l > 0.0 => format!(
+                    "least squares is {:.1} times more accurate than the stepwise procedure over the gland (RMS TRE {l:.3} mm against {s:.3} mm)",
+                    s / l
+                ),
+                _ => String::new(),
+            },
             _ => String::new(),
         };
         Self {
@@ -158,7 +160,7 @@ impl CalibrateReport {
             step_mm,
             gland_targets: p.tre_rms.len().saturating_sub(1),
             methods,
-            fre_rms_mm: (!fre_mm.is_empty()).then(|| rms(&fre_mm)),
+            fre_rms_mm: rms_of(&fre_mm),
             fre_mm: Stats::of(&fre_mm),
             predicted,
             verdict,
@@ -220,16 +222,20 @@ impl CalibrateReport {
             let _ = write!(
                 s,
                 " {:>29}",
-                format!("{:.4} / {:.4}", m.tre_centre_rms_mm, m.tre_targets_rms_mm)
+                format!(
+                    "{} / {}",
+                    opt4(m.tre_centre_rms_mm),
+                    opt4(m.tre_targets_rms_mm)
+                )
             );
         }
         let _ = writeln!(s);
         let p = &self.predicted;
         let _ = writeln!(
             s,
-            "FWM eq. 46 predicts RMS TRE {:.4} mm at the centre, {:.4} mm over the gland{}",
+            "FWM eq. 46 predicts RMS TRE {:.4} mm at the centre, {} mm over the gland{}",
             p.tre_centre_rms_mm,
-            p.tre_targets_rms_mm,
+            opt4(p.tre_targets_rms_mm),
             if p.applies {
                 ""
             } else {

@@ -157,24 +157,16 @@ impl TargetRow {
     }
 }
 
-/// Writes the rows as CSV, completely or not at all (a `.partial` file renamed at the end).
+/// Writes the rows as CSV, completely or not at all.
 pub fn write_csv(path: &Path, rows: &[TargetRow]) -> Result<(), String> {
-    let mut partial = path.as_os_str().to_owned();
-    partial.push(".partial");
-    let partial = std::path::PathBuf::from(partial);
-    let result = (|| -> Result<(), String> {
-        let mut w = csv::Writer::from_path(&partial).map_err(|e| e.to_string())?;
+    crate::files::write_atomically(path, |partial| {
+        let mut w = csv::Writer::from_path(partial).map_err(|e| e.to_string())?;
         for r in rows {
             w.serialize(r).map_err(|e| e.to_string())?;
         }
-        w.flush().map_err(|e| e.to_string())?;
-        drop(w);
-        std::fs::rename(&partial, path).map_err(|e| e.to_string())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&partial);
-    }
-    result.map_err(|e| format!("{}: cannot write the results: {e}", path.display()))
+        w.flush().map_err(|e| e.to_string())
+    })
+    .map_err(|e| format!("{}: cannot write the results: {e}", path.display()))
 }
 
 /// One error part over the reached targets, mm.
@@ -182,10 +174,8 @@ pub fn write_csv(path: &Path, rows: &[TargetRow]) -> Result<(), String> {
 pub struct PartUser {
     /// `registration`, `control` or `deflection`.
     pub part: &'static str,
-    /// Mean, p95 and max of its length.
+    /// Mean, p95, max and RMS of its length.
     pub stats: Option<Stats>,
-    /// RMS of its length.
-    pub rms_mm: f64,
 }
 
 /// The campaign summary.
@@ -209,10 +199,8 @@ pub struct CampaignSummary {
     pub registration_rotation_error_deg: f64,
     /// Estimated against true registration: origin, mm.
     pub registration_origin_error_mm: f64,
-    /// |tip - target| over the reached targets, mm.
+    /// |tip - target| over the reached targets, mm (mean, p95, max, RMS).
     pub error_mm: Option<Stats>,
-    /// RMS of it, mm.
-    pub error_rms_mm: f64,
     /// Fraction of reached targets within 1 mm.
     pub within_1_mm: f64,
     /// Within 2 mm.
@@ -233,13 +221,6 @@ pub struct CampaignSummary {
     pub recording: Option<String>,
     /// Unreachable targets with their reasons.
     pub unreachable: Vec<(String, String)>,
-}
-
-fn rms(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
 }
 
 impl CampaignSummary {
@@ -267,7 +248,6 @@ impl CampaignSummary {
             PartUser {
                 part: name,
                 stats: Stats::of(&v),
-                rms_mm: rms(&v),
             }
         };
         let parts = vec![
@@ -277,9 +257,9 @@ impl CampaignSummary {
         ];
         let largest = parts
             .iter()
-            .filter(|p| p.stats.is_some())
-            .max_by(|a, b| a.rms_mm.total_cmp(&b.rms_mm))
-            .map(|p| p.part);
+            .filter_map(|p| p.stats.map(|s| (p.part, s.rms)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(part, _)| part);
         Self {
             scenario: scenario.to_string(),
             seed,
@@ -292,7 +272,6 @@ impl CampaignSummary {
                 .to_degrees(),
             registration_origin_error_mm: mm(translation_error(&calibration.estimate, truth)),
             error_mm: Stats::of(&errs),
-            error_rms_mm: rms(&errs),
             within_1_mm: within(1.0),
             within_2_mm: within(2.0),
             within_5_mm: within(5.0),
@@ -342,7 +321,7 @@ impl CampaignSummary {
             let _ = writeln!(
                 s,
                 "{:<22} {:>9.4} {:>9.4} {:>9.4} {:>9.4}",
-                "total |tip - target|", e.mean, e.p95, e.max, self.error_rms_mm
+                "total |tip - target|", e.mean, e.p95, e.max, e.rms
             );
         }
         for p in &self.parts {
@@ -354,7 +333,7 @@ impl CampaignSummary {
                     st.mean,
                     st.p95,
                     st.max,
-                    p.rms_mm
+                    st.rms
                 );
             }
         }

@@ -553,7 +553,7 @@ impl CheckReport {
     }
 }
 
-/// Mean, 95th percentile (nearest rank) and maximum of a sample.
+/// Mean, 95th percentile (nearest rank), maximum and RMS of a sample.
 #[derive(Clone, Copy, Debug, Serialize, PartialEq)]
 pub struct Stats {
     /// Arithmetic mean.
@@ -562,6 +562,8 @@ pub struct Stats {
     pub p95: f64,
     /// Largest value.
     pub max: f64,
+    /// Root mean square.
+    pub rms: f64,
 }
 
 impl Stats {
@@ -577,6 +579,7 @@ impl Stats {
             mean: v.iter().sum::<f64>() / v.len() as f64,
             p95: v[rank - 1],
             max: v[v.len() - 1],
+            rms: (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt(),
         })
     }
 }

@@ -5,21 +5,13 @@
 
 mod common;
 
-use common::root;
+use common::{root, run};
 use needle_twin::record::read::read;
 use needle_twin::record::sim::target_and_landing;
 use serde_json::Value;
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_needle-twin"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("binary runs")
-}
+use std::process::Command;
 
 fn rows(csv: &Path) -> Vec<HashMap<String, String>> {
     let mut r = csv::Reader::from_path(csv).unwrap();

@@ -3,17 +3,8 @@
 
 mod common;
 
-use common::{assert_close, root};
+use common::{assert_close, root, run};
 use serde_json::Value;
-use std::process::{Command, Output};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_needle-twin"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("binary runs")
-}
 
 fn json(args: &[&str]) -> Value {
     let out = run(args);

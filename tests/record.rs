@@ -5,21 +5,13 @@
 
 mod common;
 
-use common::root;
+use common::{root, run};
 use needle_twin::record::read::read;
 use needle_twin::record::scene::target_path;
 use needle_twin::record::sim::{EVENTS, PLOT_TIP_ERROR, TIP};
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_needle-twin"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("binary runs")
-}
+use std::process::Command;
 
 /// `simulate` of two gland targets and one refused target, recorded at `file`.
 fn record_small(file: &Path) -> Value {

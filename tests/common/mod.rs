@@ -53,3 +53,12 @@ pub fn assert_point_mm(what: &str, got: [f64; 3], expected: [f64; 3], tol_mm: f6
 pub fn mm3(p: &Point3<f64>) -> [f64; 3] {
     [p.x * 1e3, p.y * 1e3, p.z * 1e3]
 }
+
+/// Runs the built `needle-twin` with `args` from the repository root.
+pub fn run(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_needle-twin"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("binary runs")
+}

@@ -157,30 +157,6 @@ fn recording(c: &mut Criterion) {
     g.sample_size(20);
     g.bench_function("one_simulated_second_at_100_hz", |b| {
         b.iter_batched(
-            || Recorder::create(&dir.join("bench.rrd"), "bench").unwrap(),
-            |mut rec| {
-                let mut r = SimRecorder::new(
-                    &mut rec,
-                    &m,
-                    &s.mri_from_robot_true(),
-                    &config,
-                    &[],
-                    0,
-                    Vec::new(),
-                    100.0,
-                );
-                for (i, smp) in samples.iter().enumerate() {
-                    r.offset = i as f64 * 0.01;
-                    r.log_sample(smp);
-                }
-                r.finish();
-                rec.finish().unwrap()
-            },
-            BatchSize::LargeInput,
-        )
-    });
-    g.bench_function("one_simulated_second_at_100_hz_as_columns", |b| {
-        b.iter_batched(
             || Recorder::create(&dir.join("bench-columns.rrd"), "bench").unwrap(),
             |mut rec| {
                 let mut r = SimRecorder::new(

@@ -301,52 +301,14 @@ impl<'r> SimRecorder<'r> {
         &self.sampler
     }
 
-    /// Logs one sample: every link's transform relative to its parent, the
-    /// tip, the joints and the tracking error.
-    pub fn log_sample(&mut self, s: &StepSample) {
-        self.rec.set_sim_time(self.offset + s.time);
-        for (path, (t, q)) in self.paths.iter().zip(&s.links) {
-            if let Some(path) = path {
-                self.rec.log(
-                    path,
-                    &rerun::Transform3D::from_translation_rotation(
-                        *t,
-                        rerun::Quaternion::from_xyzw(*q),
-                    ),
-                );
-            }
-        }
-        self.rec.log(
-            TIP,
-            &rerun::Points3D::new([mm3(&s.tip)])
-                .with_radii([0.6])
-                .with_colors([[255, 200, 0, 255]]),
-        );
-        for (base, q) in [(PLOT_COMMANDED, &s.setpoint), (PLOT_ACHIEVED, &s.achieved)] {
-            for (name, v) in [
-                ("translation_mm", q.translation * 1e3),
-                ("rotation_deg", q.rotation.to_degrees()),
-                ("insertion_mm", q.insertion * 1e3),
-            ] {
-                self.rec
-                    .log(&format!("{base}/{name}"), &rerun::Scalars::single(v));
-            }
-        }
-        let error = (s.tip - self.kin.fk(&s.setpoint)).norm() * 1e3;
-        self.rec.log(PLOT_TIP_ERROR, &rerun::Scalars::single(error));
-        if s.phase != Phase::Withdraw {
-            self.trail.push(mm3(&s.tip));
-        }
-    }
-
     /// Logs one scalar at the current time.
     pub fn scalar(&mut self, entity: &str, value: f64) {
         self.rec.log(entity, &rerun::Scalars::single(value));
     }
 
-    /// Logs many samples of plan entry `index` at once, as columns: the fast
-    /// path for runs recorded after the fact (one Rerun call per entity
-    /// instead of one per entity per sample).
+    /// Logs the samples of plan entry `index` as columns: every link's
+    /// transform relative to its parent, the tip, the joints and the tracking
+    /// error, one Rerun call per entity for the whole target.
     pub fn log_samples(&mut self, index: usize, samples: &[StepSample]) {
         if samples.is_empty() {
             return;
@@ -555,34 +517,39 @@ fn event_text(kind: EventKind) -> &'static str {
     }
 }
 
-/// Records a run in one world as it happens.
-struct Live<'a, 'r>(&'a mut SimRecorder<'r>);
+/// Records a run in one world as it happens: events at once, samples
+/// gathered per target and logged as columns when the target ends.
+struct Live<'a, 'r> {
+    recorder: &'a mut SimRecorder<'r>,
+    samples: Vec<StepSample>,
+}
 
 impl SimObserver for Live<'_, '_> {
     fn target_started(&mut self, index: usize, planned: &Planned, world: &SimWorld) {
-        self.0.start_target(index, planned, world.time());
+        self.recorder.start_target(index, planned, world.time());
+        self.samples.clear();
         if index == 0 {
-            let s = self
-                .0
-                .sampler
-                .sample(world, Phase::Retract, &planned.solution.joints);
-            self.0.log_sample(&s);
+            let q = &planned.solution.joints;
+            self.samples
+                .push(self.recorder.sampler.sample(world, Phase::Retract, q));
         }
     }
 
     fn step(&mut self, world: &SimWorld, phase: Phase, setpoint: &JointValues) {
         for kind in world.step_events() {
-            self.0.log_event(world.time(), *kind, phase, &world.tip());
+            self.recorder
+                .log_event(world.time(), *kind, phase, &world.tip());
         }
-        if self.0.sampler.due(world) {
-            let s = self.0.sampler.sample(world, phase, setpoint);
-            self.0.log_sample(&s);
+        if self.recorder.sampler.due(world) {
+            self.samples
+                .push(self.recorder.sampler.sample(world, phase, setpoint));
         }
     }
 
     fn target_finished(&mut self, index: usize, _planned: &Planned, run: Option<&TargetRun>) {
+        self.recorder.log_samples(index, &self.samples);
         if let Some(run) = run {
-            self.0.finish_target(index, run, &run.tip);
+            self.recorder.finish_target(index, run, &run.tip);
         }
     }
 }
@@ -622,7 +589,10 @@ pub fn simulate_recorded(
         config,
         ControlConfig::default(),
         plan,
-        &mut Live(&mut recorder),
+        &mut Live {
+            recorder: &mut recorder,
+            samples: Vec::new(),
+        },
     )?;
     recorder.finish();
     Ok(out)

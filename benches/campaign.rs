@@ -6,7 +6,6 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use needle_twin::campaign;
 use needle_twin::model::RobotModel;
 use needle_twin::scenario::Scenario;
-use needle_twin::sim::SimConfig;
 use std::time::Duration;
 
 fn default_campaign(c: &mut Criterion) {
@@ -17,7 +16,7 @@ fn default_campaign(c: &mut Criterion) {
     let seed = scenario.seed;
     let targets = campaign::targets(&model, &scenario, Some(100), seed).unwrap();
     let calibration = campaign::calibrate(&model, &scenario, seed).unwrap();
-    let config = SimConfig::with_gravity(scenario.gravity_robot()).with_gland(scenario.gland());
+    let config = scenario.sim_config();
     let mut g = c.benchmark_group("campaign");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(100));

@@ -15,7 +15,7 @@ use needle_twin::record::Recorder;
 use needle_twin::record::sim::{Sampler, SimRecorder};
 use needle_twin::rom::range_of_motion;
 use needle_twin::scenario::Scenario;
-use needle_twin::sim::{ControlConfig, Controller, Phase, SimConfig, SimWorld};
+use needle_twin::sim::{ControlConfig, Controller, Phase, SimWorld};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use std::hint::black_box;
@@ -119,7 +119,7 @@ fn calibration(c: &mut Criterion) {
 
 fn physics(c: &mut Criterion) {
     let (m, s) = setup();
-    let config = SimConfig::with_gravity(s.gravity_robot()).with_gland(s.gland());
+    let config = s.sim_config();
     let q = Kinematics::new(&m).ik_joints(&s.gland().centre);
     let mut g = c.benchmark_group("physics");
     // Sleeping is off in SimWorld, so every step does the full work.
@@ -144,7 +144,7 @@ fn physics(c: &mut Criterion) {
 
 fn recording(c: &mut Criterion) {
     let (m, s) = setup();
-    let config = SimConfig::with_gravity(s.gravity_robot()).with_gland(s.gland());
+    let config = s.sim_config();
     let world = SimWorld::new(&m, config).unwrap();
     let sampler = Sampler::new(&m, 10);
     let q = JointValues::default();

@@ -27,7 +27,7 @@ use needle_twin::report::{CheckReport, FkReport, IkReport, RomReport};
 use needle_twin::report::{SimReport, SimTargetReport};
 use needle_twin::rom::{notes_figures, range_of_motion, urdf_interval};
 use needle_twin::scenario::Scenario;
-use needle_twin::sim::{ControlConfig, Planned, SimConfig, simulate};
+use needle_twin::sim::{ControlConfig, Planned, simulate};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::Serialize;
@@ -666,7 +666,7 @@ fn run(cli: Cli) -> Outcome {
                     "simulate: give targets with --target X,Y,Z, --targets-csv FILE, --random N or --joints T,R,D"
                 )));
             }
-            let mut config = SimConfig::with_gravity(scenario.gravity_robot());
+            let mut config = scenario.sim_config();
             if let Some(k) = stiffness {
                 finite_args(&[("--stiffness", k)])?;
                 config.stiffness = k;
@@ -677,7 +677,6 @@ fn run(cli: Cli) -> Outcome {
                 config.dt = dt / 1e3;
             }
             let gland = scenario.gland();
-            config = config.with_gland(gland);
             let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
             let kin = Kinematics::new(&model);
             // Each target is checked along the motion from where the previous
@@ -848,12 +847,7 @@ fn run_campaign(
     }
     let calibration = campaign::calibrate(&model, &scenario, seed)
         .with_context(|| format!("{}", scenario.path.display()))?;
-    let ph = &scenario.physics;
-    let mut config = SimConfig::with_gravity(scenario.gravity_robot()).with_gland(scenario.gland());
-    config.dt = ph.dt_ms / 1e3;
-    config.stiffness = ph.stiffness_per_s2;
-    config.damping = 2.0 * ph.stiffness_per_s2.sqrt();
-    config.length_unit = ph.length_unit_m;
+    let config = scenario.sim_config();
     let record = !no_record && scenario.output.record;
     let sampler = record.then(|| Sampler::new(&model, Sampler::every_for(hz, config.dt)));
     let bar = progress_bar(targets.len() as u64, json, "targets");

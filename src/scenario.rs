@@ -486,6 +486,19 @@ impl Scenario {
             .apply_vector(&Vector3::from(self.physics.gravity_mri_m_per_s2))
     }
 
+    /// The physics settings of `[physics]`, with this scenario's gravity and
+    /// gland (robot frame); damping is critical, `2 sqrt(k)`.
+    pub fn sim_config(&self) -> crate::sim::SimConfig {
+        let ph = &self.physics;
+        let mut c =
+            crate::sim::SimConfig::with_gravity(self.gravity_robot()).with_gland(self.gland());
+        c.dt = ph.dt_ms / 1e3;
+        c.stiffness = ph.stiffness_per_s2;
+        c.damping = 2.0 * ph.stiffness_per_s2.sqrt();
+        c.length_unit = ph.length_unit_m;
+        c
+    }
+
     /// The ground truth `mri_from_robot`.
     pub fn mri_from_robot_true(&self) -> Transform {
         self.registration

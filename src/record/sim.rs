@@ -296,11 +296,6 @@ impl<'r> SimRecorder<'r> {
         }
     }
 
-    /// The sampler this recorder logs with.
-    pub fn sampler(&self) -> &Sampler {
-        &self.sampler
-    }
-
     /// Logs one scalar at the current time.
     pub fn scalar(&mut self, entity: &str, value: f64) {
         self.rec.log(entity, &rerun::Scalars::single(value));

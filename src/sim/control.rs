@@ -273,15 +273,6 @@ impl<'a> Controller<'a> {
         }
     }
 
-    fn clamp(&self, q: &JointValues) -> JointValues {
-        let mut out = *q;
-        for id in JointId::ALL {
-            let l = self.model.joint(id).limits;
-            out.set(id, q.get(id).clamp(l.lower, l.upper));
-        }
-        out
-    }
-
     /// Moves the joints in `moving` from their current setpoint to `goal`
     /// along trapezoids, the others held.
     fn move_joints(
@@ -361,14 +352,14 @@ impl<'a> Controller<'a> {
         let start_time = world.time();
         let fk_commanded = self.kin.fk(commanded);
         // The physics cannot pass a limit: plan to the reachable setpoint.
-        let goal = self.clamp(commanded);
+        let goal = self.kin.clamp(commanded);
         let held: Vec<JointId> = JointId::ALL
             .into_iter()
             .filter(|&id| goal.get(id) != commanded.get(id))
             .collect();
         let mut drive = Drive::new(&self.config);
         let result = (|| -> Result<(f64, Outcome), String> {
-            let current = self.clamp(&world.joint_positions());
+            let current = self.kin.clamp(&world.joint_positions());
             let mut retracted = current;
             retracted.insertion = self.model.insertion.limits.lower;
             self.move_joints(

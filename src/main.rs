@@ -280,6 +280,8 @@ enum Failure {
     Input(anyhow::Error),
     /// A fault of the program itself. Exit 1.
     Internal(anyhow::Error),
+    /// Already reported on stdout and stderr: only the exit code is left.
+    Reported(u8),
 }
 
 impl<E: Into<anyhow::Error>> From<E> for Failure {
@@ -299,6 +301,7 @@ fn main() -> ExitCode {
             let (code, e) = match f {
                 Failure::Input(e) => (2, e),
                 Failure::Internal(e) => (1, e),
+                Failure::Reported(code) => return ExitCode::from(code),
             };
             let message = format!("{e:#}");
             eprintln!("error: {message}");
@@ -799,15 +802,26 @@ fn run(cli: Cli) -> Outcome {
         }
         Command::Replay { file } => {
             let report = record::sim::replay(&file)?;
-            emit(cli.json, &report, ReplayReport::render)?;
             if report.reproduced {
-                Ok(())
-            } else {
-                Err(Failure::Internal(anyhow::anyhow!(
-                    "{}: the physics did not reproduce the recorded tips",
-                    file.display()
-                )))
+                return emit(cli.json, &report, ReplayReport::render);
             }
+            // A mismatch is the answer and a failure at once: one JSON object
+            // carries both, and the exit code is 1.
+            let message = format!(
+                "{}: the physics did not reproduce the recorded tips",
+                file.display()
+            );
+            if cli.json {
+                let mut v =
+                    serde_json::to_value(&report).map_err(|e| Failure::Internal(e.into()))?;
+                v["error"] = serde_json::json!(message);
+                v["exit_code"] = serde_json::json!(1);
+                println!("{v:#}");
+            } else {
+                print!("{}", report.render());
+            }
+            eprintln!("error: {message}");
+            Err(Failure::Reported(1))
         }
         Command::Check { file } => {
             let model = RobotModel::from_file(&file)?;

@@ -95,7 +95,7 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
 }
 
 #[test]
-fn with_the_notes_1_mm_noise_least_squares_tre_matches_fwm_eq_46_within_10_percent() {
+fn with_the_notes_1_mm_noise_least_squares_tre_matches_fwm_eq_46_within_2_percent() {
     let m = model();
     let s = study::run(&m, &truth(), &study_config(10_000, [true; 4]), &|| {}).unwrap();
     let predicted = s.predicted.tre_rms[0];
@@ -105,16 +105,22 @@ fn with_the_notes_1_mm_noise_least_squares_tre_matches_fwm_eq_46_within_10_perce
         .find(|(m, _)| *m == Method::LeastSquares)
         .unwrap();
     let measured = rms(ls.iter().map(|t| t.as_ref().unwrap().tre[0]));
+    // Monte Carlo standard error of an RMS over 10,000 trials: TRE^2 spreads
+    // like a chi-square of 3 degrees of freedom (relative variance 2/3), so
+    // sqrt(2/3 / 10^4) / 2 = 0.41 %; 2 % is 5 of them. One fiducial too few
+    // or too many in the count (N = 12) moves eq. 46 by 4 %.
     assert!(
-        (measured / predicted - 1.0).abs() < 0.10,
+        (measured / predicted - 1.0).abs() < 0.02,
         "TRE at the gland centre: Monte Carlo RMS {:.4} mm, eq. 46 {:.4} mm",
         measured * 1e3,
         predicted * 1e3
     );
-    // Eq. 10 for the FRE, the same way.
+    // Eq. 10 for the FRE, the same way. FRE^2 sums 3 (N - 2) = 30 degrees of
+    // freedom: standard error sqrt(2/30 / 10^4) / 2 = 0.13 %. An off-by-one N
+    // moves sqrt(1 - 2/N) by 0.9 %, so the tolerance is 0.5 %.
     let fre = rms(s.fre.iter().copied());
     assert!(
-        (fre / s.predicted.fre_rms - 1.0).abs() < 0.05,
+        (fre / s.predicted.fre_rms - 1.0).abs() < 0.005,
         "FRE: Monte Carlo RMS {:.4} mm, eq. 10 {:.4} mm",
         fre * 1e3,
         s.predicted.fre_rms * 1e3

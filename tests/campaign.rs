@@ -5,9 +5,14 @@
 
 mod common;
 
-use common::{root, run};
+use common::{assert_close, assert_point_mm, model, root, run};
+use nalgebra::Point3;
+use needle_twin::calibration::{least_squares, stepwise};
+use needle_twin::campaign;
+use needle_twin::frames::Transform;
 use needle_twin::record::read::read;
 use needle_twin::record::sim::target_and_landing;
+use needle_twin::scenario::Scenario;
 use serde_json::Value;
 use std::collections::HashMap;
 use std::path::Path;
@@ -231,4 +236,229 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
         why.contains("t1") && why.contains("outside the gland"),
         "{why}"
     );
+}
+
+/// The default scenario with the URDF path made absolute, so that a copy in a
+/// temporary folder loads, after `edits` (each `(from, to)` must change it).
+fn scenario_text(edits: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(root().join("assets/scenario.toml"))
+        .unwrap()
+        .replace(
+            "urdf = \"../urdf/needle_guide.urdf\"",
+            &format!(
+                "urdf = {:?}",
+                root().join("urdf/needle_guide.urdf").display().to_string()
+            ),
+        );
+    for (from, to) in edits {
+        let next = text.replace(from, to);
+        assert_ne!(next, text, "the edit {from:?} changed nothing");
+        text = next;
+    }
+    text
+}
+
+/// Runs the main job on `text` (no recording), returning its JSON summary and CSV rows.
+fn run_scenario(
+    dir: &Path,
+    name: &str,
+    text: &str,
+    extra: &[&str],
+) -> (Value, Vec<HashMap<String, String>>) {
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out_dir = dir.join(name);
+    let mut args = vec![
+        "run",
+        "--scenario",
+        file.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--no-record",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    assert!(
+        out.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let csv = Path::new(summary["results_csv"].as_str().unwrap()).to_path_buf();
+    (summary, rows(&csv))
+}
+
+fn mm_triple(row: &HashMap<String, String>, prefix: &str) -> [f64; 3] {
+    ["x", "y", "z"].map(|a| num(row, &format!("{prefix}_{a}_mm")))
+}
+
+/// Checks every reached row of a run against `estimate`: the robot believed
+/// the target at `estimate^-1 p`, and a perfect robot there lands at
+/// `T_true estimate^-1 p`, so the registration part is that minus `p`.
+fn assert_rows_used_the_estimate(
+    rows: &[HashMap<String, String>],
+    truth: &Transform,
+    estimate: &Transform,
+) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0;
+    for r in rows {
+        let label = &r["label"];
+        let p = Point3::from(mm_triple(r, "target_mri")) / 1e3;
+        let believed = estimate.inverse().apply(&p);
+        assert_point_mm(
+            &format!("{label} believed robot point"),
+            mm_triple(r, "believed_robot"),
+            common::mm3(&believed),
+            1e-9,
+        );
+        if r["error_total_mm"].is_empty() {
+            continue;
+        }
+        let reg = (truth.apply(&believed) - p) * 1e3;
+        assert_point_mm(
+            &format!("{label} registration part"),
+            mm_triple(r, "error_registration"),
+            [reg.x, reg.y, reg.z],
+            1e-9,
+        );
+        sum += reg.norm();
+        n += 1;
+    }
+    sum / n as f64
+}
+
+#[test]
+fn the_main_job_aims_with_the_estimated_registration_and_measures_with_the_true_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let (summary, rows) = run_scenario(dir.path(), "default", &scenario_text(&[]), &[]);
+    // The estimate made here from the same observations, by the least-squares
+    // registration directly (tests/calibration.rs checks it against theory).
+    let s = Scenario::from_file(root().join("assets/scenario.toml")).unwrap();
+    let m = model();
+    let cal = campaign::calibrate(&m, &s, s.seed).unwrap();
+    let direct = least_squares(&m, &cal.observations).unwrap();
+    assert_eq!(direct.mri_from_robot.iso, cal.estimate.iso);
+    let truth = s.mri_from_robot_true();
+    let mean = assert_rows_used_the_estimate(&rows, &truth, &direct.mri_from_robot);
+    // The truth in place of the estimate would make every registration part
+    // zero; 1 mm marker noise on 12 fiducials predicts an RMS TRE of 1.18 mm
+    // at the gland centre (eq. 46, tests/calibration.rs).
+    assert!(mean > 0.5, "registration error mean {mean} mm");
+    // The README's headline figures for the default run.
+    assert_eq!(summary["targets"], 105);
+    assert_eq!(summary["reached"], 101);
+    let parts = summary["parts"].as_array().unwrap();
+    let part =
+        |name: &str| -> &Value { &parts.iter().find(|p| p["part"] == name).unwrap()["stats"] };
+    assert_close(
+        "registration mean mm (README 0.949)",
+        part("registration")["mean"].as_f64().unwrap(),
+        mean,
+        1e-9,
+    );
+    assert_close("registration mean mm, README", mean, 0.949, 5e-4);
+    assert_close(
+        "error mean mm (README 0.955)",
+        summary["error_mm"]["mean"].as_f64().unwrap(),
+        0.955,
+        5e-4,
+    );
+    assert!(part("control")["max"].as_f64().unwrap() < 1e-4);
+    assert_eq!(summary["largest_error_source"], "registration");
+    assert_eq!(summary["within_2_mm"], 1.0);
+    // The reported registration errors are those of this estimate.
+    let origin_mm = (cal.estimate.origin() - truth.origin()).norm() * 1e3;
+    assert_close(
+        "origin error mm",
+        summary["registration_origin_error_mm"].as_f64().unwrap(),
+        origin_mm,
+        1e-9,
+    );
+    let angle_deg = (cal.estimate.iso.rotation.inverse() * truth.iso.rotation)
+        .angle()
+        .to_degrees();
+    assert_close(
+        "rotation error deg",
+        summary["registration_rotation_error_deg"].as_f64().unwrap(),
+        angle_deg,
+        1e-9,
+    );
+}
+
+#[test]
+fn the_stepwise_method_in_the_main_job_aims_with_the_stepwise_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = scenario_text(&[("method = \"least-squares\"", "method = \"stepwise\"")]);
+    let (summary, rows) = run_scenario(dir.path(), "stepwise", &text, &["--targets", "20"]);
+    assert!(
+        summary["calibration_method"]
+            .as_str()
+            .unwrap()
+            .to_lowercase()
+            .contains("stepwise"),
+        "{}",
+        summary["calibration_method"]
+    );
+    let s = Scenario::from_toml_str(&text, "stepwise.toml").unwrap();
+    let m = model();
+    let cal = campaign::calibrate(&m, &s, s.seed).unwrap();
+    let step = s.markers.step_mm / 1e3;
+    let sw = stepwise(&m, &cal.observations, step)
+        .unwrap()
+        .mri_from_robot;
+    let ls = least_squares(&m, &cal.observations).unwrap().mri_from_robot;
+    let truth = s.mri_from_robot_true();
+    let sw_mean = assert_rows_used_the_estimate(&rows, &truth, &sw);
+    // The two estimates differ by millimetres at the gland, so the check
+    // above tells them apart (stepwise is about 5 times less accurate over
+    // the gland at this noise: the README's calibrate section).
+    let centre = truth.apply(&s.gland().centre);
+    let apart = (sw.inverse().apply(&centre) - ls.inverse().apply(&centre)).norm() * 1e3;
+    assert!(apart > 0.5, "stepwise and least squares {apart} mm apart");
+    assert!(
+        sw_mean > 0.5,
+        "stepwise registration error mean {sw_mean} mm"
+    );
+}
+
+#[test]
+fn a_gland_given_in_mri_coordinates_gives_the_same_campaign_as_in_robot_coordinates() {
+    // The default gland centre (50, 0, 64.142) mm in the robot frame, carried
+    // to MRI by hand through R = Rz(90) Ry(15) and t = (2, -45, -80) mm:
+    // Ry(15): (50 cos 15 + 64.142 sin 15, 0, -50 sin 15 + 64.142 cos 15)
+    //       = (64.8975, 0, 49.0155); Rz(90): (0, 64.8975, 49.0155); + t.
+    let dir = tempfile::tempdir().unwrap();
+    let robot = scenario_text(&[]);
+    let mri = scenario_text(&[
+        (
+            "centre_mm = [50.0, 0.0, 64.142]",
+            "centre_mm = [2.0, 19.8974625054193, -30.98453790529262]",
+        ),
+        ("frame = \"robot\"", "frame = \"mri\""),
+    ]);
+    let s = Scenario::from_toml_str(&mri, "mri.toml").unwrap();
+    assert_point_mm(
+        "gland centre, robot frame",
+        common::mm3(&s.gland().centre),
+        [50.0, 0.0, 64.142],
+        1e-9,
+    );
+    let (_, a) = run_scenario(dir.path(), "robot", &robot, &["--targets", "4"]);
+    let (_, b) = run_scenario(dir.path(), "mri", &mri, &["--targets", "4"]);
+    assert_eq!(a.len(), b.len());
+    for (ra, rb) in a.iter().zip(&b) {
+        for (k, va) in ra {
+            let vb = &rb[k];
+            match (va.parse::<f64>(), vb.parse::<f64>()) {
+                (Ok(x), Ok(y)) => assert!(
+                    (x - y).abs() <= 1e-9 * x.abs().max(1.0),
+                    "{} {k}: {x} vs {y}",
+                    ra["label"]
+                ),
+                _ => assert_eq!(va, vb, "{} {k}", ra["label"]),
+            }
+        }
+    }
 }

@@ -163,29 +163,37 @@ fn check_refuses_broken_urdfs_with_exit_2_naming_the_problem() {
 
 #[test]
 fn non_finite_arguments_and_missing_files_exit_2_without_panicking() {
-    for args in [
-        vec!["ik", "nan", "0", "0"],
-        vec!["ik", "1", "inf", "0"],
-        vec![
-            "fk",
-            "--translation-mm",
-            "0",
-            "--rotation-deg",
-            "NaN",
-            "--insertion-mm",
-            "1",
-        ],
-        vec!["check", "does/not/exist.urdf"],
-        vec!["rom", "--scenario", "does/not/exist.toml"],
-        vec!["ik", "1", "2"],
+    for (args, culprit) in [
+        (vec!["ik", "nan", "0", "0"], "argument X"),
+        (vec!["ik", "1", "inf", "0"], "argument Y"),
+        (
+            vec![
+                "fk",
+                "--translation-mm",
+                "0",
+                "--rotation-deg",
+                "NaN",
+                "--insertion-mm",
+                "1",
+            ],
+            "argument --rotation-deg",
+        ),
+        (vec!["check", "does/not/exist.urdf"], "does/not/exist.urdf"),
+        (
+            vec!["rom", "--scenario", "does/not/exist.toml"],
+            "does/not/exist.toml",
+        ),
+        (vec!["ik", "1", "2"], "<Z>"),
     ] {
         let out = run(&args);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(culprit),
+            "{args:?} names {culprit}: {stderr}"
+        );
     }
-    let out = run(&["ik", "nan", "0", "0"]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("argument X"));
 }
 
 #[test]
@@ -231,13 +239,17 @@ fn simulate_runs_targets_rejects_the_unreachable_and_summarises() {
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), 2);
     assert_eq!(results[0]["outcome"]["kind"], "settled");
-    assert!(f(&results[0]["tip_deviation_mm"]) <= 0.05);
-    assert_close("tip x", f(&results[0]["tip_mm"][0]), 50.0, 0.05);
+    // The physics lands within about 1e-5 mm of the FK; 1e-3 mm bites on a
+    // needle angle loaded 0.03 deg off (0.037 mm at this 70.7 mm depth).
+    assert!(f(&results[0]["tip_deviation_mm"]) <= 1e-3);
+    for (k, want) in [50.0, 0.0, 64.142].into_iter().enumerate() {
+        assert_close(&format!("tip {k}"), f(&results[0]["tip_mm"][k]), want, 1e-3);
+    }
     assert_eq!(results[1]["outcome"]["kind"], "rejected");
     assert_eq!(results[1]["reasons"][0]["joint"], "translation");
     assert_eq!(v["summary"]["settled"], 1);
     assert_eq!(v["summary"]["rejected"], 1);
-    assert!(f(&v["summary"]["tip_deviation_mm"]["max"]) <= 0.05);
+    assert!(f(&v["summary"]["tip_deviation_mm"]["max"]) <= 1e-3);
 }
 
 #[test]
@@ -394,12 +406,50 @@ fn the_shipped_observations_example_calibrates_near_the_scenario_truth() {
         "--json",
     ]);
     assert_eq!(v["observations"], 12);
-    // The scenario's truth: translation (2, -45, -80) mm; the example has
-    // 0.3 mm RMS noise, so the origin lands within a millimetre or so.
+    // The example was drawn from the scenario's truth with Gaussian noise of
+    // 0.3 mm RMS (README). Eq. 46 predicts the RMS TRE at any point from the
+    // fiducial layout (tests/calibration.rs checks it by Monte Carlo); the
+    // estimate must land within 3 predicted RMS at the robot origin (the
+    // translation) and at the gland centre and 30 mm around it (the rotation
+    // shows there), and turn less than S4's 0.506 deg (1 mm at full depth).
+    use nalgebra::{Matrix4, Point3, Vector3};
+    use needle_twin::calibration::file::read_observations;
+    use needle_twin::calibration::least_squares::robot_points;
+    use needle_twin::calibration::tre::FiducialConfig;
+    let obs = read_observations(&root().join("assets/observations.csv")).unwrap();
+    let fiducials = FiducialConfig::new(&robot_points(&common::model(), &obs)).unwrap();
     let m = &v["mri_from_robot_mm"];
-    for (r, t) in [2.0, -45.0, -80.0].into_iter().enumerate() {
-        assert_close(&format!("translation {r}"), f(&m[r][3]), t, 1.5);
+    let est = Matrix4::from_fn(|r, c| f(&m[r][c]));
+    let s =
+        needle_twin::scenario::Scenario::from_file(root().join("assets/scenario.toml")).unwrap();
+    let mut truth = s.mri_from_robot_true().iso.to_homogeneous();
+    for r in 0..3 {
+        truth[(r, 3)] *= 1e3; // metres to mm, as the report gives it
     }
+    let centre = s.gland().centre * 1e3;
+    let mut points = vec![Point3::origin(), centre];
+    for axis in [Vector3::x(), Vector3::y(), Vector3::z()] {
+        points.push(centre + axis * 30.0);
+        points.push(centre - axis * 30.0);
+    }
+    for p in points {
+        let (a, b) = (
+            est.transform_point(&p),
+            Point3::from_homogeneous(truth * p.to_homogeneous()).unwrap(),
+        );
+        let err = (a - b).norm();
+        let rms = fiducials.tre2(0.3f64.powi(2), &(p / 1e3)).sqrt();
+        assert!(
+            err < 3.0 * rms,
+            "at {p:?} mm (robot): {err:.4} mm off, 3 x predicted RMS TRE = {:.4} mm",
+            3.0 * rms
+        );
+    }
+    let r_est = est.fixed_view::<3, 3>(0, 0).into_owned();
+    let r_true = truth.fixed_view::<3, 3>(0, 0).into_owned();
+    let cos = (((r_est.transpose() * r_true).trace() - 1.0) / 2.0).clamp(-1.0, 1.0);
+    let angle = cos.acos().to_degrees();
+    assert!(angle < 0.5064, "rotation {angle} deg off");
 }
 
 #[test]

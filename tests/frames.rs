@@ -93,3 +93,27 @@ fn the_graph_composes_and_inverts_along_the_tree() {
         Err(FrameError::Duplicate(Frame::Robot))
     ));
 }
+
+#[test]
+fn a_composition_matches_its_hand_value_and_reads_right_to_left() {
+    // a = robot_from_marker: yaw 90 deg, then shift (10, 0, 0) mm;
+    // b = marker_from_mri: shift (0, 20, 0) mm. (a b) p applies b first:
+    // p = (1, 0, 0) mm -> b: (1, 20, 0) -> Rz(90): (-20, 1, 0) -> + (10, 0, 0): (-10, 1, 0).
+    // Applying a first would give (10, 21, 0); the identity, p itself.
+    let a = t(
+        Frame::Robot,
+        Frame::Marker,
+        [0.010, 0.0, 0.0],
+        [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+    );
+    let b = t(Frame::Marker, Frame::Mri, [0.0, 0.020, 0.0], [0.0; 3]);
+    let ab = a.compose(&b).unwrap();
+    assert_eq!((ab.to, ab.from), (Frame::Robot, Frame::Mri));
+    let p = Point3::new(0.001, 0.0, 0.0);
+    assert_point_mm("(a b) p", mm3(&ab.apply(&p)), [-10.0, 1.0, 0.0], 1e-12);
+    // The composed translation is R_a t_b + t_a = (-20, 0, 0) + (10, 0, 0).
+    assert_point_mm("(a b) origin", mm3(&ab.origin()), [-10.0, 0.0, 0.0], 1e-12);
+    // And the composed rotation is a's yaw: x goes to y.
+    let x = ab.apply_vector(&Vector3::x());
+    assert_point_mm("(a b) x axis", [x.x, x.y, x.z], [0.0, 1.0, 0.0], 1e-12);
+}

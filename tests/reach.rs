@@ -195,3 +195,106 @@ fn the_tally_does_not_depend_on_the_thread_count() {
     assert_eq!(one, run(2));
     assert_eq!(one, run(5));
 }
+
+/// The fraction of the gland's volume whose IK lies inside `ranges` (joint
+/// limits only), by a quadrature independent of the sampler: on an (x, y)
+/// grid of `k` x `k` columns through the ball, rotation atan2(y, x) and depth
+/// rho / sin(a) are fixed per column, and translation z - rho cot(a) in
+/// `[lo, hi]` keeps the column's z in `[lo + rho cot a, hi + rho cot a]`, whose
+/// overlap with the ball's chord is exact.
+fn limits_quadrature(gland: &Gland, ranges: &Ranges, pivot_z: f64, alpha: f64, k: usize) -> f64 {
+    let (c, r) = (gland.centre, gland.radius);
+    let h = 2.0 * r / k as f64;
+    let mut vol = 0.0;
+    for i in 0..k {
+        let x = c.x - r + (i as f64 + 0.5) * h;
+        for j in 0..k {
+            let y = c.y - r + (j as f64 + 0.5) * h;
+            let s2 = r * r - (x - c.x).powi(2) - (y - c.y).powi(2);
+            if s2 <= 0.0 {
+                continue;
+            }
+            let rho = x.hypot(y);
+            let (theta, depth) = (y.atan2(x), rho / alpha.sin());
+            let inside = |iv: &needle_twin::rom::Interval, v: f64| iv.lo <= v && v <= iv.hi;
+            if !inside(&ranges.rotation, theta) || !inside(&ranges.insertion, depth) {
+                continue;
+            }
+            let shift = pivot_z + rho / alpha.tan();
+            let s = s2.sqrt();
+            let lo = (c.z - s).max(ranges.translation.lo + shift);
+            let hi = (c.z + s).min(ranges.translation.hi + shift);
+            vol += (hi - lo).max(0.0) * h * h;
+        }
+    }
+    vol / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+}
+
+#[test]
+fn a_translation_limit_cut_just_inside_the_closed_form_loses_the_volume_a_quadrature_predicts() {
+    // The gland needs translation up to 56.568 mm; a limit of 56.0 mm loses a
+    // thin cap (about 1e-4 of the volume), and only to translation.
+    let m = model();
+    let mut urdf = Ranges {
+        translation: urdf_interval(&m, JointId::Translation),
+        rotation: urdf_interval(&m, JointId::Rotation),
+        insertion: urdf_interval(&m, JointId::Insertion),
+    };
+    urdf.translation.hi = 0.056;
+    let n = 1_000_000;
+    let t = analyse(&default_scene(), &urdf, &config(n));
+    let lost = (t.samples - t.reachable) as f64 / n as f64;
+    let exact =
+        1.0 - limits_quadrature(&scenario().gland(), &urdf, m.pivot_z, m.needle_angle, 3000);
+    let sigma = (exact * (1.0 - exact) / n as f64).sqrt();
+    assert!(
+        exact > 5e-5 && exact < 5e-4,
+        "the cut is a thin cap: {exact}"
+    );
+    assert!(
+        (lost - exact).abs() < 4.0 * sigma,
+        "lost {lost} vs quadrature {exact} (4 sigma = {:e})",
+        4.0 * sigma
+    );
+    let all_lost = t.samples - t.reachable;
+    assert_eq!(t.stopped_by[index(Constraint::Translation)], all_lost);
+    assert_eq!(t.only[index(Constraint::Translation)], all_lost);
+    assert_eq!(t.worst(), Some(Constraint::Translation));
+    // The sampled extent of the needed translation still reaches past the cut.
+    assert!(t.needed.translation.hi > 0.056);
+}
+
+#[test]
+fn the_notes_spans_reach_86_percent_of_the_gland_as_a_quadrature_of_the_same_windows_says() {
+    // The README's figure: 86.00 % (1e6 samples). The windows are placed by
+    // the code; the fraction they cover is measured twice, by the sampler and
+    // by the quadrature, and must be the README's.
+    let s = scenario();
+    let m = model();
+    let notes = notes_figures(&m, s.gland().radius, s.rectal_wall_gap());
+    let n = 400_000;
+    let (ranges, t) = place_spans(
+        &default_scene(),
+        [
+            notes.translation_span,
+            notes.rotation_span,
+            notes.insertion_depth,
+        ],
+        &derived(),
+        &config(n),
+    );
+    let mc = t.fraction().value;
+    let exact = limits_quadrature(&s.gland(), &ranges, m.pivot_z, m.needle_angle, 3000);
+    let sigma = (exact * (1.0 - exact) / n as f64).sqrt();
+    assert!(
+        (mc - exact).abs() < 4.0 * sigma,
+        "sampled {mc} vs quadrature {exact} (4 sigma = {:e})",
+        4.0 * sigma
+    );
+    assert_close(
+        "coverage against the README's 86.00 %",
+        exact,
+        0.8600,
+        1.5e-3,
+    );
+}

@@ -193,7 +193,19 @@ fn a_failed_or_killed_run_leaves_no_recording_under_the_final_name() {
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // Kill it while it writes: once its partial file is there, and before it
+    // can finish (40 targets take several seconds).
+    let partial = dir.path().join("killed.rrd.partial");
+    let start = std::time::Instant::now();
+    while !partial.exists() && start.elapsed() < std::time::Duration::from_secs(20) {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(partial.exists(), "the run writes to {}", partial.display());
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run was still going when killed"
+    );
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!killed.exists(), "a killed run left {}", killed.display());
@@ -276,7 +288,311 @@ fn a_calibration_recording_holds_both_frames_the_markers_and_the_tre() {
     }
     assert_eq!(rec.points("world/markers/observed")[0].1.len(), 12);
     assert_eq!(e["plots/tre_centre_mm/least_squares"].temporal_rows, 200);
+
+    // The values read back: the per-trial TRE and FRE series give the RMS
+    // that `calibrate --json` reports for the same study.
+    let out = run(&["calibrate", "--trials", "200", "--json"]);
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rms = |xs: Vec<(Option<f64>, f64)>| {
+        (xs.iter().map(|(_, x)| x * x).sum::<f64>() / xs.len() as f64).sqrt()
+    };
+    let ls = v["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["method"] == "least-squares")
+        .unwrap();
+    let recorded = rms(rec.scalars("plots/tre_centre_mm/least_squares"));
+    let reported = ls["tre_centre_rms_mm"].as_f64().unwrap();
+    assert!(
+        (recorded - reported).abs() < 1e-9 * reported,
+        "TRE {recorded} vs {reported}"
+    );
+    let recorded = rms(rec.scalars("plots/fre_mm"));
+    let reported = v["fre_rms_mm"].as_f64().unwrap();
+    assert!(
+        (recorded - reported).abs() < 1e-9 * reported,
+        "FRE {recorded} vs {reported}"
+    );
+
+    // The estimated frame is trial 0's least-squares estimate, made here again
+    // from that trial's observations.
+    use needle_twin::calibration::Noise;
+    use needle_twin::calibration::least_squares;
+    use needle_twin::calibration::study::{StudyConfig, trial_observations};
+    let s =
+        needle_twin::scenario::Scenario::from_file(root().join("assets/scenario.toml")).unwrap();
+    let m = common::model();
+    let config = StudyConfig {
+        trials: 200,
+        seed: s.seed,
+        noise: Noise::Fixed { radius: 1e-3 },
+        noisy: [true; 4],
+        step: 0.010,
+        methods: Vec::new(),
+        targets: Vec::new(),
+    };
+    let obs = trial_observations(&m, &s.mri_from_robot_true(), &config, 0);
+    let est = least_squares(&m, &obs).unwrap().mri_from_robot.iso;
+    let entity = "world/robot_estimated/least_squares";
+    let t = rec.translations(entity)[0].1;
+    let want = est.translation.vector * 1e3;
+    common::assert_point_mm(
+        "estimated origin",
+        t.map(f64::from),
+        [want.x, want.y, want.z],
+        1e-4,
+    );
+    assert!(
+        (want - nalgebra::Vector3::new(2.0, -45.0, -80.0)).norm() > 0.01,
+        "an estimate, not the truth"
+    );
+    let q = rec.rotations(entity)[0].1;
+    let w = est.rotation;
+    assert_rotation("estimated rotation", q, [w.i, w.j, w.k, w.w], 1e-6);
     let out = run(&["replay", file.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("calibrate"));
+}
+
+/// Writes a copy of `from` holding only what `replay` reads, its provenance
+/// and its results, each passed through `edit` first.
+fn tampered_copy(
+    from: &Path,
+    to: &Path,
+    edit_provenance: impl Fn(&mut Value),
+    edit_results: impl Fn(&mut Value),
+) {
+    use needle_twin::record::Recorder;
+    use needle_twin::record::sim::{PROVENANCE, RESULTS};
+    let rec = read(from).unwrap();
+    let mut provenance: Value = serde_json::from_str(&rec.document(PROVENANCE).unwrap()).unwrap();
+    let mut results: Value = serde_json::from_str(&rec.document(RESULTS).unwrap()).unwrap();
+    edit_provenance(&mut provenance);
+    edit_results(&mut results);
+    let mut out = Recorder::create(to, rec.recording_id.as_deref().unwrap()).unwrap();
+    out.document(PROVENANCE, &provenance.to_string(), "text/plain");
+    out.document(RESULTS, &results.to_string(), "text/plain");
+    out.finish().unwrap();
+}
+
+#[test]
+fn replay_says_no_when_the_recorded_tips_or_the_recorded_physics_do_not_match() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("run.rrd");
+    record_small(&file);
+    let replay = |f: &Path| {
+        let out = run(&["replay", f.to_str().unwrap(), "--json"]);
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+        (
+            out.status.code(),
+            v,
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    // The untouched copy reproduces: the copy itself changes nothing.
+    let same = dir.path().join("same.rrd");
+    tampered_copy(&file, &same, |_| {}, |_| {});
+    let (code, v, err) = replay(&same);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["identical"], 3);
+
+    // One recorded tip moved by 1 nm: that target no longer matches.
+    let moved = dir.path().join("moved.rrd");
+    tampered_copy(
+        &file,
+        &moved,
+        |_| {},
+        |r| {
+            let x = r["tips_m"][1][0].as_f64().unwrap();
+            r["tips_m"][1][0] = serde_json::json!(x + 1e-9);
+        },
+    );
+    let (code, v, err) = replay(&moved);
+    assert_eq!(code, Some(1), "{v}");
+    assert!(err.contains("did not reproduce"), "{err}");
+    assert_eq!(v["reproduced"], Value::Bool(false));
+    assert_eq!(v["identical"], 2);
+    let d = v["max_difference_mm"].as_f64().unwrap();
+    assert!((d - 1e-6).abs() < 1e-9, "largest difference {d} mm");
+
+    // The recorded physics changed. Half the time step: the same targets
+    // settle, a few nanometres elsewhere. A motor 100 times softer sags by
+    // g / k, about 1 mm, past what the integral action may correct, and
+    // settles on neither target within the timeout: no tip to compare.
+    for (name, edit, moved, mismatched) in [
+        ("half-dt", ("dt_s", 0.5), 2, 0),
+        ("softer", ("stiffness", 0.01), 0, 2),
+    ] {
+        let f = dir.path().join(format!("{name}.rrd"));
+        tampered_copy(
+            &file,
+            &f,
+            |p| {
+                let x = p["sim"][edit.0].as_f64().unwrap();
+                p["sim"][edit.0] = serde_json::json!(x * edit.1);
+            },
+            |_| {},
+        );
+        let (code, v, _) = replay(&f);
+        assert_eq!(code, Some(1), "{name}: {v}");
+        assert_eq!(v["reproduced"], Value::Bool(false), "{name}");
+        // The refused target still matches (no tip either way).
+        assert_eq!(v["identical"], 1, "{name}: {v}");
+        assert_eq!(v["mismatched"], mismatched, "{name}: {v}");
+        let d = v["max_difference_mm"].as_f64().unwrap();
+        assert_eq!(d > 0.0, moved > 0, "{name}: {v}");
+    }
+
+    // A tip recorded where none was measured is a mismatch, not a match.
+    let extra = dir.path().join("extra.rrd");
+    tampered_copy(
+        &file,
+        &extra,
+        |_| {},
+        |r| {
+            r["tips_m"][2] = serde_json::json!([0.0, 0.0, 0.0]);
+        },
+    );
+    let (code, v, _) = replay(&extra);
+    assert_eq!(code, Some(1), "{v}");
+    assert_eq!(v["mismatched"], 1);
+}
+
+/// Asserts two unit quaternions `[x, y, z, w]` are the same rotation (either sign).
+#[track_caller]
+fn assert_rotation(what: &str, got: [f32; 4], want: [f64; 4], tol: f64) {
+    let d = |s: f64| {
+        (0..4)
+            .map(|k| (f64::from(got[k]) - s * want[k]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let err = d(1.0).min(d(-1.0));
+    assert!(err <= tol, "{what}: got {got:?}, expected {want:?}");
+}
+
+#[test]
+fn the_recorded_links_sit_where_the_joints_put_them_and_the_robot_where_the_registration_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("run.rrd");
+    record_small(&file);
+    let rec = read(&file).unwrap();
+    let (s45, c45) = (45f64.to_radians().sin(), 45f64.to_radians().cos());
+
+    // The robot in the scanner: t = (2, -45, -80) mm, R = Rz(90) Ry(15), whose
+    // quaternion is qz(90) qy(15) = (-s45 s7.5, c45 s7.5, s45 c7.5, c45 c7.5).
+    let (s7, c7) = (7.5f64.to_radians().sin(), 7.5f64.to_radians().cos());
+    let robot = "world/robot";
+    let t = rec.translations(robot);
+    assert_eq!(t.len(), 1, "one static placement");
+    assert_eq!(t[0].0, None, "static");
+    for (k, want) in [2.0, -45.0, -80.0].into_iter().enumerate() {
+        common::assert_close(
+            &format!("robot origin {k} mm"),
+            f64::from(t[0].1[k]),
+            want,
+            1e-5,
+        );
+    }
+    assert_rotation(
+        "robot in the scanner",
+        rec.rotations(robot)[0].1,
+        [-s45 * s7, c45 * s7, s45 * c7, c45 * c7],
+        1e-6,
+    );
+
+    // Each link relative to its parent, at the step where each target's
+    // insertion peaks (the settled pose), by hand from the URDF: carriage
+    // (0, 0, translation); end effector turned by the rotation about z; the
+    // needle's frame at its tip, `insertion` along its 45-degree axis.
+    let link = |name: &str| {
+        rec.entities()
+            .into_keys()
+            .find(|e| e.ends_with(&format!("/{name}")))
+            .unwrap()
+    };
+    let (carriage, ee, needle) = (link("carriage"), link("end_effector"), link("needle"));
+    let insertion = rec.scalars("plots/joints/achieved/insertion_mm");
+    // (target, translation mm, rotation deg, insertion mm): the gland centre
+    // (50, 0, 64.142) and (40, -10, 70), IK by hand: rho = |(x, y)|,
+    // d = rho / sin 45, translation z - rho, rotation atan2(y, x).
+    let rho2 = 40f64.hypot(10.0);
+    let cases = [
+        (0, 64.142 - 50.0, 0.0, 50.0 / s45),
+        (
+            1,
+            70.0 - rho2,
+            (-10f64).atan2(40.0).to_degrees(),
+            rho2 / s45,
+        ),
+    ];
+    // The two runs follow each other: split the series where the first
+    // withdrawal ends (insertion back under 1 mm after a deep one).
+    let split = insertion
+        .iter()
+        .position({
+            let mut deep = false;
+            move |(_, v)| {
+                deep |= *v > 10.0;
+                deep && *v < 1.0
+            }
+        })
+        .unwrap();
+    for (i, t_mm, r_deg, d_mm) in cases {
+        let window = if i == 0 {
+            &insertion[..split]
+        } else {
+            &insertion[split..]
+        };
+        let (at, peak) = window
+            .iter()
+            .copied()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        common::assert_close(&format!("target {i} peak insertion mm"), peak, d_mm, 1e-3);
+        let at_step = |rows: Vec<(Option<f64>, [f32; 3])>| {
+            rows.into_iter().find(|(t, _)| *t == at).unwrap().1
+        };
+        let c = at_step(rec.translations(&carriage));
+        common::assert_point_mm(
+            &format!("target {i} carriage"),
+            c.map(f64::from),
+            [0.0, 0.0, t_mm],
+            1e-3,
+        );
+        let n = at_step(rec.translations(&needle));
+        common::assert_point_mm(
+            &format!("target {i} needle tip in the end effector"),
+            n.map(f64::from),
+            [d_mm * s45, 0.0, d_mm * c45],
+            1e-3,
+        );
+        let half = r_deg.to_radians() / 2.0;
+        let q_ee = rec
+            .rotations(&ee)
+            .into_iter()
+            .find(|(t, _)| *t == at)
+            .unwrap()
+            .1;
+        assert_rotation(
+            &format!("target {i} end effector"),
+            q_ee,
+            [0.0, 0.0, half.sin(), half.cos()],
+            1e-5,
+        );
+        let q_needle = rec
+            .rotations(&needle)
+            .into_iter()
+            .find(|(t, _)| *t == at)
+            .unwrap()
+            .1;
+        let p = 22.5f64.to_radians();
+        assert_rotation(
+            &format!("target {i} needle"),
+            q_needle,
+            [0.0, p.sin(), 0.0, p.cos()],
+            1e-5,
+        );
+    }
 }

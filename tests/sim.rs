@@ -7,6 +7,7 @@ mod common;
 
 use common::{assert_close, model, root};
 use nalgebra::Point3;
+use needle_twin::collision::Scene;
 use needle_twin::geometry::{Sampling, sample_in_gland};
 use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::model::JointId;
@@ -61,7 +62,7 @@ fn execute_fresh(control: ControlConfig, q: &JointValues) -> needle_twin::sim::T
 }
 
 #[test]
-fn gland_targets_settle_with_the_simulated_tip_within_0_05_mm_of_the_fk_under_gravity() {
+fn gland_targets_settle_with_the_simulated_tip_within_0_001_mm_of_the_fk_under_gravity() {
     let s = scenario();
     let g = s.gravity_robot();
     assert!(g.norm() > 9.8, "gravity is on: {g:?}");
@@ -71,9 +72,11 @@ fn gland_targets_settle_with_the_simulated_tip_within_0_05_mm_of_the_fk_under_gr
         assert!(p.execute, "target {i} in the default gland is reachable");
         let run = run.as_ref().expect("executed");
         assert_eq!(run.outcome, Outcome::Settled, "target {i}");
+        // The twin reaches about 1e-5 mm; 1e-3 mm catches a needle angle loaded
+        // 0.03 deg off (0.024 mm at 45 mm depth), which 0.05 mm let pass.
         let dev_mm = run.tip_deviation() * 1e3;
         assert!(
-            dev_mm <= 0.05,
+            dev_mm <= 1e-3,
             "target {i}: simulated tip {dev_mm} mm from the FK of its setpoints"
         );
         // The FK of the setpoints is the target itself (IK then FK).
@@ -171,17 +174,37 @@ fn a_joint_leaving_its_limits_is_a_fault_with_the_joint_named_not_a_number() {
 }
 
 #[test]
+fn gravity_in_the_robot_frame_is_the_supine_patients_gravity_turned_by_the_inverse_registration() {
+    // The default scenario: mri_from_robot = Rz(90) Ry(15), g_mri = (0, -9.81, 0).
+    // g_robot = R^T g_mri = Ry(-15) Rz(-90) g_mri; Rz(-90) (x, y, z) = (y, -x, z)
+    // gives (-9.81, 0, 0); Ry(-15) (x, 0, z) = (x cos 15 - z sin 15, 0, x sin 15 + z cos 15)
+    // gives (-9.476, 0, -2.539). R instead of R^T would give (9.81, 0, 0).
+    let g = scenario().gravity_robot();
+    let (c, s) = (15f64.to_radians().cos(), 15f64.to_radians().sin());
+    for (axis, got, want) in [
+        ("x", g.x, -9.81 * c),
+        ("y", g.y, 0.0),
+        ("z", g.z, -9.81 * s),
+    ] {
+        assert_close(&format!("g_robot {axis} m/s^2"), got, want, 1e-12);
+    }
+    assert_close("g_robot x to 3 places", g.x, -9.476, 5e-4);
+    assert_close("g_robot z to 3 places", g.z, -2.539, 5e-4);
+}
+
+#[test]
 fn without_integral_action_the_motor_sags_by_gravity_over_stiffness() {
     // Rapier's acceleration-based motor is a spring of stiffness k per unit
     // mass: a steady load g along the joint leaves an error g / k. Along the
     // needle, gravity is g . n with n = (sin 45, 0, cos 45); with k = 1e6 1/s^2:
-    let g = scenario().gravity_robot();
-    let n = nalgebra::Vector3::new(
-        std::f64::consts::FRAC_1_SQRT_2,
-        0.0,
-        std::f64::consts::FRAC_1_SQRT_2,
-    );
-    let expected_sag = g.dot(&n) / 1e6;
+    // By hand (see `gravity_in_the_robot_frame_...` below): g_robot =
+    // (-9.81 cos 15, 0, -9.81 sin 15), so g . n = -9.81 (cos 15 + sin 15) / sqrt 2
+    // = -8.496 m/s^2 and the sag is -8.50 um.
+    let expected_sag = -9.81
+        * (15f64.to_radians().cos() + 15f64.to_radians().sin())
+        * std::f64::consts::FRAC_1_SQRT_2
+        / 1e6;
+    assert_close("hand sag um", expected_sag * 1e6, -8.496, 1e-3);
     let control = ControlConfig {
         integral_gain: 0.0,
         settle_timeout: 0.5,
@@ -241,18 +264,44 @@ fn the_trapezoid_respects_speed_and_acceleration_and_arrives() {
 }
 
 #[test]
-fn rejected_targets_cost_no_motion() {
+fn targets_the_planner_rejects_cost_no_motion() {
+    // The planner's checks decide: the notes' case 4 breaks the translation
+    // limit, a tip at 10 mm along the needle is still inside the end
+    // effector; only the gland centre runs.
     let m = model();
+    let s = scenario();
+    let scene = Scene::new(&m, s.gland(), s.rectal_wall_gap());
     let k = Kinematics::new(&m);
-    let sol = k.ik(&Point3::new(0.030, -0.020, -0.050));
-    assert!(!sol.limits.ok());
-    let plan = [Planned {
-        target: None,
-        solution: sol,
-        execute: false,
-    }];
+    let targets = [
+        Point3::new(0.030, -0.020, -0.050),
+        Point3::new(0.0070711, 0.0, 0.0070711),
+        s.gland().centre,
+    ];
+    let plan: Vec<Planned> = targets
+        .iter()
+        .map(|p| {
+            let a = scene.assess(&scene.rest(), &k.ik(p));
+            Planned {
+                target: Some(*p),
+                solution: a.solution,
+                execute: a.ok(),
+            }
+        })
+        .collect();
+    assert_eq!(
+        plan.iter().map(|p| p.execute).collect::<Vec<_>>(),
+        [false, false, true]
+    );
     let (runs, t) = run_default(&plan);
-    assert!(runs[0].is_none());
+    assert!(runs[0].is_none() && runs[1].is_none());
+    let centre = runs[2].as_ref().expect("the centre runs");
+    assert_eq!(centre.outcome, Outcome::Settled);
+    // The rejected targets before it took no time: the centre starts at 0.
+    assert_eq!(centre.time_span.0, 0.0);
+    assert!(t >= centre.time_span.1, "{t} s simulated");
+    // Only the rejected targets: no motion at all.
+    let (runs, t) = run_default(&plan[..2]);
+    assert!(runs.iter().all(Option::is_none));
     assert_eq!(t, 0.0);
 }
 

@@ -193,6 +193,16 @@ impl Recording {
             .collect()
     }
 
+    /// Every `Transform3D` rotation at `entity` as a quaternion `[x, y, z, w]`,
+    /// with its `sim_time`.
+    pub fn rotations(&self, entity: &str) -> Vec<(Option<f64>, [f32; 4])> {
+        let component = rerun::Transform3D::descriptor_quaternion().component;
+        self.rows::<rerun::components::RotationQuat>(entity, component)
+            .into_iter()
+            .filter_map(|(t, v)| v.first().map(|q| (t, q.0.0)))
+            .collect()
+    }
+
     /// The text of the (last) static `TextDocument` at `entity`.
     pub fn document(&self, entity: &str) -> Option<String> {
         let component = rerun::TextDocument::descriptor_text().component;

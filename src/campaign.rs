@@ -1,4 +1,4 @@
-//! The main job (SPEC.md section 4): a scenario end to end. The robot is
+//! The main job (docs/model.md, the error chain): a scenario end to end. The robot is
 //! calibrated from simulated marker observations; then for each target in
 //! the MRI image:
 //! 1. belief: the estimated registration carries it into the robot frame,
@@ -51,9 +51,9 @@ pub enum CampaignError {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TargetSource {
-    /// The notes' kinematics case k (SPEC.md S6).
+    /// The course notes' kinematics case k (docs/model.md S6).
     NotesCase(u8),
-    /// The notes' gland centre (S7).
+    /// The course notes' gland centre (S7).
     GlandCentre,
     /// Drawn in the gland.
     Random,
@@ -76,7 +76,7 @@ const TARGETS_STREAM: u64 = 1;
 const MARKERS_STREAM: u64 = 2;
 const DEFLECTION_STREAM: u64 = 3;
 
-/// The campaign's targets: the notes' cases, `random` gland targets (the
+/// The campaign's targets: the course notes' cases, `random` gland targets (the
 /// scenario's count unless overridden) and the scenario's CSV of MRI targets.
 pub fn targets(
     model: &RobotModel,

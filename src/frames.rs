@@ -1,4 +1,4 @@
-//! Named rigid transforms in f64 (SPEC.md S1 and section 3).
+//! Named rigid transforms in f64 (docs/model.md S1 and section 3).
 //!
 //! A [`Transform`] is `a_from_b`: it maps coordinates given in frame `b` to
 //! coordinates in frame `a`, so composition reads right to left:
@@ -16,7 +16,7 @@ use std::fmt;
 pub enum Frame {
     /// The MRI scanner frame, RAS (x right, y anterior, z superior).
     Mri,
-    /// The frame of the fiducial marker set (the notes' F_mark).
+    /// The frame of the fiducial marker set (the course notes' F_mark).
     Marker,
     /// The robot frame: `base_link` of the URDF.
     Robot,
@@ -152,7 +152,7 @@ impl std::ops::Mul for Transform {
     }
 }
 
-/// The notes' chain (S1): `robot_from_mri = robot_from_marker * marker_from_mri`.
+/// The course notes' chain (S1): `robot_from_mri = robot_from_marker * marker_from_mri`.
 pub fn robot_from_mri(
     robot_from_marker: &Transform,
     marker_from_mri: &Transform,

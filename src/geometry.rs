@@ -1,5 +1,5 @@
 //! Pure f64 geometry: unit conversions, the gland sphere and how targets are
-//! drawn inside it (SPEC.md S2, S7).
+//! drawn inside it (docs/model.md S2, S7).
 
 use nalgebra::{Point3, Vector3};
 use rand::{Rng, RngExt};
@@ -33,7 +33,7 @@ pub fn point_m(p_mm: [f64; 3]) -> Point3<f64> {
     Point3::new(m(p_mm[0]), m(p_mm[1]), m(p_mm[2]))
 }
 
-/// The prostate gland, modelled as a sphere (SPEC.md S2), in metres.
+/// The prostate gland, modelled as a sphere (docs/model.md S2), in metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gland {
     /// Centre, in the frame the gland is given in (metres).
@@ -61,7 +61,7 @@ pub enum Sampling {
     /// Uniform in volume: distance `R * cbrt(u)`.
     #[default]
     Volume,
-    /// The notes' sampling: distance uniform in `[0, R]`, which crowds the centre.
+    /// The course notes' sampling: distance uniform in `[0, R]`, which crowds the centre.
     UniformLength,
 }
 
@@ -78,7 +78,7 @@ pub fn rng_stream(seed: u64, purpose: u64, index: u64) -> rand::rngs::StdRng {
 }
 
 /// A unit vector in a uniformly random direction: a standard-normal 3-vector,
-/// normalised, as the notes prescribe (SPEC.md S5).
+/// normalised, as the course notes prescribe (docs/model.md S5).
 pub fn random_unit_vector<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
     loop {
         let v = Vector3::new(
@@ -94,7 +94,7 @@ pub fn random_unit_vector<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
     }
 }
 
-/// A random target in the gland (SPEC.md S7): the centre plus a random unit
+/// A random target in the gland (docs/model.md S7): the centre plus a random unit
 /// vector times a distance drawn as `sampling` says.
 pub fn sample_in_gland<R: Rng + ?Sized>(
     gland: &Gland,

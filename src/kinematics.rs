@@ -1,4 +1,4 @@
-//! Closed-form forward and inverse kinematics of the needle guide (SPEC.md S6),
+//! Closed-form forward and inverse kinematics of the needle guide (docs/model.md S6),
 //! in the robot frame, SI units, for whatever needle angle the URDF gives.
 //!
 //! FK: `x = (d + l) sin(a) cos(theta)`, `y = (d + l) sin(a) sin(theta)`,
@@ -51,7 +51,7 @@ impl JointValues {
         }
     }
 
-    /// The notes' home position: the centre of every range (S5 step 1).
+    /// The course notes' home position: the centre of every range (S5 step 1).
     pub fn home(model: &RobotModel) -> Self {
         Self {
             translation: model.translation.limits.centre(),

@@ -110,7 +110,7 @@ enum Command {
         #[arg(long, value_enum, default_value_t = TargetFrame::Robot)]
         frame: TargetFrame,
     },
-    /// Ranges of motion the gland needs, derived from the geometry, beside the notes' figures.
+    /// Ranges of motion the gland needs, derived from the geometry, beside the course notes' figures.
     Rom,
     /// Which part of the gland the robot reaches, what stops the rest, and the ranges the gland needs.
     Reach {
@@ -149,7 +149,7 @@ enum Command {
         /// Which method(s).
         #[arg(long, value_enum, default_value_t = MethodArg::Both)]
         method: MethodArg,
-        /// The markers that get noise, e.g. 1,2,3 (the notes' choice).
+        /// The markers that get noise, e.g. 1,2,3 (the course notes' choice).
         #[arg(long, value_name = "LIST", default_value = "1,2,3,4", value_parser = parse_markers)]
         noisy_markers: [bool; 4],
         /// The step d of the pose sequence (translation and needle extension), mm.
@@ -224,13 +224,13 @@ enum Command {
 enum SamplingArg {
     /// Uniform in volume (distance R cbrt(u)).
     Volume,
-    /// The notes' sampling: distance uniform in [0, R], which crowds the centre.
+    /// The course notes' sampling: distance uniform in [0, R], which crowds the centre.
     UniformLength,
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
 enum NoiseArg {
-    /// Exactly the given displacement in a uniformly random direction (the notes').
+    /// Exactly the given displacement in a uniformly random direction (the course notes').
     Fixed,
     /// Isotropic Gaussian with the given RMS displacement.
     Gaussian,
@@ -238,7 +238,7 @@ enum NoiseArg {
 
 #[derive(Copy, Clone, Debug, ValueEnum, PartialEq, Eq)]
 enum MethodArg {
-    /// The notes' six-step procedure.
+    /// The course notes' six-step procedure.
     Stepwise,
     /// Least-squares rigid registration over all markers and poses.
     LeastSquares,
@@ -252,7 +252,7 @@ enum LimitsArg {
     Urdf,
     /// The closed-form ranges the gland needs (as `rom` derives them).
     Derived,
-    /// The notes' spans (2 R, 2 atan(R / D), (r + gap + 2 R) / sin a), placed to reach the most.
+    /// The course notes' spans (2 R, 2 atan(R / D), (r + gap + 2 R) / sin a), placed to reach the most.
     Seed,
 }
 

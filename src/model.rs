@@ -13,7 +13,7 @@ const AXIS_TOL: f64 = 1e-9;
 /// Smallest triangle three markers on one rigid link must span, m^2 (1 mm^2).
 const MIN_MARKER_TRIANGLE_M2: f64 = 1e-6;
 
-/// The number of fiducial markers the notes' calibration uses.
+/// The number of fiducial markers the course notes' calibration uses.
 pub const MARKER_COUNT: usize = 4;
 
 /// Why a URDF is not a valid needle guide.
@@ -36,7 +36,7 @@ pub enum ModelError {
         /// The parser's message.
         message: String,
     },
-    /// The document parses but is not the needle guide SPEC.md describes.
+    /// The document parses but is not the needle guide docs/model.md describes.
     #[error("{file}: not a valid needle guide:\n  - {}", problems.join("\n  - "))]
     Invalid {
         /// The file.
@@ -126,7 +126,7 @@ pub struct Limits {
 }
 
 impl Limits {
-    /// The middle of the range: the notes' home position.
+    /// The middle of the range: the course notes' home position.
     pub fn centre(&self) -> f64 {
         0.5 * (self.lower + self.upper)
     }

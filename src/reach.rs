@@ -1,4 +1,4 @@
-//! Which part of the gland the robot can reach (SPEC.md S8): Monte Carlo over
+//! Which part of the gland the robot can reach (docs/model.md S8): Monte Carlo over
 //! the gland, each sample classified by every constraint that stops it, with
 //! a confidence interval on the reachable fraction and the smallest ranges of
 //! motion the sample needs.
@@ -106,7 +106,7 @@ pub struct ReachConfig {
     pub samples: usize,
     /// Seed of the run.
     pub seed: u64,
-    /// Volume-uniform, or the notes' uniform length.
+    /// Volume-uniform, or the course notes' uniform length.
     pub sampling: Sampling,
 }
 

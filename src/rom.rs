@@ -1,5 +1,5 @@
 //! Ranges of motion that cover the gland, in closed form from the geometry
-//! (SPEC.md S3), beside the notes' hand-derived figures.
+//! (docs/model.md S3), beside the course notes' hand-derived figures.
 //!
 //! In the half-plane through the robot axis and the gland centre, the gland is
 //! a disk of radius `R` centred `D` from the axis at height `c_z`. With depth
@@ -67,7 +67,7 @@ pub struct RangeOfMotion {
     pub clearance: f64,
 }
 
-/// The notes' hand-derived figures (S3), evaluated on the same geometry.
+/// The course notes' hand-derived figures (S3), evaluated on the same geometry.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NotesFigures {
     /// `2 R`, metres.
@@ -112,7 +112,7 @@ pub fn range_of_motion(model: &RobotModel, gland: &Gland) -> Result<RangeOfMotio
     })
 }
 
-/// The notes' figures for the same end effector, gap and gland radius.
+/// The course notes' figures for the same end effector, gap and gland radius.
 pub fn notes_figures(model: &RobotModel, gland_radius: f64, rectal_wall_gap: f64) -> NotesFigures {
     let r_ee = model.end_effector.radius;
     let r = gland_radius;

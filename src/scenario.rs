@@ -121,7 +121,7 @@ pub struct RegistrationSection {
 pub enum NoiseModelName {
     /// Exact observations.
     None,
-    /// Each noisy marker displaced by exactly `noise_mm` in a random direction (the notes').
+    /// Each noisy marker displaced by exactly `noise_mm` in a random direction (the course notes').
     Fixed,
     /// Isotropic Gaussian with RMS `noise_mm`.
     Gaussian,
@@ -156,7 +156,7 @@ impl Default for MarkersSection {
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CalibrationMethodName {
-    /// The notes' six steps.
+    /// The course notes' six steps.
     Stepwise,
     /// Rigid least squares over all markers and poses.
     LeastSquares,
@@ -178,7 +178,7 @@ impl Default for CalibrationSection {
     }
 }
 
-/// How the needle bends (SPEC.md S4).
+/// How the needle bends (docs/model.md S4).
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DeflectionModelName {
@@ -213,7 +213,7 @@ impl Default for DeflectionSection {
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct TargetsSection {
-    /// The notes' cases: S6 cases 1 to 4 (robot frame) and the S7 gland centre.
+    /// The course notes' cases: S6 cases 1 to 4 (robot frame) and the S7 gland centre.
     pub notes_cases: bool,
     /// Random gland targets.
     pub random: usize,

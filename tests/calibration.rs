@@ -1,4 +1,4 @@
-//! Calibration (SPEC.md S4, S5): the notes' stepwise procedure and the
+//! Calibration (docs/model.md S4, S5): the course notes' stepwise procedure and the
 //! least-squares registration recover the ground truth from exact
 //! observations, Monte Carlo confirms the Fitzpatrick-West-Maurer predictions,
 //! degenerate input is refused with its reason, and the needle-deflection

@@ -48,7 +48,7 @@ fn a_small_campaign_adds_up_and_its_outputs_agree() {
     let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
     let csv = Path::new(summary["results_csv"].as_str().unwrap()).to_path_buf();
     let rows = rows(&csv);
-    // The notes' four cases and the gland centre, then 4 random targets.
+    // The course notes' four cases and the gland centre, then 4 random targets.
     assert_eq!(rows.len(), 9);
     assert_eq!(summary["targets"], 9);
     let reached: Vec<_> = rows

@@ -1,4 +1,4 @@
-//! Collision checks (SPEC.md S2, S8): Parry's answers against geometry worked
+//! Collision checks (docs/model.md S2, S8): Parry's answers against geometry worked
 //! by hand, and against the closed form on random configurations, so that
 //! either can be trusted for the other.
 //!

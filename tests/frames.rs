@@ -1,5 +1,5 @@
-//! Named rigid transforms (SPEC.md S1): `a_from_b` composes right to left,
-//! inverts exactly, refuses frames that do not chain, and the notes' chain
+//! Named rigid transforms (docs/model.md S1): `a_from_b` composes right to left,
+//! inverts exactly, refuses frames that do not chain, and the course notes' chain
 //! `p_rob = rob_from_mark * mark_from_mri * p_mri` holds.
 
 mod common;

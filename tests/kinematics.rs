@@ -1,4 +1,4 @@
-//! Closed-form kinematics (SPEC.md S6, S7): the notes' four cases, round trips
+//! Closed-form kinematics (docs/model.md S6, S7): the course notes' four cases, round trips
 //! over random configurations and gland targets, and the closed form against a
 //! second route that composes the raw URDF joint transforms generically.
 
@@ -215,7 +215,7 @@ fn generic_urdf_chain_agrees_with_the_closed_form_for_tip_and_markers() {
 
 #[test]
 fn marker_4_sits_on_the_pivot_when_the_needle_is_retracted() {
-    // The notes' calibration step 2 depends on it: retracted, M4 = O.
+    // The course notes' calibration step 2 depends on it: retracted, M4 = O.
     let m = model();
     let g = fk_frames(&m, &JointValues::from_user(0.0, 17.0, 0.0));
     let m4 = g.get(Frame::Robot, Frame::MarkerPoint(4)).unwrap().origin();

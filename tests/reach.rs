@@ -1,5 +1,5 @@
-//! Reach analysis (SPEC.md S8): Monte Carlo coverage of the gland, checked
-//! against the closed-form ranges of `rom`, the notes' ranges, a quadrature of
+//! Reach analysis (docs/model.md S8): Monte Carlo coverage of the gland, checked
+//! against the closed-form ranges of `rom`, the course notes' ranges, a quadrature of
 //! the volume one constraint removes, and Wilson's interval as published.
 
 mod common;
@@ -97,7 +97,7 @@ fn the_notes_ranges_miss_part_of_the_gland_and_translation_loses_the_most() {
     assert!(f.value > 0.5, "the placement is a sensible one: {f:?}");
     assert_eq!(t.worst(), Some(Constraint::Translation));
     assert!(t.stopped_by[index(Constraint::Rotation)] > 0);
-    // The notes' depth is the deepest point itself: insertion stops nothing.
+    // The course notes' depth is the deepest point itself: insertion stops nothing.
     assert_eq!(t.stopped_by[index(Constraint::Insertion)], 0);
     // No placement of a 60 mm window can beat the best one: sliding it 1 mm
     // either way covers fewer samples.

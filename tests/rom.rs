@@ -1,5 +1,5 @@
-//! Ranges of motion (SPEC.md S3): the closed form against a brute-force sweep
-//! of the gland through the IK, and the notes' three figures judged.
+//! Ranges of motion (docs/model.md S3): the closed form against a brute-force sweep
+//! of the gland through the IK, and the course notes' three figures judged.
 
 mod common;
 

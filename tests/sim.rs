@@ -265,7 +265,7 @@ fn the_trapezoid_respects_speed_and_acceleration_and_arrives() {
 
 #[test]
 fn targets_the_planner_rejects_cost_no_motion() {
-    // The planner's checks decide: the notes' case 4 breaks the translation
+    // The planner's checks decide: the course notes' case 4 breaks the translation
     // limit, a tip at 10 mm along the needle is still inside the end
     // effector; only the gland centre runs.
     let m = model();

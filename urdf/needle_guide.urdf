@@ -5,7 +5,7 @@
   Units: metres, radians, kilograms (SI), as URDF requires. needle-twin shows
   millimetres and degrees to the user and converts at its boundary.
 
-  Frames (SPEC.md section 3):
+  Frames (docs/model.md, conventions):
     base_link    the robot frame: origin at the needle pivot on the end-effector
                  axis at translation 0; z along the end-effector axis; x towards
                  the needle at rotation 0.
@@ -18,20 +18,20 @@
     marker_1..4  MR-visible fiducials (1 g capsules). marker_1..3 sit on the
                  end-effector surface and are never collinear; marker_4 rides on
                  the needle axis and sits on the pivot when the needle is fully
-                 retracted, as step 2 of the notes' calibration requires.
+                 retracted, as step 2 of the course notes' calibration requires.
 
-  Geometry (SPEC.md S2): end effector a cylinder of diameter 30 mm along z,
+  Geometry (docs/model.md S2): end effector a cylinder of diameter 30 mm along z,
   rectal wall gap 5 mm, gland a sphere of radius 30 mm whose centre therefore
   lies 15 + 5 + 30 = 50 mm from the end-effector axis; the default scenario
-  puts it at the notes' worst case C = (50, 0, 64.142) mm (SPEC.md S7).
+  puts it at the course notes' worst case C = (50, 0, 64.142) mm (docs/model.md S7).
 
   Joint limits, derived from that geometry with `needle-twin rom`, plus margin:
     translation  the tip height is z = t + d cos(a) and the depth is
                  d = rho / sin(a), so over the gland t = z - rho cot(a) spans
                  C_z - 50 -/+ 30 / sin(45 deg) = [-28.28, 56.57] mm (84.85 mm,
-                 not the notes' 60 mm). Limits [-35, 65] mm keep about 7 mm each side.
+                 not the course notes' 60 mm). Limits [-35, 65] mm keep about 7 mm each side.
     rotation     the tangents from the axis to the gland are at
-                 +/- asin(30 / 50) = +/- 36.87 deg (73.74 deg, not the notes'
+                 +/- asin(30 / 50) = +/- 36.87 deg (73.74 deg, not the course notes'
                  61.93 deg, which used atan). Limits +/- 40 deg.
     insertion    the depth spans (50 -/+ 30) / sin(45 deg) = [28.28, 113.14] mm,
                  and the needle must retract to 0 (tip at the pivot, inside the

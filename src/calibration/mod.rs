@@ -1,5 +1,5 @@
-//! Where the robot stands in the scanner (SPEC.md S4, S5): simulated marker
-//! observations, the notes' six-step procedure, a least-squares rigid
+//! Where the robot stands in the scanner (docs/model.md S4, S5): simulated marker
+//! observations, the course notes' six-step procedure, a least-squares rigid
 //! registration over every marker and pose, the Fitzpatrick-West-Maurer
 //! error predictions, and the needle-deflection geometry.
 
@@ -69,7 +69,7 @@ pub struct Estimate {
     pub needle_angle: Option<f64>,
 }
 
-/// The notes' pose sequence (S5): home with the needle retracted, then the
+/// The course notes' pose sequence (S5): home with the needle retracted, then the
 /// guide translated by `step` along +z, then back with the needle extended
 /// by `step`. Home is the centre of the translation and rotation ranges.
 pub fn s5_poses(model: &RobotModel, step: f64) -> [JointValues; 3] {

@@ -1,4 +1,4 @@
-//! Needle deflection (SPEC.md S4): a needle bent by `theta` at its base moves
+//! Needle deflection (docs/model.md S4): a needle bent by `theta` at its base moves
 //! its tip along the chord `2 L sin(theta / 2)`.
 
 use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};

@@ -1,4 +1,4 @@
-//! Simulated marker observations in MRI coordinates (SPEC.md S5): the model's
+//! Simulated marker observations in MRI coordinates (docs/model.md S5): the model's
 //! marker frames at each pose, carried into the scanner by the ground truth,
 //! plus fiducial localisation error.
 
@@ -15,7 +15,7 @@ use rand_distr::StandardNormal;
 pub enum Noise {
     /// Exact observations.
     None,
-    /// The notes' model: each noisy marker displaced by exactly `radius`
+    /// The course notes' model: each noisy marker displaced by exactly `radius`
     /// metres in a uniformly random direction.
     Fixed {
         /// Displacement, metres.

@@ -1,4 +1,4 @@
-//! The notes' six-step calibration (SPEC.md S5), as written, on the pose
+//! The course notes' six-step calibration (docs/model.md S5), as written, on the pose
 //! sequence of [`super::s5_poses`]:
 //! 1. home (centre of every range); 2. needle retracted: marker 4 gives the
 //!    origin; 3. guide translated by `d` along +z: z axis = the markers'
@@ -7,7 +7,7 @@
 //!    `2 asin(A / (2 d))`; 5. that needle displacement, its z part removed,
 //!    points along x; 6. y = z cross x (right-handed).
 //!
-//! Two readings the notes leave implicit: the robot frame's origin is the
+//! Two readings the course notes leave implicit: the robot frame's origin is the
 //! pivot at translation 0, so the origin is marker 4 minus where the model
 //! puts it at home (the home translation along z); and the x displacement of
 //! step 5 is the needle extension of step 4, since this guide cannot move

@@ -1,5 +1,5 @@
-//! Monte Carlo study of the calibration (SPEC.md S5): many noisy
-//! observation sets of the notes' pose sequence, each calibrated by the
+//! Monte Carlo study of the calibration (docs/model.md S5): many noisy
+//! observation sets of the course notes' pose sequence, each calibrated by the
 //! stepwise procedure and by least squares, against the ground truth and
 //! beside the FWM predictions. Each trial draws from its own generator,
 //! seeded from the study's seed and the trial's index, so the numbers do not
@@ -19,7 +19,7 @@ use rayon::prelude::*;
 #[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
-    /// The notes' six steps.
+    /// The course notes' six steps.
     Stepwise,
     /// Rigid least squares over every marker and pose.
     LeastSquares,

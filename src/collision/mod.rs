@@ -1,4 +1,4 @@
-//! The twin's safety checks (SPEC.md S2, S8) on Parry shapes built from the
+//! The twin's safety checks (docs/model.md S2, S8) on Parry shapes built from the
 //! model and the scenario: the gland ball, the end-effector cylinder and the
 //! needle as a capsule of the URDF's diameter, all in the robot frame.
 //!
@@ -10,7 +10,7 @@
 //!   the rectal wall gap over the whole motion, not only at its end.
 //!
 //! Parry here is `parry3d-f64`, the same Parry release as the physics' but in
-//! double precision: the analytic side of the twin is f64 (SPEC.md section 3),
+//! double precision: the analytic side of the twin is f64 (docs/model.md, conventions),
 //! and f32 would round a point 64 mm from the origin to 0.000008 mm.
 //! [`exact`] holds the same geometry in closed form; the two agree on random
 //! configurations (`tests/collision.rs`), and the reach analysis uses the
@@ -109,7 +109,7 @@ pub struct SweptClearance {
     pub at_translation: f64,
 }
 
-/// A constraint that can stop a target (SPEC.md S8).
+/// A constraint that can stop a target (docs/model.md S8).
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Constraint {

@@ -287,11 +287,11 @@ pub struct RomRow {
     pub needed: [f64; 2],
     /// Its span.
     pub needed_span: f64,
-    /// The notes' figure (a span for translation and rotation, the depth for insertion).
+    /// The course notes' figure (a span for translation and rotation, the depth for insertion).
     pub notes: f64,
-    /// The figure of ours to compare with the notes' one.
+    /// The figure of ours to compare with the course notes' one.
     pub derived: f64,
-    /// Whether the notes' figure holds to 0.01 of its unit.
+    /// Whether the course notes' figure holds to 0.01 of its unit.
     pub notes_hold: bool,
     /// The URDF's limits `[lower, upper]`.
     pub urdf_limits: [f64; 2],
@@ -301,7 +301,7 @@ pub struct RomRow {
     pub explanation: String,
 }
 
-/// `rom`: the ranges of motion the gland needs, beside the notes and the URDF.
+/// `rom`: the ranges of motion the gland needs, beside the course notes and the URDF.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct RomReport {
     /// Gland centre, robot frame, mm.
@@ -360,7 +360,7 @@ impl RomReport {
                 notes.translation_span,
                 rom.translation.span(),
                 format!(
-                    "the notes take 2 R; the tip also rises d cos({a_deg:.0} deg) with depth, so t = z - rho cot(a) spans 2 R / sin(a)"
+                    "the course notes take 2 R; the tip also rises d cos({a_deg:.0} deg) with depth, so t = z - rho cot(a) spans 2 R / sin(a)"
                 ),
             ),
             row(
@@ -368,7 +368,7 @@ impl RomReport {
                 &rom.rotation,
                 notes.rotation_span,
                 rom.rotation.span(),
-                "the notes use 2 atan(R / D); the tangent from the axis to the sphere is at asin(R / D), so 2 asin(R / D)"
+                "the course notes use 2 atan(R / D); the tangent from the axis to the sphere is at asin(R / D), so 2 asin(R / D)"
                     .to_string(),
             ),
             row(
@@ -377,7 +377,7 @@ impl RomReport {
                 notes.insertion_depth,
                 rom.insertion.hi,
                 format!(
-                    "the notes' deepest point (D + R) / sin(a) holds; the shallowest is (D - R) / sin(a), and the needle must retract below {:.3} mm to clear the end effector",
+                    "the course notes' deepest point (D + R) / sin(a) holds; the shallowest is (D - R) / sin(a), and the needle must retract below {:.3} mm to clear the end effector",
                     mm(rom.needle_exit_depth)
                 ),
             ),

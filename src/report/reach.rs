@@ -132,7 +132,7 @@ impl ReachReport {
         let sampling = match self.sampling {
             Sampling::Volume => "uniform in volume",
             Sampling::UniformLength => {
-                "uniform in length (the notes' sampling, not uniform in volume)"
+                "uniform in length (the course notes' sampling, not uniform in volume)"
             }
         };
         let c = self.gland_centre_mm;

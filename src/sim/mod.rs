@@ -1,5 +1,5 @@
 //! The physics twin: the URDF in Rapier, driven by motors along the clinical
-//! motion sequence (SPEC.md section 4, steps 2 and 3). The tip position comes
+//! motion sequence (docs/model.md, the error chain, steps 2 and 3). The tip position comes
 //! from the simulated needle link, not from the closed-form FK.
 
 pub mod control;

@@ -28,6 +28,7 @@ fn default_campaign(c: &mut Criterion) {
                 &calibration,
                 &targets,
                 &config,
+                &needle_twin::sim::ControlConfig::default(),
                 seed,
                 None,
                 &|| {},

@@ -13,15 +13,15 @@
 //!    + deflection `R_true (tip_deflected - tip_sim)`.
 
 use crate::calibration::needle::deflected_tip;
-use crate::calibration::{Noise, Observation, least_squares, observe, s5_poses, stepwise};
+use crate::calibration::{Observation, least_squares, observe, s5_poses, stepwise};
 use crate::collision::{Assessment, Scene};
 use crate::frames::Transform;
 use crate::geometry::{Gland, point_m, rng_stream, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
-use crate::record::sim::{Sampler, StepSample};
-use crate::scenario::{CalibrationMethodName, DeflectionModelName, NoiseModelName, Scenario};
-use crate::sim::{ControlConfig, Controller, SimConfig, SimWorld, TargetRun};
+use crate::scenario::{CalibrationMethodName, DeflectionModelName, Scenario};
+use crate::sim::{ControlConfig, Controller, Planned, SimConfig, SimWorld, TargetRun};
+use crate::sim::{Sampler, StepSample};
 use nalgebra::{Point3, Vector3};
 use rand::RngExt;
 use rand_distr::StandardNormal;
@@ -186,16 +186,8 @@ pub fn calibrate(
     seed: u64,
 ) -> Result<Calibration, CampaignError> {
     let mk = &scenario.markers;
-    let noise = match mk.noise_model {
-        NoiseModelName::None => Noise::None,
-        NoiseModelName::Fixed => Noise::Fixed {
-            radius: mk.noise_mm / 1e3,
-        },
-        NoiseModelName::Gaussian => Noise::Gaussian {
-            rms: mk.noise_mm / 1e3,
-        },
-    };
-    let noisy = [1u8, 2, 3, 4].map(|k| mk.noisy.contains(&k));
+    let noise = mk.noise_model.noise(mk.noise_mm);
+    let noisy = mk.noisy_mask();
     let step = mk.step_mm / 1e3;
     let mut rng = rng_stream(seed, MARKERS_STREAM, 0);
     let observations = observe(
@@ -270,6 +262,16 @@ impl TargetOutcome {
         self.outside_gland.is_none() && self.assessment.ok()
     }
 
+    /// The entry of a recording's plan: the believed target, its setpoints,
+    /// and whether it ran.
+    pub fn planned(&self) -> Planned {
+        Planned {
+            target: Some(self.believed_robot),
+            solution: self.assessment.solution,
+            execute: self.reachable(),
+        }
+    }
+
     /// Every reason it was not run.
     pub fn reasons(&self) -> Vec<String> {
         let mut out = Vec::new();
@@ -312,6 +314,7 @@ pub fn execute(
     calibration: &Calibration,
     targets: &[TargetSpec],
     config: &SimConfig,
+    control: &ControlConfig,
     seed: u64,
     sampler: Option<&Sampler>,
     tick: &(dyn Fn() + Sync),
@@ -330,7 +333,7 @@ pub fn execute(
         radius: gland_true.radius,
     };
     let scene = Scene::new(model, believed_gland, scenario.rectal_wall_gap());
-    let controller = Controller::new(model, ControlConfig::default());
+    let controller = Controller::new(model, *control);
     let pivot_z = model.pivot_z;
     targets
         .par_iter()

@@ -55,7 +55,7 @@ impl Gland {
 }
 
 /// How the distance of a sampled target from the gland centre is drawn (S7).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Sampling {
     /// Uniform in volume: distance `R * cbrt(u)`.

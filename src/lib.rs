@@ -17,6 +17,7 @@
 //! Units: SI (metres, radians) inside; millimetres and degrees at every
 //! user-facing surface.
 
+pub mod app;
 pub mod calibration;
 pub mod campaign;
 pub mod collision;

@@ -20,6 +20,29 @@ const CHUNK: usize = 16_384;
 /// The two-sided 95 % normal quantile.
 const Z95: f64 = 1.959_963_984_540_054;
 
+/// Which ranges of motion the samples are held to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Limits {
+    /// The URDF's joint limits.
+    Urdf,
+    /// The closed-form ranges the gland needs (as `rom` derives them).
+    Derived,
+    /// The course notes' spans (2 R, 2 atan(R / D), (r + gap + 2 R) / sin a), placed to reach the most.
+    Seed,
+}
+
+impl Limits {
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Limits::Urdf => "urdf",
+            Limits::Derived => "derived",
+            Limits::Seed => "seed",
+        }
+    }
+}
+
 /// Ranges of motion of the three joints, SI (m, rad, m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ranges {

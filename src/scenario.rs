@@ -82,7 +82,9 @@ impl RigidMm {
 }
 
 /// The frame a position is given in.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(
+    Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum GivenFrame {
     /// The robot's home frame (translation 0).
@@ -116,7 +118,7 @@ pub struct RegistrationSection {
 }
 
 /// How marker observations are perturbed.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum NoiseModelName {
     /// Exact observations.
@@ -125,6 +127,38 @@ pub enum NoiseModelName {
     Fixed,
     /// Isotropic Gaussian with RMS `noise_mm`.
     Gaussian,
+}
+
+impl NoiseModelName {
+    /// The name used in files, on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            NoiseModelName::None => "none",
+            NoiseModelName::Fixed => "fixed",
+            NoiseModelName::Gaussian => "gaussian",
+        }
+    }
+
+    /// The noise of this model at `noise_mm` (displacement or RMS).
+    pub fn noise(self, noise_mm: f64) -> crate::calibration::Noise {
+        use crate::calibration::Noise;
+        match self {
+            NoiseModelName::None => Noise::None,
+            NoiseModelName::Fixed => Noise::Fixed {
+                radius: noise_mm / 1e3,
+            },
+            NoiseModelName::Gaussian => Noise::Gaussian {
+                rms: noise_mm / 1e3,
+            },
+        }
+    }
+}
+
+impl MarkersSection {
+    /// The noisy markers as a mask over markers 1..4.
+    pub fn noisy_mask(&self) -> [bool; 4] {
+        [1u8, 2, 3, 4].map(|k| self.noisy.contains(&k))
+    }
 }
 
 /// `[markers]`: the simulated observations the calibration starts from.
@@ -153,7 +187,7 @@ impl Default for MarkersSection {
 }
 
 /// The calibration method of the campaign.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum CalibrationMethodName {
     /// The course notes' six steps.
@@ -249,11 +283,14 @@ pub struct PhysicsSection {
 }
 
 impl Default for PhysicsSection {
+    /// The physics' own defaults ([`crate::sim::SimConfig::with_gravity`]),
+    /// with the supine patient's gravity.
     fn default() -> Self {
+        let d = crate::sim::SimConfig::with_gravity(Vector3::zeros());
         Self {
-            dt_ms: 1.0,
-            stiffness_per_s2: 1e6,
-            length_unit_m: 0.01,
+            dt_ms: d.dt * 1e3,
+            stiffness_per_s2: d.stiffness,
+            length_unit_m: d.length_unit,
             gravity_mri_m_per_s2: [0.0, -9.81, 0.0],
         }
     }
@@ -490,11 +527,10 @@ impl Scenario {
     /// gland (robot frame); damping is critical, `2 sqrt(k)`.
     pub fn sim_config(&self) -> crate::sim::SimConfig {
         let ph = &self.physics;
-        let mut c =
-            crate::sim::SimConfig::with_gravity(self.gravity_robot()).with_gland(self.gland());
+        let mut c = crate::sim::SimConfig::with_gravity(self.gravity_robot())
+            .with_gland(self.gland())
+            .with_stiffness(ph.stiffness_per_s2);
         c.dt = ph.dt_ms / 1e3;
-        c.stiffness = ph.stiffness_per_s2;
-        c.damping = 2.0 * ph.stiffness_per_s2.sqrt();
         c.length_unit = ph.length_unit_m;
         c
     }

@@ -4,7 +4,7 @@
 //! split per target, and the calibration the robot worked with.
 
 use super::Recorder;
-use super::sim::{SimProvenance, SimRecorder};
+use super::sim::SimRecorder;
 use crate::campaign::{Calibration, TargetOutcome};
 use crate::kinematics::IkSolution;
 use crate::model::RobotModel;
@@ -21,10 +21,9 @@ pub fn campaign(
     calibration: &Calibration,
     outcomes: &[TargetOutcome],
     hz: f64,
-    provenance: &SimProvenance,
+    provenance: &str,
 ) {
-    let text = serde_json::to_string_pretty(provenance).unwrap_or_default();
-    rec.document(super::sim::PROVENANCE, &text, "text/plain");
+    rec.document(super::sim::PROVENANCE, provenance, "text/plain");
     let name = match calibration.method {
         crate::scenario::CalibrationMethodName::Stepwise => "stepwise",
         crate::scenario::CalibrationMethodName::LeastSquares => "least_squares",

@@ -7,16 +7,14 @@
 use super::scene::{self, LinkTree};
 use super::{Recorder, mm3};
 use crate::geometry::Gland;
-use crate::kinematics::{IkSolution, JointValues, Kinematics};
+use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::sim::{
-    ControlConfig, EventKind, Phase, Planned, SimConfig, SimObserver, SimWorld, TargetRun,
-    simulate_observed,
+    ControlConfig, EventKind, Phase, Planned, Sampler, SimConfig, SimObserver, SimWorld,
+    StepSample, TargetRun,
 };
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
-use std::path::Path;
 
 /// Entity of the static inputs of the run.
 pub const PROVENANCE: &str = "run/provenance";
@@ -110,6 +108,10 @@ pub struct SimProvenance {
     pub urdf_text: String,
     /// The physics settings.
     pub sim: SimSettings,
+    /// The controller's settings (recordings made before they were kept
+    /// used the defaults).
+    #[serde(default)]
+    pub control: ControlConfig,
     /// The plan, in order.
     pub plan: Vec<PlanEntry>,
     /// Each entry ran in a fresh world from rest (the main job), not one
@@ -126,10 +128,9 @@ pub struct SimResults {
     pub tips_m: Vec<Option<[f64; 3]>>,
 }
 
-/// The plan entries of `plan`.
-pub fn plan_entries(plan: &[Planned]) -> Vec<PlanEntry> {
-    plan.iter()
-        .map(|p| PlanEntry {
+impl From<&Planned> for PlanEntry {
+    fn from(p: &Planned) -> Self {
+        PlanEntry {
             target_m: p.target.map(|t| [t.x, t.y, t.z]),
             joints: [
                 p.solution.joints.translation,
@@ -137,100 +138,6 @@ pub fn plan_entries(plan: &[Planned]) -> Vec<PlanEntry> {
                 p.solution.joints.insertion,
             ],
             execute: p.execute,
-        })
-        .collect()
-}
-
-/// What one logged step shows: each link's pose relative to its parent
-/// link (mm, f32, as Rerun stores it), the tip, the setpoint and the joints.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StepSample {
-    /// Simulated time of the target's own run, s.
-    pub time: f64,
-    /// Motion phase.
-    pub phase: Phase,
-    /// Per link of the [`LinkTree`] order: translation (mm) and rotation (x, y, z, w).
-    pub links: Vec<([f32; 3], [f32; 4])>,
-    /// The simulated tip, robot frame, m.
-    pub tip: Point3<f64>,
-    /// The setpoint of the step.
-    pub setpoint: JointValues,
-    /// The joints as the physics holds them.
-    pub achieved: JointValues,
-}
-
-/// Samples a world at the recording rate: what [`SimRecorder`] logs, kept
-/// so that runs made in parallel can be logged one after another afterwards.
-pub struct Sampler {
-    links: Vec<String>,
-    parents: Vec<Option<usize>>,
-    every: u64,
-}
-
-impl Sampler {
-    /// For `model`'s links, logging every `every` steps.
-    pub fn new(model: &RobotModel, every: u64) -> Self {
-        let tree = LinkTree::new(&model.urdf);
-        let links: Vec<String> = model.urdf.links.iter().map(|l| l.name.clone()).collect();
-        let parents = links
-            .iter()
-            .map(|l| {
-                tree.parent(l)
-                    .and_then(|p| links.iter().position(|x| x == p))
-            })
-            .collect();
-        Self {
-            links,
-            parents,
-            every: every.max(1),
-        }
-    }
-
-    /// Steps between samples for `hz` at time step `dt` (every step when `hz >= 1 / dt`).
-    pub fn every_for(hz: f64, dt: f64) -> u64 {
-        if hz > 0.0 && hz * dt < 1.0 {
-            (1.0 / (hz * dt)).round().max(1.0) as u64
-        } else {
-            1
-        }
-    }
-
-    /// Whether the world's current step is one to log.
-    pub fn due(&self, world: &SimWorld) -> bool {
-        world.steps().is_multiple_of(self.every)
-    }
-
-    /// The sample of the world now.
-    pub fn sample(&self, world: &SimWorld, phase: Phase, setpoint: &JointValues) -> StepSample {
-        let poses: HashMap<&str, Isometry3<f64>> = world.link_poses().collect();
-        let links = self
-            .links
-            .iter()
-            .zip(&self.parents)
-            .map(|(l, parent)| {
-                let pose = poses
-                    .get(l.as_str())
-                    .copied()
-                    .unwrap_or_else(Isometry3::identity);
-                let relative = match parent.and_then(|p| poses.get(self.links[p].as_str())) {
-                    Some(pp) => pp.inverse() * pose,
-                    None => pose,
-                };
-                let t = relative.translation.vector * 1e3;
-                let q = relative.rotation;
-                (
-                    [t.x as f32, t.y as f32, t.z as f32],
-                    [q.i as f32, q.j as f32, q.k as f32, q.w as f32],
-                )
-            })
-            .collect();
-        StepSample {
-            time: world.time(),
-            phase,
-            links,
-            tip: world.tip(),
-            setpoint: *setpoint,
-            achieved: world.joint_positions(),
         }
     }
 }
@@ -514,9 +421,19 @@ fn event_text(kind: EventKind) -> &'static str {
 
 /// Records a run in one world as it happens: events at once, samples
 /// gathered per target and logged as columns when the target ends.
-struct Live<'a, 'r> {
+pub struct Live<'a, 'r> {
     recorder: &'a mut SimRecorder<'r>,
     samples: Vec<StepSample>,
+}
+
+impl<'a, 'r> Live<'a, 'r> {
+    /// An observer that records onto `recorder`.
+    pub fn new(recorder: &'a mut SimRecorder<'r>) -> Self {
+        Self {
+            recorder,
+            samples: Vec::new(),
+        }
+    }
 }
 
 impl SimObserver for Live<'_, '_> {
@@ -547,224 +464,6 @@ impl SimObserver for Live<'_, '_> {
             self.recorder.finish_target(index, run, &run.tip);
         }
     }
-}
-
-/// Runs `plan` in the physics while recording it onto `rec` (see
-/// [`SimRecorder::new`]), then logs the provenance and the results.
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_recorded(
-    rec: &mut Recorder,
-    model: &RobotModel,
-    mri_from_robot: &crate::frames::Transform,
-    config: SimConfig,
-    plan: &[Planned],
-    notes: Vec<Vec<String>>,
-    hz: f64,
-    provenance: &SimProvenance,
-) -> Result<(Vec<Option<TargetRun>>, f64), crate::sim::SimError> {
-    let text = serde_json::to_string_pretty(provenance).unwrap_or_default();
-    rec.document(PROVENANCE, &text, "text/plain");
-    let targets: Vec<(usize, Point3<f64>)> = plan
-        .iter()
-        .enumerate()
-        .filter_map(|(i, p)| p.target.map(|t| (i, t)))
-        .collect();
-    let mut recorder = SimRecorder::new(
-        rec,
-        model,
-        mri_from_robot,
-        &config,
-        &targets,
-        plan.len(),
-        notes,
-        hz,
-    );
-    let out = simulate_observed(
-        model,
-        config,
-        ControlConfig::default(),
-        plan,
-        &mut Live {
-            recorder: &mut recorder,
-            samples: Vec::new(),
-        },
-    )?;
-    recorder.finish();
-    Ok(out)
-}
-
-/// How a replay compared with its recording.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ReplayReport {
-    /// The recording.
-    pub file: String,
-    /// The program that recorded it.
-    pub recorded_by: String,
-    /// The program replaying it.
-    pub replayed_by: String,
-    /// Plan entries.
-    pub targets: usize,
-    /// Entries whose measured tips are bit for bit the same.
-    pub identical: usize,
-    /// Largest tip difference, mm (0 when identical).
-    pub max_difference_mm: f64,
-    /// Entries measured in one run but not the other.
-    pub mismatched: usize,
-    /// Whether the physics reproduced the recording exactly.
-    pub reproduced: bool,
-}
-
-impl ReplayReport {
-    /// One paragraph.
-    pub fn render(&self) -> String {
-        format!(
-            "{}: recorded by {}, replayed by {}\n{} of {} targets reproduced bit for bit; largest tip difference {:.9} mm; {} measured in one run only\n{}\n",
-            self.file,
-            self.recorded_by,
-            self.replayed_by,
-            self.identical,
-            self.targets,
-            self.max_difference_mm,
-            self.mismatched,
-            if self.reproduced {
-                "reproduced: yes"
-            } else {
-                "reproduced: NO"
-            }
-        )
-    }
-}
-
-/// Why a replay cannot run.
-#[derive(Debug, thiserror::Error)]
-pub enum ReplayError {
-    /// The file is not a readable recording.
-    #[error(transparent)]
-    Read(#[from] super::read::ReadError),
-    /// It holds no (valid) provenance.
-    #[error("{file}: {message}")]
-    Provenance {
-        /// The file.
-        file: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// The recorded URDF no longer loads.
-    #[error(transparent)]
-    Model(#[from] crate::model::ModelError),
-    /// The physics refused the recorded settings.
-    #[error(transparent)]
-    Sim(#[from] crate::sim::SimError),
-}
-
-/// Re-runs the simulation a recording describes and compares its tips with the recorded ones.
-pub fn replay(path: &Path) -> Result<ReplayReport, ReplayError> {
-    let recording = super::read::read(path)?;
-    let file = recording.file.clone();
-    let bad = |message: String| ReplayError::Provenance {
-        file: file.clone(),
-        message,
-    };
-    let text = recording.document(PROVENANCE).ok_or_else(|| {
-        bad(format!(
-            "no {PROVENANCE}: not a recording needle-twin wrote"
-        ))
-    })?;
-    let value: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| bad(format!("{PROVENANCE}: {e}")))?;
-    if let Some(kind) = value.get("kind").and_then(|k| k.as_str()) {
-        return Err(bad(format!(
-            "a recording of `{kind}`: replay re-runs simulations (`simulate --record` and the main job)"
-        )));
-    }
-    let provenance: SimProvenance =
-        serde_json::from_value(value).map_err(|e| bad(format!("{PROVENANCE}: {e}")))?;
-    let recorded: SimResults = recording
-        .document(RESULTS)
-        .ok_or_else(|| bad(format!("no {RESULTS}: the run did not finish")))
-        .and_then(|t| serde_json::from_str(&t).map_err(|e| bad(format!("{RESULTS}: {e}"))))?;
-    let model = RobotModel::from_urdf_str(&provenance.urdf_text, &provenance.urdf_file)?;
-    let kin = Kinematics::new(&model);
-    let plan: Vec<Planned> = provenance
-        .plan
-        .iter()
-        .map(|e| {
-            let joints = JointValues {
-                translation: e.joints[0],
-                rotation: e.joints[1],
-                insertion: e.joints[2],
-            };
-            Planned {
-                target: e.target_m.map(Point3::from),
-                solution: IkSolution {
-                    joints,
-                    limits: kin.check_limits(&joints),
-                },
-                execute: e.execute,
-            }
-        })
-        .collect();
-    let config = provenance.sim.to_config();
-    let runs: Vec<Option<TargetRun>> = if provenance.separate_worlds {
-        let mut runs = Vec::with_capacity(plan.len());
-        for p in &plan {
-            let (mut r, _) = crate::sim::simulate(
-                &model,
-                config,
-                ControlConfig::default(),
-                std::slice::from_ref(p),
-                &mut |_, _, _| {},
-            )?;
-            runs.push(r.pop().flatten());
-        }
-        runs
-    } else {
-        crate::sim::simulate(
-            &model,
-            config,
-            ControlConfig::default(),
-            &plan,
-            &mut |_, _, _| {},
-        )?
-        .0
-    };
-    let mut identical = 0;
-    let mut mismatched = 0;
-    let mut max_diff: f64 = 0.0;
-    for (i, run) in runs.iter().enumerate() {
-        let now = run
-            .as_ref()
-            .filter(|r| r.outcome.measured())
-            .map(|r| [r.tip.x, r.tip.y, r.tip.z]);
-        match (recorded.tips_m.get(i).copied().flatten(), now) {
-            (Some(a), Some(b)) => {
-                if a == b {
-                    identical += 1;
-                } else {
-                    let d = (Vector3::from(a) - Vector3::from(b)).norm() * 1e3;
-                    max_diff = max_diff.max(d);
-                }
-            }
-            (None, None) => identical += 1,
-            _ => mismatched += 1,
-        }
-    }
-    let targets = plan.len();
-    Ok(ReplayReport {
-        file,
-        recorded_by: provenance.program.clone(),
-        replayed_by: program(),
-        targets,
-        identical,
-        max_difference_mm: max_diff,
-        mismatched,
-        reproduced: identical == targets && recorded.tips_m.len() == targets,
-    })
-}
-
-/// `needle-twin <version>`.
-pub fn program() -> String {
-    format!("needle-twin {}", env!("CARGO_PKG_VERSION"))
 }
 
 /// The recorded target and landed tip of entry `index` (0-based), robot frame, mm.

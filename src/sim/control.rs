@@ -70,7 +70,7 @@ impl Trapezoid {
 }
 
 /// Thresholds and timing of the motion sequence.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ControlConfig {
     /// Time to reach full speed, seconds (sets the acceleration from the URDF velocity).
     pub accel_time: f64,

@@ -3,7 +3,12 @@
 //! from the simulated needle link, not from the closed-form FK.
 
 pub mod control;
+mod plan;
+mod sample;
 pub mod world;
+
+pub use plan::plan_targets;
+pub use sample::{Sampler, StepSample};
 
 pub use control::SimEvent;
 pub use control::{ControlConfig, Controller, Outcome, Phase, TargetRun, Trapezoid};

@@ -65,6 +65,16 @@ impl SimConfig {
         }
     }
 
+    /// The same settings with motor stiffness `k` (1/s^2) and critical
+    /// damping `2 sqrt(k)`.
+    pub fn with_stiffness(self, k: f64) -> Self {
+        Self {
+            stiffness: k,
+            damping: 2.0 * k.max(0.0).sqrt(),
+            ..self
+        }
+    }
+
     /// The same settings with `gland` (robot frame) in the world.
     pub fn with_gland(self, gland: Gland) -> Self {
         Self {

@@ -1,0 +1,225 @@
+//! `calibrate`: the Monte Carlo study of both calibration methods under the
+//! scenario's marker noise, a least-squares registration from an
+//! observations file, or one simulated observation set written out.
+
+use super::provenance::to_compact;
+use super::{AppError, Inputs, Provenance, argument, finite};
+use crate::calibration::file::{read_observations, write_observations};
+use crate::calibration::study::{Method, StudyConfig, trial_observations};
+use crate::calibration::{least_squares, stepwise, study};
+use crate::frames::Transform;
+use crate::geometry::{Gland, Sampling, sample_in_gland};
+use crate::kinematics::JointValues;
+use crate::model::RobotModel;
+use crate::record::{self, Recorder};
+use crate::report::calibration::{CalibrateReport, ObservationsReport};
+use crate::scenario::{NoiseModelName, Scenario};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Which calibration methods a study compares.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Methods {
+    /// The course notes' six-step procedure.
+    Stepwise,
+    /// Least-squares rigid registration over all markers and poses.
+    LeastSquares,
+    /// Both, side by side.
+    Both,
+}
+
+/// What `calibrate` is asked. Marker settings left out come from the
+/// scenario's `[markers]`.
+#[derive(Clone, Debug)]
+pub struct CalibrateRequest {
+    /// Marker noise, mm (none: the scenario's).
+    pub noise_mm: Option<f64>,
+    /// Noise model (none: the scenario's).
+    pub noise_model: Option<NoiseModelName>,
+    /// Monte Carlo trials.
+    pub trials: usize,
+    /// Seed (none: the scenario's).
+    pub seed: Option<u64>,
+    /// Which methods.
+    pub methods: Methods,
+    /// The noisy markers 1..4 (none: the scenario's).
+    pub noisy_markers: Option<[bool; 4]>,
+    /// The step of the poses, mm (none: the scenario's).
+    pub step_mm: Option<f64>,
+    /// Gland targets besides the centre where TRE is measured.
+    pub gland_targets: usize,
+    /// Calibrate from this observations CSV instead of simulating.
+    pub observations: Option<PathBuf>,
+    /// Write trial 0's observations here and stop.
+    pub write_observations: Option<PathBuf>,
+    /// Record to this file.
+    pub record: Option<PathBuf>,
+}
+
+/// What `calibrate` produced.
+#[derive(Clone, Debug)]
+pub enum CalibrateResult {
+    /// The Monte Carlo study.
+    Study(Box<CalibrateReport>),
+    /// A registration from an observations file.
+    Observations(Box<ObservationsReport>),
+    /// Observations written to a file.
+    Written {
+        /// The file.
+        file: String,
+        /// How many observations.
+        observations: usize,
+    },
+}
+
+/// Runs `calibrate`.
+pub fn calibrate(
+    inputs: &Inputs,
+    req: &CalibrateRequest,
+    bar: &indicatif::ProgressBar,
+) -> Result<CalibrateResult, AppError> {
+    let (scenario, model) = inputs.load()?;
+    if let Some(path) = &req.observations {
+        return from_file(&scenario, &model, path, req.record.as_ref());
+    }
+    let markers = &scenario.markers;
+    let noise_mm = req.noise_mm.unwrap_or(markers.noise_mm);
+    let noise_model = req.noise_model.unwrap_or(markers.noise_model);
+    let step_mm = req.step_mm.unwrap_or(markers.step_mm);
+    let noisy = req.noisy_markers.unwrap_or_else(|| markers.noisy_mask());
+    finite(&[("--noise-mm", noise_mm), ("--step-mm", step_mm)])?;
+    if noise_mm < 0.0 {
+        return Err(argument(
+            "--noise-mm",
+            format!("must not be negative, got {noise_mm}"),
+        ));
+    }
+    if req.trials == 0 {
+        return Err(argument("--trials", "must be at least 1"));
+    }
+    let step = step_mm / 1e3;
+    let home = JointValues::home(&model);
+    let room_t = model.translation.limits.upper - home.translation;
+    let room_d = model.insertion.limits.upper - model.insertion.limits.lower;
+    if !(step > 0.0 && step <= room_t && step <= room_d) {
+        return Err(argument(
+            "--step-mm",
+            format!(
+                "must be positive and leave the poses inside the joint limits (at most {:.3} mm here), got {step_mm}",
+                1e3 * room_t.min(room_d)
+            ),
+        ));
+    }
+    let seed = req.seed.unwrap_or(scenario.seed);
+    let truth = scenario.mri_from_robot_true();
+    let gland = scenario.gland();
+    let config = StudyConfig {
+        trials: req.trials,
+        seed,
+        noise: noise_model.noise(noise_mm),
+        noisy,
+        step,
+        methods: match req.methods {
+            Methods::Stepwise => vec![Method::Stepwise],
+            Methods::LeastSquares => vec![Method::LeastSquares],
+            Methods::Both => vec![Method::Stepwise, Method::LeastSquares],
+        },
+        targets: study_targets(&gland, seed, req.gland_targets),
+    };
+    if let Some(path) = &req.write_observations {
+        // Exactly the study's first trial.
+        let obs = trial_observations(&model, &truth, &config, 0);
+        write_observations(path, &obs).map_err(|e| AppError::Output {
+            file: path.display().to_string(),
+            problem: e.to_string(),
+        })?;
+        return Ok(CalibrateResult::Written {
+            file: path.display().to_string(),
+            observations: obs.len(),
+        });
+    }
+    bar.set_length(req.trials as u64);
+    let study = study::run(&model, &truth, &config, &|| bar.inc(1))
+        .map_err(|e| AppError::Internal(format!("the study failed: {e}")))?;
+    bar.finish_and_clear();
+    let noisy_list: Vec<u8> = (1..=4u8).filter(|k| noisy[*k as usize - 1]).collect();
+    let mut report = CalibrateReport::new(
+        &study,
+        seed,
+        noise_model.name(),
+        noise_mm,
+        noisy_list.clone(),
+        step_mm,
+    );
+    if let Some(path) = &req.record {
+        let settings = serde_json::json!({
+            "trials": req.trials,
+            "seed": seed,
+            "noise_model": noise_model.name(),
+            "noise_mm": noise_mm,
+            "noisy_markers": noisy_list,
+            "step_mm": step_mm,
+            "gland_targets": req.gland_targets,
+            "method": req.methods,
+        });
+        let mut rec = open(&scenario, &model, path, "calibrate", &settings)?;
+        let obs = trial_observations(&model, &truth, &config, 0);
+        let sw = stepwise(&model, &obs, step).ok();
+        let ls = least_squares(&model, &obs).ok();
+        record::calibration::observations(&mut rec, &obs, sw.as_ref(), ls.as_ref());
+        record::calibration::study(&mut rec, &study, &config.targets);
+        report.recording = Some(rec.finish()?.display().to_string());
+    }
+    Ok(CalibrateResult::Study(Box::new(report)))
+}
+
+/// The gland centre and `n` volume-uniform gland targets, seeded.
+fn study_targets(gland: &Gland, seed: u64, n: usize) -> Vec<nalgebra::Point3<f64>> {
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x7A56_E7F1);
+    let mut targets = vec![gland.centre];
+    targets.extend((0..n).map(|_| sample_in_gland(gland, Sampling::Volume, &mut rng)));
+    targets
+}
+
+/// A least-squares registration from an observations file.
+fn from_file(
+    scenario: &Scenario,
+    model: &RobotModel,
+    path: &std::path::Path,
+    record: Option<&PathBuf>,
+) -> Result<CalibrateResult, AppError> {
+    let obs = read_observations(path)?;
+    let reg = least_squares(model, &obs).map_err(|e| AppError::input(path.display(), e))?;
+    let mut report = ObservationsReport::new(&path.display().to_string(), &reg);
+    if let Some(rrd) = record {
+        let settings = serde_json::json!({ "observations": path.display().to_string() });
+        let mut rec = open(scenario, model, rrd, "calibrate-observations", &settings)?;
+        record::calibration::observations(&mut rec, &obs, None, Some(&reg));
+        report.recording = Some(rec.finish()?.display().to_string());
+    }
+    Ok(CalibrateResult::Observations(Box::new(report)))
+}
+
+/// Opens a calibration recording with its provenance and the true frames.
+fn open(
+    scenario: &Scenario,
+    model: &RobotModel,
+    path: &std::path::Path,
+    kind: &str,
+    settings: &serde_json::Value,
+) -> Result<Recorder, AppError> {
+    let provenance = Provenance::new(scenario, model);
+    let id = provenance.recording_id(kind, &to_compact(settings)?);
+    let mut rec = Recorder::create(path, &id)?;
+    rec.document(
+        record::sim::PROVENANCE,
+        &provenance.calibration(kind, settings)?,
+        "text/plain",
+    );
+    let truth: Transform = scenario.mri_from_robot_true();
+    record::calibration::truth(&mut rec, &truth, &scenario.gland());
+    Ok(rec)
+}

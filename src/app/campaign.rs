@@ -1,0 +1,134 @@
+//! `run`, the main job: the scenario end to end (calibration, planning,
+//! physics, errors), with a summary, a results CSV and a recording.
+
+use super::provenance::{to_compact, to_text};
+use super::{AppError, Inputs, Provenance, argument, finite};
+use crate::campaign::{self, TargetOutcome};
+use crate::record::{self, Recorder};
+use crate::report::campaign::{CampaignSummary, TargetRow, write_csv};
+use crate::sim::{ControlConfig, Sampler};
+use std::path::PathBuf;
+
+/// What the main job is asked; what is left out comes from the scenario.
+#[derive(Clone, Debug, Default)]
+pub struct RunRequest {
+    /// Random gland targets (none: the scenario's).
+    pub targets: Option<usize>,
+    /// Seed (none: the scenario's).
+    pub seed: Option<u64>,
+    /// Output folder (none: the scenario's `[output]`).
+    pub out: Option<PathBuf>,
+    /// Write no recording.
+    pub no_record: bool,
+    /// Logged steps per simulated second (none: the scenario's).
+    pub record_hz: Option<f64>,
+}
+
+/// Runs the main job. Every input is checked before any output is written.
+pub fn run(
+    inputs: &Inputs,
+    req: &RunRequest,
+    bar: &indicatif::ProgressBar,
+) -> Result<CampaignSummary, AppError> {
+    let started = std::time::Instant::now();
+    let (scenario, model) = inputs.load()?;
+    let seed = req.seed.unwrap_or(scenario.seed);
+    let hz = req.record_hz.unwrap_or(scenario.output.record_hz);
+    finite(&[("--record-hz", hz)])?;
+    if hz <= 0.0 {
+        return Err(argument(
+            "--record-hz",
+            format!("must be positive, got {hz}"),
+        ));
+    }
+    let truth = scenario.mri_from_robot_true();
+    let targets = campaign::targets(&model, &scenario, req.targets, seed)?;
+    if targets.is_empty() {
+        return Err(AppError::input(
+            scenario.path.display(),
+            "no targets: set targets.random, targets.notes_cases or targets.csv_mri",
+        ));
+    }
+    let calibration = campaign::calibrate(&model, &scenario, seed)
+        .map_err(|e| AppError::input(scenario.path.display(), e))?;
+    let config = scenario.sim_config();
+    let control = ControlConfig::default();
+    let record = !req.no_record && scenario.output.record;
+    let sampler = record.then(|| Sampler::new(&model, Sampler::every_for(hz, config.dt)));
+    bar.set_length(targets.len() as u64);
+    let outcomes = campaign::execute(
+        &model,
+        &scenario,
+        &calibration,
+        &targets,
+        &config,
+        &control,
+        seed,
+        sampler.as_ref(),
+        &|| bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    let simulated_s: f64 = outcomes
+        .iter()
+        .filter_map(|o| o.run.as_ref().map(|r| r.ended_at))
+        .sum();
+    let rows: Vec<TargetRow> = outcomes
+        .iter()
+        .enumerate()
+        .map(|(i, o)| TargetRow::new(i + 1, o))
+        .collect();
+
+    // Outputs, now that everything ran.
+    let dir = req
+        .out
+        .clone()
+        .unwrap_or_else(|| scenario.output.dir.clone());
+    std::fs::create_dir_all(&dir).map_err(|e| AppError::Output {
+        file: dir.display().to_string(),
+        problem: format!("cannot create the output folder: {e}"),
+    })?;
+    let stem = scenario
+        .path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "scenario".into());
+    let name = format!("{stem}-seed{seed}");
+    let csv_path = dir.join(format!("{name}.csv"));
+    write_csv(&csv_path, &rows).map_err(|problem| AppError::Output {
+        file: csv_path.display().to_string(),
+        problem,
+    })?;
+    let mut recording = None;
+    if record {
+        let plan: Vec<_> = outcomes.iter().map(TargetOutcome::planned).collect();
+        let base = Provenance::new(&scenario, &model);
+        let provenance = base.simulation(seed, &config, &control, &plan, true);
+        let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, seed, hz))?;
+        let id = base.recording_id("run", &id_inputs);
+        let rrd = dir.join(format!("{name}.rrd"));
+        let mut rec = Recorder::create(&rrd, &id)?;
+        record::campaign::campaign(
+            &mut rec,
+            &model,
+            &truth,
+            &config,
+            &calibration,
+            &outcomes,
+            hz,
+            &to_text(&provenance)?,
+        );
+        recording = Some(rec.finish()?.display().to_string());
+    }
+    let mut summary = CampaignSummary::new(
+        &scenario.path.display().to_string(),
+        seed,
+        &rows,
+        &calibration,
+        &truth,
+        simulated_s,
+        started.elapsed().as_secs_f64(),
+    );
+    summary.results_csv = Some(csv_path.display().to_string());
+    summary.recording = recording;
+    Ok(summary)
+}

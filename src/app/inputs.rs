@@ -1,0 +1,66 @@
+//! Where a command's scenario and URDF come from: the scenario file (default
+//! `assets/scenario.toml`) and the URDF it names, unless `--urdf` overrides it.
+
+use super::AppError;
+use crate::model::RobotModel;
+use crate::scenario::Scenario;
+use std::path::{Path, PathBuf};
+
+/// The default scenario, relative to the repository root.
+pub const DEFAULT_SCENARIO: &str = "assets/scenario.toml";
+
+/// The scenario and URDF files a command was pointed at.
+#[derive(Clone, Debug, Default)]
+pub struct Inputs {
+    /// `--scenario`, or none for the default.
+    pub scenario: Option<PathBuf>,
+    /// `--urdf`, or none for the scenario's.
+    pub urdf: Option<PathBuf>,
+}
+
+impl Inputs {
+    /// The scenario.
+    pub fn scenario(&self) -> Result<Scenario, AppError> {
+        let path = match &self.scenario {
+            Some(p) => p.clone(),
+            None => default_path(DEFAULT_SCENARIO),
+        };
+        Ok(Scenario::from_file(path)?)
+    }
+
+    /// The URDF given with `--urdf`, or the default scenario's.
+    pub fn model(&self) -> Result<RobotModel, AppError> {
+        match &self.urdf {
+            Some(p) => Ok(RobotModel::from_file(p)?),
+            None => self.model_for(&self.scenario()?),
+        }
+    }
+
+    /// The URDF given with `--urdf`, or `scenario`'s.
+    pub fn model_for(&self, scenario: &Scenario) -> Result<RobotModel, AppError> {
+        let path = self.urdf.clone().unwrap_or_else(|| scenario.urdf_path());
+        Ok(RobotModel::from_file(path)?)
+    }
+
+    /// Both.
+    pub fn load(&self) -> Result<(Scenario, RobotModel), AppError> {
+        let scenario = self.scenario()?;
+        let model = self.model_for(&scenario)?;
+        Ok((scenario, model))
+    }
+}
+
+/// A default path relative to the working directory, or else to the
+/// repository the binary was built from, so that the defaults work from anywhere.
+fn default_path(relative: &str) -> PathBuf {
+    let here = Path::new(relative);
+    if here.exists() {
+        return here.to_path_buf();
+    }
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join(relative);
+    if built.exists() {
+        built
+    } else {
+        here.to_path_buf()
+    }
+}

@@ -1,0 +1,72 @@
+//! `fk`, `ik`, `rom` and `check`: the analytic commands.
+
+use super::{AppError, Inputs, finite};
+use crate::collision::Scene;
+use crate::geometry::point_m;
+use crate::kinematics::{JointValues, Kinematics};
+use crate::model::RobotModel;
+use crate::report::{CheckReport, FkReport, IkReport, RomReport};
+use crate::rom::{notes_figures, range_of_motion};
+use crate::scenario::GivenFrame;
+use std::path::Path;
+
+/// `fk`: the tip and every frame for joint values in mm, deg, mm.
+pub fn fk(
+    inputs: &Inputs,
+    translation_mm: f64,
+    rotation_deg: f64,
+    insertion_mm: f64,
+) -> Result<FkReport, AppError> {
+    finite(&[
+        ("--translation-mm", translation_mm),
+        ("--rotation-deg", rotation_deg),
+        ("--insertion-mm", insertion_mm),
+    ])?;
+    let model = inputs.model()?;
+    let q = JointValues::from_user(translation_mm, rotation_deg, insertion_mm);
+    let check = Kinematics::new(&model).check_limits(&q);
+    Ok(FkReport::new(&model, &q, check))
+}
+
+/// `ik`: the joint values and every check for a tip target in mm, given in `frame`.
+pub fn ik(inputs: &Inputs, target_mm: [f64; 3], frame: GivenFrame) -> Result<IkReport, AppError> {
+    finite(&[
+        ("X", target_mm[0]),
+        ("Y", target_mm[1]),
+        ("Z", target_mm[2]),
+    ])?;
+    let (scenario, model) = inputs.load()?;
+    let given = point_m(target_mm);
+    let (robot_p, mri_p) = match frame {
+        GivenFrame::Robot => (given, None),
+        GivenFrame::Mri => (
+            scenario.mri_from_robot_true().inverse().apply(&given),
+            Some(given),
+        ),
+    };
+    let scene = Scene::new(&model, scenario.gland(), scenario.rectal_wall_gap());
+    let a = scene.assess_target(&scene.rest(), &robot_p);
+    Ok(IkReport::new(&robot_p, mri_p.as_ref(), &a))
+}
+
+/// `rom`: the ranges of motion the gland needs, beside the course notes' figures.
+pub fn rom(inputs: &Inputs) -> Result<RomReport, AppError> {
+    let (scenario, model) = inputs.load()?;
+    let gland = scenario.gland();
+    let rom =
+        range_of_motion(&model, &gland).map_err(|e| AppError::input(scenario.path.display(), e))?;
+    let notes = notes_figures(&model, gland.radius, scenario.rectal_wall_gap());
+    Ok(RomReport::new(
+        &model,
+        &gland,
+        scenario.rectal_wall_gap(),
+        &rom,
+        &notes,
+    ))
+}
+
+/// `check`: a URDF validated as a needle guide.
+pub fn check(file: &Path) -> Result<CheckReport, AppError> {
+    let model = RobotModel::from_file(file)?;
+    Ok(CheckReport::new(&model))
+}

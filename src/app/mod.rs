@@ -1,0 +1,23 @@
+//! One function per command: a typed request in, its report out. The command
+//! line (`main.rs`) parses arguments into these requests, prints the reports
+//! and turns an [`AppError`] into an exit code; it holds no logic of its own.
+
+mod calibrate;
+mod campaign;
+mod error;
+mod inputs;
+mod kinematics;
+mod provenance;
+mod reach;
+mod replay;
+mod simulate;
+
+pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
+pub use campaign::{RunRequest, run};
+pub use error::{AppError, argument, finite};
+pub use inputs::{DEFAULT_SCENARIO, Inputs};
+pub use kinematics::{check, fk, ik, rom};
+pub use provenance::{Provenance, program};
+pub use reach::{ReachRequest, reach};
+pub use replay::{ReplayReport, inspect, replay};
+pub use simulate::{SimulateRequest, simulate};

@@ -1,0 +1,182 @@
+//! `simulate`: tip targets (robot frame) or raw setpoints executed one after
+//! another in one world, optionally recorded.
+
+use super::provenance::{to_compact, to_text};
+use super::{AppError, Inputs, Provenance, argument, finite};
+use crate::campaign::read_points_csv;
+use crate::collision::Scene;
+use crate::frames::Transform;
+use crate::geometry::{Sampling, point_m, sample_in_gland};
+use crate::kinematics::{JointValues, Kinematics};
+use crate::model::RobotModel;
+use crate::record::Recorder;
+use crate::record::sim::{Live, PROVENANCE, SimProvenance, SimRecorder};
+use crate::report::{SimReport, SimTargetReport};
+use crate::sim::{
+    ControlConfig, Planned, SimConfig, TargetRun, plan_targets, simulate as run_plan,
+    simulate_observed,
+};
+use nalgebra::Point3;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use std::path::PathBuf;
+
+/// What `simulate` is asked.
+#[derive(Clone, Debug, Default)]
+pub struct SimulateRequest {
+    /// Tip targets, robot frame, mm.
+    pub targets: Vec<[f64; 3]>,
+    /// A CSV of tip targets, robot frame.
+    pub targets_csv: Option<PathBuf>,
+    /// Random gland targets, uniform in volume.
+    pub random: usize,
+    /// Their seed (none: the scenario's).
+    pub seed: Option<u64>,
+    /// Raw setpoints (mm, deg, mm), run even beyond the limits.
+    pub joints: Vec<[f64; 3]>,
+    /// Motor stiffness override, 1/s^2 (damping follows as critical).
+    pub stiffness: Option<f64>,
+    /// Time step override, ms.
+    pub dt_ms: Option<f64>,
+    /// Record to this file.
+    pub record: Option<PathBuf>,
+    /// Logged steps per simulated second (none: the scenario's `[output]`).
+    pub record_hz: Option<f64>,
+}
+
+/// Runs `simulate`.
+pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, AppError> {
+    let (scenario, model) = inputs.load()?;
+    let hz = req.record_hz.unwrap_or(scenario.output.record_hz);
+    finite(&[("--record-hz", hz)])?;
+    if hz <= 0.0 {
+        return Err(argument(
+            "--record-hz",
+            format!("must be positive, got {hz}"),
+        ));
+    }
+    let mut tip_targets: Vec<Point3<f64>> = req.targets.iter().map(|t| point_m(*t)).collect();
+    if let Some(path) = &req.targets_csv {
+        tip_targets.extend(read_points_csv(path)?);
+    }
+    let seed = req.seed.unwrap_or(scenario.seed);
+    let mut rng = StdRng::seed_from_u64(seed);
+    let gland = scenario.gland();
+    tip_targets
+        .extend((0..req.random).map(|_| sample_in_gland(&gland, Sampling::Volume, &mut rng)));
+    if tip_targets.is_empty() && req.joints.is_empty() {
+        return Err(AppError::Argument {
+            arg: "simulate".into(),
+            problem:
+                "give targets with --target X,Y,Z, --targets-csv FILE, --random N or --joints T,R,D"
+                    .into(),
+        });
+    }
+    let mut config = scenario.sim_config();
+    if let Some(k) = req.stiffness {
+        finite(&[("--stiffness", k)])?;
+        config = config.with_stiffness(k);
+    }
+    if let Some(dt) = req.dt_ms {
+        finite(&[("--dt-ms", dt)])?;
+        config.dt = dt / 1e3;
+    }
+    let control = ControlConfig::default();
+    let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
+    let kin = Kinematics::new(&model);
+    let raw: Vec<JointValues> = req
+        .joints
+        .iter()
+        .map(|j| JointValues::from_user(j[0], j[1], j[2]))
+        .collect();
+    let (assessed, plan) = plan_targets(&scene, &kin, &tip_targets, &raw);
+    let (runs, simulated_s, recording) = match &req.record {
+        None => {
+            let (runs, t) = run_plan(&model, config, control, &plan, &mut |_, _, _| {})?;
+            (runs, t, None)
+        }
+        Some(path) => {
+            let provenance = Provenance::new(&scenario, &model)
+                .simulation(seed, &config, &control, &plan, false);
+            let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, provenance.seed, hz))?;
+            let id = Provenance::new(&scenario, &model).recording_id("simulate", &id_inputs);
+            let mut rec = Recorder::create(path, &id)?;
+            let notes = assessed
+                .iter()
+                .zip(&plan)
+                .map(|(a, p)| {
+                    if p.execute {
+                        Vec::new()
+                    } else {
+                        a.reasons().map(|r| r.to_string()).collect()
+                    }
+                })
+                .collect();
+            let (runs, t) = record_plan(
+                &mut rec,
+                &model,
+                &scenario.mri_from_robot_true(),
+                config,
+                &plan,
+                notes,
+                hz,
+                &provenance,
+            )?;
+            (runs, t, Some(rec.finish()?.display().to_string()))
+        }
+    };
+    let results = plan
+        .iter()
+        .zip(&runs)
+        .zip(&assessed)
+        .enumerate()
+        .map(|(i, ((p, run), a))| match run {
+            Some(run) => SimTargetReport::executed(i + 1, p.target.as_ref(), a, run),
+            None => SimTargetReport::rejected(i + 1, p.target.as_ref(), a),
+        })
+        .collect();
+    let mut report = SimReport::new(&config, results, simulated_s);
+    report.recording = recording;
+    Ok(report)
+}
+
+/// Runs `plan` in the physics while recording it onto `rec` (see
+/// [`SimRecorder::new`]), after logging its provenance; the recorder logs the
+/// results when it finishes.
+#[allow(clippy::too_many_arguments)]
+fn record_plan(
+    rec: &mut Recorder,
+    model: &RobotModel,
+    mri_from_robot: &Transform,
+    config: SimConfig,
+    plan: &[Planned],
+    notes: Vec<Vec<String>>,
+    hz: f64,
+    provenance: &SimProvenance,
+) -> Result<(Vec<Option<TargetRun>>, f64), AppError> {
+    rec.document(PROVENANCE, &to_text(provenance)?, "text/plain");
+    let targets: Vec<(usize, Point3<f64>)> = plan
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.target.map(|t| (i, t)))
+        .collect();
+    let mut recorder = SimRecorder::new(
+        rec,
+        model,
+        mri_from_robot,
+        &config,
+        &targets,
+        plan.len(),
+        notes,
+        hz,
+    );
+    let out = simulate_observed(
+        model,
+        config,
+        provenance.control,
+        plan,
+        &mut Live::new(&mut recorder),
+    )?;
+    recorder.finish();
+    Ok(out)
+}

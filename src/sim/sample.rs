@@ -1,0 +1,109 @@
+//! Samples of a running world for a recording: each link's pose relative to
+//! its parent, the tip and the joints, taken at the recording's rate and
+//! kept as plain data, so that runs made in parallel can be logged afterwards.
+
+use super::{Phase, SimWorld};
+use crate::kinematics::JointValues;
+use crate::model::RobotModel;
+use nalgebra::{Isometry3, Point3};
+use std::collections::HashMap;
+
+/// What one logged step shows: each link's pose relative to its parent
+/// link (mm, f32, as Rerun stores it), the tip, the setpoint and the joints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepSample {
+    /// Simulated time of the target's own run, s.
+    pub time: f64,
+    /// Motion phase.
+    pub phase: Phase,
+    /// Per link, in the URDF's order of links: translation (mm) and rotation (x, y, z, w).
+    pub links: Vec<([f32; 3], [f32; 4])>,
+    /// The simulated tip, robot frame, m.
+    pub tip: Point3<f64>,
+    /// The setpoint of the step.
+    pub setpoint: JointValues,
+    /// The joints as the physics holds them.
+    pub achieved: JointValues,
+}
+
+/// Samples a world at the recording rate: what a recording logs, kept
+/// so that runs made in parallel can be logged one after another afterwards.
+pub struct Sampler {
+    links: Vec<String>,
+    parents: Vec<Option<usize>>,
+    every: u64,
+}
+
+impl Sampler {
+    /// For `model`'s links, logging every `every` steps.
+    pub fn new(model: &RobotModel, every: u64) -> Self {
+        let links: Vec<String> = model.urdf.links.iter().map(|l| l.name.clone()).collect();
+        let parent_of: HashMap<&str, &str> = model
+            .urdf
+            .joints
+            .iter()
+            .map(|j| (j.child.link.as_str(), j.parent.link.as_str()))
+            .collect();
+        let parents = links
+            .iter()
+            .map(|l| {
+                parent_of
+                    .get(l.as_str())
+                    .and_then(|p| links.iter().position(|x| x == p))
+            })
+            .collect();
+        Self {
+            links,
+            parents,
+            every: every.max(1),
+        }
+    }
+
+    /// Steps between samples for `hz` at time step `dt` (every step when `hz >= 1 / dt`).
+    pub fn every_for(hz: f64, dt: f64) -> u64 {
+        if hz > 0.0 && hz * dt < 1.0 {
+            (1.0 / (hz * dt)).round().max(1.0) as u64
+        } else {
+            1
+        }
+    }
+
+    /// Whether the world's current step is one to log.
+    pub fn due(&self, world: &SimWorld) -> bool {
+        world.steps().is_multiple_of(self.every)
+    }
+
+    /// The sample of the world now.
+    pub fn sample(&self, world: &SimWorld, phase: Phase, setpoint: &JointValues) -> StepSample {
+        let poses: HashMap<&str, Isometry3<f64>> = world.link_poses().collect();
+        let links = self
+            .links
+            .iter()
+            .zip(&self.parents)
+            .map(|(l, parent)| {
+                let pose = poses
+                    .get(l.as_str())
+                    .copied()
+                    .unwrap_or_else(Isometry3::identity);
+                let relative = match parent.and_then(|p| poses.get(self.links[p].as_str())) {
+                    Some(pp) => pp.inverse() * pose,
+                    None => pose,
+                };
+                let t = relative.translation.vector * 1e3;
+                let q = relative.rotation;
+                (
+                    [t.x as f32, t.y as f32, t.z as f32],
+                    [q.i as f32, q.j as f32, q.k as f32, q.w as f32],
+                )
+            })
+            .collect();
+        StepSample {
+            time: world.time(),
+            phase,
+            links,
+            tip: world.tip(),
+            setpoint: *setpoint,
+            achieved: world.joint_positions(),
+        }
+    }
+}

@@ -106,6 +106,20 @@ impl JointId {
     }
 }
 
+/// A URDF joint type as URDF spells it.
+fn type_name(t: &urdf_rs::JointType) -> &'static str {
+    use urdf_rs::JointType::*;
+    match t {
+        Revolute => "revolute",
+        Continuous => "continuous",
+        Prismatic => "prismatic",
+        Fixed => "fixed",
+        Floating => "floating",
+        Planar => "planar",
+        Spherical => "spherical",
+    }
+}
+
 impl std::fmt::Display for JointId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
@@ -543,8 +557,8 @@ impl Validator {
         let before = self.problems.len();
         if j.joint_type != id.urdf_type() {
             self.problem(format!(
-                "joint '{id}' must be {kind}, but it is {:?}",
-                j.joint_type
+                "joint '{id}' must be {kind}, but it is {}",
+                type_name(&j.joint_type)
             ));
         }
         if j.parent.link != parent || j.child.link != child {
@@ -682,8 +696,9 @@ impl Validator {
         };
         if j.joint_type != urdf_rs::JointType::Fixed {
             self.problem(format!(
-                "joint '{}': '{link}' must be attached by a fixed joint, not {:?}",
-                j.name, j.joint_type
+                "joint '{}': '{link}' must be attached by a fixed joint, not {}",
+                j.name,
+                type_name(&j.joint_type)
             ));
             return None;
         }

@@ -196,6 +196,16 @@ pub enum CalibrationMethodName {
     LeastSquares,
 }
 
+impl CalibrationMethodName {
+    /// Its name in files and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            CalibrationMethodName::Stepwise => "stepwise",
+            CalibrationMethodName::LeastSquares => "least-squares",
+        }
+    }
+}
+
 /// `[calibration]`.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]

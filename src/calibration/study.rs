@@ -25,6 +25,16 @@ pub enum Method {
     LeastSquares,
 }
 
+impl Method {
+    /// Its name in files and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Stepwise => "stepwise",
+            Method::LeastSquares => "least-squares",
+        }
+    }
+}
+
 /// What to run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StudyConfig {

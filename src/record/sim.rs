@@ -309,8 +309,9 @@ impl<'r> SimRecorder<'r> {
         };
         self.event(
             format!(
-                "{} ({phase:?}), tip ({:.3}, {:.3}, {:.3}) mm",
+                "{} ({}), tip ({:.3}, {:.3}, {:.3}) mm",
                 event_text(kind),
+                phase.name(),
                 tip.x * 1e3,
                 tip.y * 1e3,
                 tip.z * 1e3
@@ -389,10 +390,7 @@ impl<'r> SimRecorder<'r> {
         let text = format!(
             "t{}: {} at {:.3} s, tip {:.5} mm from the FK of its setpoint",
             index + 1,
-            serde_json::to_value(&run.outcome)
-                .ok()
-                .and_then(|v| v["kind"].as_str().map(str::to_string))
-                .unwrap_or_default(),
+            run.outcome.kind(),
             self.offset + run.time_span.1,
             run.tip_deviation() * 1e3
         );

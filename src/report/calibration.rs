@@ -253,8 +253,9 @@ impl CalibrateReport {
             if m.failures > 0 {
                 let _ = writeln!(
                     s,
-                    "{:?}: {} trials refused their data",
-                    m.method, m.failures
+                    "{}: {} trials refused their data",
+                    m.method.name(),
+                    m.failures
                 );
             }
         }

@@ -104,10 +104,7 @@ impl TargetRow {
         let q = o.assessment.solution.joints;
         let outcome = match &o.run {
             None => "rejected".to_string(),
-            Some(r) => serde_json::to_value(&r.outcome)
-                .ok()
-                .and_then(|v| v["kind"].as_str().map(str::to_string))
-                .unwrap_or_default(),
+            Some(r) => r.outcome.kind().to_string(),
         };
         let e = o.errors;
         Self {
@@ -266,7 +263,7 @@ impl CampaignSummary {
             targets: rows.len(),
             reachable: rows.iter().filter(|r| r.reachable).count(),
             reached: reached.len(),
-            calibration_method: format!("{:?}", calibration.method),
+            calibration_method: calibration.method.name().to_string(),
             calibration_fre_mm: calibration.fre.map(mm),
             registration_rotation_error_deg: rotation_error(&calibration.estimate, truth)
                 .to_degrees(),

@@ -611,6 +611,10 @@ pub struct SimTargetReport {
     /// From the end of the insertion to settled, ms.
     pub settle_time_ms: Option<f64>,
     /// `settled`, `held_at_limit`, `not_settled`, `diverged` or `rejected`.
+    #[serde(skip)]
+    pub kind: &'static str,
+    /// The outcome with its details (`kind` and, per kind, the joints held,
+    /// the time waited or the reason).
     pub outcome: serde_json::Value,
     /// Contacts the physics reported while running it, in time order.
     pub events: Vec<SimEventUser>,
@@ -691,7 +695,7 @@ impl SimReport {
         results: Vec<SimTargetReport>,
         simulated_s: f64,
     ) -> Self {
-        let kind = |r: &SimTargetReport| r.outcome["kind"].as_str().unwrap_or("").to_string();
+        let kind = |r: &SimTargetReport| r.kind;
         // Statistics over settled targets only: a joint held at a limit deviates by design.
         let measured: Vec<&SimTargetReport> =
             results.iter().filter(|r| kind(r) == "settled").collect();
@@ -757,7 +761,7 @@ impl SimReport {
                 .settle_time_ms
                 .map(|d| format!("{d:.0}"))
                 .unwrap_or_else(|| "-".into());
-            let mut outcome = r.outcome["kind"].as_str().unwrap_or("?").to_string();
+            let mut outcome = r.kind.to_string();
             for reason in &r.reasons {
                 outcome.push_str(&format!("; {}", reason.message));
             }
@@ -825,6 +829,7 @@ impl SimTargetReport {
             fk_commanded_mm: point_mm(&a.collisions.needle.tip()),
             tip_deviation_mm: None,
             settle_time_ms: None,
+            kind: "rejected",
             outcome: serde_json::json!({ "kind": "rejected" }),
             events: Vec::new(),
         }
@@ -855,6 +860,7 @@ impl SimTargetReport {
                 .settle_time
                 .filter(|_| run.outcome.measured())
                 .map(|t| t * 1e3),
+            kind: run.outcome.kind(),
             outcome: serde_json::to_value(&run.outcome).unwrap_or(serde_json::Value::Null),
             events: run.events.iter().map(SimEventUser::from).collect(),
         }

@@ -131,6 +131,19 @@ pub enum Phase {
     Withdraw,
 }
 
+impl Phase {
+    /// Its name in reports and recordings.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Retract => "retract",
+            Phase::Align => "align",
+            Phase::Insert => "insert",
+            Phase::Settle => "settle",
+            Phase::Withdraw => "withdraw",
+        }
+    }
+}
+
 /// How a target's execution ended.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -155,6 +168,16 @@ pub enum Outcome {
 }
 
 impl Outcome {
+    /// Its name in reports: `settled`, `held_at_limit`, `not_settled` or `diverged`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Outcome::Settled => "settled",
+            Outcome::HeldAtLimit { .. } => "held_at_limit",
+            Outcome::NotSettled { .. } => "not_settled",
+            Outcome::Diverged { .. } => "diverged",
+        }
+    }
+
     /// Whether the run produced a trustworthy measurement.
     pub fn measured(&self) -> bool {
         matches!(self, Outcome::Settled | Outcome::HeldAtLimit { .. })

@@ -515,3 +515,118 @@ fn simulate_reads_targets_from_a_csv_and_names_a_bad_line() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.csv") && err.contains("line 3"), "{err}");
 }
+
+#[test]
+fn write_observations_writes_exactly_the_first_trial_of_the_study_it_names() {
+    use needle_twin::calibration::Noise;
+    use needle_twin::calibration::file::read_observations;
+    use needle_twin::calibration::study::{StudyConfig, trial_observations};
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("obs.csv");
+    let out = run(&[
+        "calibrate",
+        "--noise-model",
+        "gaussian",
+        "--noise-mm",
+        "0.3",
+        "--seed",
+        "7",
+        "--write-observations",
+        file.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let written = read_observations(&file).unwrap();
+    let s =
+        needle_twin::scenario::Scenario::from_file(root().join("assets/scenario.toml")).unwrap();
+    let config = StudyConfig {
+        trials: 1,
+        seed: 7,
+        noise: Noise::Gaussian { rms: 0.3e-3 },
+        noisy: [true; 4],
+        step: 0.010,
+        methods: Vec::new(),
+        targets: Vec::new(),
+    };
+    let trial0 = trial_observations(&common::model(), &s.mri_from_robot_true(), &config, 0);
+    assert_eq!(written.len(), trial0.len());
+    for (w, t) in written.iter().zip(&trial0) {
+        assert_eq!((w.pose, w.marker), (t.pose, t.marker));
+        common::assert_point_mm(
+            &format!("pose {} marker {}", w.pose, w.marker),
+            common::mm3(&w.mri),
+            common::mm3(&t.mri),
+            1e-9,
+        );
+    }
+}
+
+#[test]
+fn calibrate_takes_its_marker_settings_from_the_scenario_unless_overridden() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("assets/scenario.toml"))
+        .unwrap()
+        .replace("noise_model = \"fixed\"", "noise_model = \"gaussian\"")
+        .replace("noise_mm = 1.0", "noise_mm = 0.5")
+        .replace("noisy = [1, 2, 3, 4]", "noisy = [1, 2, 3]")
+        .replace(
+            "../urdf/needle_guide.urdf",
+            &root().join("urdf/needle_guide.urdf").display().to_string(),
+        );
+    let path = dir.path().join("s.toml");
+    std::fs::write(&path, text).unwrap();
+    let v = json(&[
+        "calibrate",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--trials",
+        "50",
+        "--json",
+    ]);
+    assert_eq!(v["noise_model"], "gaussian");
+    assert_close("noise mm", f(&v["noise_mm"]), 0.5, 0.0);
+    assert_eq!(v["noisy_markers"], serde_json::json!([1, 2, 3]));
+    let v = json(&[
+        "calibrate",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--trials",
+        "50",
+        "--noise-mm",
+        "2",
+        "--json",
+    ]);
+    assert_close("noise mm, overridden", f(&v["noise_mm"]), 2.0, 0.0);
+    assert_eq!(v["noise_model"], "gaussian");
+}
+
+#[test]
+fn an_output_that_cannot_be_written_is_a_fault_exit_1_not_bad_input() {
+    // /dev/null is a file: nothing can be created below it.
+    for args in [
+        vec![
+            "simulate",
+            "--target",
+            "50,0,64.142",
+            "--record",
+            "/dev/null/x.rrd",
+        ],
+        vec!["calibrate", "--write-observations", "/dev/null/x.csv"],
+        vec![
+            "run",
+            "--targets",
+            "0",
+            "--no-record",
+            "--out",
+            "/dev/null/out",
+        ],
+    ] {
+        let out = run(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("/dev/null/"), "{args:?} names the file: {err}");
+    }
+}

@@ -420,17 +420,21 @@ fn replay_says_no_when_the_recorded_tips_or_the_recorded_physics_do_not_match() 
     // settle, a few nanometres elsewhere. A motor 100 times softer sags by
     // g / k, about 1 mm, past what the integral action may correct, and
     // settles on neither target within the timeout: no tip to compare.
+    // The controller without integral action sags by g / k (8.5 um) and
+    // never meets the 0.1 um settling band: the replay uses the recorded
+    // controller, so no tip either.
     for (name, edit, moved, mismatched) in [
-        ("half-dt", ("dt_s", 0.5), 2, 0),
-        ("softer", ("stiffness", 0.01), 0, 2),
+        ("half-dt", ("sim", "dt_s", 0.5), 2, 0),
+        ("softer", ("sim", "stiffness", 0.01), 0, 2),
+        ("no-integral", ("control", "integral_gain", 0.0), 0, 2),
     ] {
         let f = dir.path().join(format!("{name}.rrd"));
         tampered_copy(
             &file,
             &f,
             |p| {
-                let x = p["sim"][edit.0].as_f64().unwrap();
-                p["sim"][edit.0] = serde_json::json!(x * edit.1);
+                let x = p[edit.0][edit.1].as_f64().unwrap();
+                p[edit.0][edit.1] = serde_json::json!(x * edit.2);
             },
             |_| {},
         );

@@ -33,29 +33,40 @@ pub enum Methods {
 
 /// What `calibrate` is asked. Marker settings left out come from the
 /// scenario's `[markers]`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, clap::Args)]
 pub struct CalibrateRequest {
-    /// Marker noise, mm (none: the scenario's).
+    /// Marker noise: the displacement (fixed) or its RMS (gaussian), mm (default: the scenario's `[markers]`, 1 mm).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub noise_mm: Option<f64>,
-    /// Noise model (none: the scenario's).
+    /// The noise model (default: the scenario's `[markers]`, fixed).
+    #[arg(long, value_enum)]
     pub noise_model: Option<NoiseModelName>,
     /// Monte Carlo trials.
+    #[arg(long, value_name = "N", default_value_t = 10_000)]
     pub trials: usize,
-    /// Seed (none: the scenario's).
+    /// Seed (default: the scenario's).
+    #[arg(long)]
     pub seed: Option<u64>,
-    /// Which methods.
+    /// Which method(s).
+    #[arg(long = "method", value_enum, default_value_t = Methods::Both)]
     pub methods: Methods,
-    /// The noisy markers 1..4 (none: the scenario's).
+    /// The markers that get noise, e.g. 1,2,3 (the course notes' choice; default: the scenario's `[markers]`, all four).
+    #[arg(long, value_name = "LIST", value_parser = super::args::parse_markers)]
     pub noisy_markers: Option<[bool; 4]>,
-    /// The step of the poses, mm (none: the scenario's).
+    /// The step d of the pose sequence (translation and needle extension), mm (default: the scenario's `[markers]`, 10 mm).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub step_mm: Option<f64>,
-    /// Gland targets besides the centre where TRE is measured.
+    /// Gland targets (volume-uniform) over which TRE is measured, besides the centre.
+    #[arg(long, value_name = "N", default_value_t = 100)]
     pub gland_targets: usize,
     /// Calibrate from this observations CSV instead of simulating.
+    #[arg(long, value_name = "FILE", conflicts_with = "write_observations")]
     pub observations: Option<PathBuf>,
-    /// Write trial 0's observations here and stop.
+    /// Write one simulated observation set (the study's first trial) as CSV, and stop.
+    #[arg(long, value_name = "FILE")]
     pub write_observations: Option<PathBuf>,
-    /// Record to this file.
+    /// Record the calibration to this Rerun file (.rrd).
+    #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
 }
 

@@ -10,17 +10,22 @@ use crate::sim::{ControlConfig, Sampler};
 use std::path::PathBuf;
 
 /// What the main job is asked; what is left out comes from the scenario.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct RunRequest {
-    /// Random gland targets (none: the scenario's).
+    /// Random gland targets (default: the scenario's).
+    #[arg(long, value_name = "N")]
     pub targets: Option<usize>,
-    /// Seed (none: the scenario's).
+    /// Seed (default: the scenario's).
+    #[arg(long)]
     pub seed: Option<u64>,
-    /// Output folder (none: the scenario's `[output]`).
+    /// Folder for the results and the recording (default: the scenario's, `runs`).
+    #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Write no recording.
+    /// Do not write a recording.
+    #[arg(long)]
     pub no_record: bool,
-    /// Logged steps per simulated second (none: the scenario's).
+    /// Logged steps per simulated second in the recording (default: the scenario's).
+    #[arg(long, value_name = "HZ")]
     pub record_hz: Option<f64>,
 }
 

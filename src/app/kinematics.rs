@@ -10,13 +10,44 @@ use crate::rom::{notes_figures, range_of_motion};
 use crate::scenario::GivenFrame;
 use std::path::Path;
 
+/// What `fk` is asked.
+#[derive(Clone, Copy, Debug, clap::Args)]
+pub struct FkRequest {
+    /// Translation along the robot z axis, mm.
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub translation_mm: f64,
+    /// Rotation about the robot z axis, degrees.
+    #[arg(long, allow_negative_numbers = true, value_name = "DEG")]
+    pub rotation_deg: f64,
+    /// Needle insertion along the needle, mm.
+    #[arg(long, allow_negative_numbers = true, value_name = "MM")]
+    pub insertion_mm: f64,
+}
+
+/// What `ik` is asked.
+#[derive(Clone, Copy, Debug, clap::Args)]
+pub struct IkRequest {
+    /// Target x, mm.
+    #[arg(allow_negative_numbers = true)]
+    pub x: f64,
+    /// Target y, mm.
+    #[arg(allow_negative_numbers = true)]
+    pub y: f64,
+    /// Target z, mm.
+    #[arg(allow_negative_numbers = true)]
+    pub z: f64,
+    /// The frame the target is given in (mri uses the scenario's mri_from_robot_true).
+    #[arg(long, value_enum, default_value_t = GivenFrame::Robot)]
+    pub frame: GivenFrame,
+}
+
 /// `fk`: the tip and every frame for joint values in mm, deg, mm.
-pub fn fk(
-    inputs: &Inputs,
-    translation_mm: f64,
-    rotation_deg: f64,
-    insertion_mm: f64,
-) -> Result<FkReport, AppError> {
+pub fn fk(inputs: &Inputs, req: &FkRequest) -> Result<FkReport, AppError> {
+    let FkRequest {
+        translation_mm,
+        rotation_deg,
+        insertion_mm,
+    } = *req;
     finite(&[
         ("--translation-mm", translation_mm),
         ("--rotation-deg", rotation_deg),
@@ -28,8 +59,9 @@ pub fn fk(
     Ok(FkReport::new(&model, &q, check))
 }
 
-/// `ik`: the joint values and every check for a tip target in mm, given in `frame`.
-pub fn ik(inputs: &Inputs, target_mm: [f64; 3], frame: GivenFrame) -> Result<IkReport, AppError> {
+/// `ik`: the joint values and every check for a tip target in mm.
+pub fn ik(inputs: &Inputs, req: &IkRequest) -> Result<IkReport, AppError> {
+    let (target_mm, frame) = ([req.x, req.y, req.z], req.frame);
     finite(&[
         ("X", target_mm[0]),
         ("Y", target_mm[1]),

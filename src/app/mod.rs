@@ -2,6 +2,7 @@
 //! line (`main.rs`) parses arguments into these requests, prints the reports
 //! and turns an [`AppError`] into an exit code; it holds no logic of its own.
 
+pub mod args;
 mod calibrate;
 mod campaign;
 mod error;
@@ -16,7 +17,7 @@ pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, run};
 pub use error::{AppError, argument, finite};
 pub use inputs::{DEFAULT_SCENARIO, Inputs};
-pub use kinematics::{check, fk, ik, rom};
+pub use kinematics::{FkRequest, IkRequest, check, fk, ik, rom};
 pub use provenance::{Provenance, program};
 pub use reach::{ReachRequest, reach};
 pub use replay::{ReplayReport, inspect, replay};

@@ -9,15 +9,19 @@ use crate::report::reach::ReachReport;
 use crate::rom::{notes_figures, range_of_motion, urdf_interval};
 
 /// What `reach` is asked.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, clap::Args)]
 pub struct ReachRequest {
     /// Gland samples.
+    #[arg(long, value_name = "N", default_value_t = 1_000_000)]
     pub samples: usize,
-    /// Seed (none: the scenario's).
+    /// Seed of the samples (default: the scenario's).
+    #[arg(long)]
     pub seed: Option<u64>,
     /// How the samples are drawn.
+    #[arg(long, value_enum, default_value_t = Sampling::Volume)]
     pub sampling: Sampling,
-    /// The ranges the samples are held to.
+    /// The ranges of motion to hold the samples to.
+    #[arg(long, value_enum, default_value_t = Limits::Urdf)]
     pub limits: Limits,
 }
 

@@ -22,25 +22,34 @@ use rand::rngs::StdRng;
 use std::path::PathBuf;
 
 /// What `simulate` is asked.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct SimulateRequest {
-    /// Tip targets, robot frame, mm.
+    /// A tip target in the robot frame, mm, as X,Y,Z (repeatable).
+    #[arg(long = "target", value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = super::args::parse_triple)]
     pub targets: Vec<[f64; 3]>,
-    /// A CSV of tip targets, robot frame.
+    /// A CSV of tip targets in the robot frame with header x_mm,y_mm,z_mm.
+    #[arg(long, value_name = "FILE")]
     pub targets_csv: Option<PathBuf>,
-    /// Random gland targets, uniform in volume.
+    /// N random targets in the scenario's gland, uniform in volume.
+    #[arg(long, value_name = "N", default_value_t = 0)]
     pub random: usize,
-    /// Their seed (none: the scenario's).
+    /// Seed of the random targets (default: the scenario's).
+    #[arg(long)]
     pub seed: Option<u64>,
-    /// Raw setpoints (mm, deg, mm), run even beyond the limits.
+    /// Raw setpoints T,R,D (mm, deg, mm), run even beyond the limits (repeatable).
+    #[arg(long = "joints", value_name = "T,R,D", allow_hyphen_values = true, value_parser = super::args::parse_triple)]
     pub joints: Vec<[f64; 3]>,
-    /// Motor stiffness override, 1/s^2 (damping follows as critical).
+    /// Motor stiffness, 1/s^2 (damping follows as critical, 2 sqrt(k)).
+    #[arg(long, value_name = "K")]
     pub stiffness: Option<f64>,
-    /// Time step override, ms.
+    /// Physics time step, ms.
+    #[arg(long, value_name = "MS")]
     pub dt_ms: Option<f64>,
-    /// Record to this file.
+    /// Record the run to this Rerun file (.rrd).
+    #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
-    /// Logged steps per simulated second (none: the scenario's `[output]`).
+    /// Steps logged per simulated second in the recording (at least the physics rate: every step; default: the scenario's `[output]`, 100).
+    #[arg(long, value_name = "HZ")]
     pub record_hz: Option<f64>,
 }
 

@@ -1,0 +1,32 @@
+//! Parsers of the command line's compound arguments.
+
+/// A marker list like `1,2,3` as a mask over markers 1..4.
+pub fn parse_markers(s: &str) -> Result<[bool; 4], String> {
+    let mut out = [false; 4];
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let k: usize = part
+            .parse()
+            .map_err(|_| format!("'{part}' is not a marker number 1..4"))?;
+        if !(1..=4).contains(&k) {
+            return Err(format!("marker {k} does not exist: markers are 1..4"));
+        }
+        out[k - 1] = true;
+    }
+    Ok(out)
+}
+
+/// `X,Y,Z` as three finite numbers.
+pub fn parse_triple(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected three comma-separated numbers, got '{s}'"));
+    }
+    let mut out = [0.0; 3];
+    for (o, p) in out.iter_mut().zip(&parts) {
+        *o = p.parse::<f64>().map_err(|e| format!("'{p}': {e}"))?;
+        if !o.is_finite() {
+            return Err(format!("'{p}' is not a finite number"));
+        }
+    }
+    Ok(out)
+}

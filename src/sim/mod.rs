@@ -2,6 +2,7 @@
 //! motion sequence (docs/model.md, the error chain, steps 2 and 3). The tip position comes
 //! from the simulated needle link, not from the closed-form FK.
 
+mod config;
 pub mod control;
 mod plan;
 mod sample;
@@ -10,9 +11,10 @@ pub mod world;
 pub use plan::plan_targets;
 pub use sample::{Sampler, StepSample};
 
+pub use config::{SimConfig, SimError};
 pub use control::SimEvent;
 pub use control::{ControlConfig, Controller, Outcome, Phase, TargetRun, Trapezoid};
-pub use world::{EventKind, SimConfig, SimError, SimWorld};
+pub use world::{EventKind, SimWorld};
 
 use crate::kinematics::{IkSolution, JointValues};
 use crate::model::RobotModel;

@@ -4,6 +4,7 @@
 //! This is the one boundary where the f64 analytic side meets Rapier's f32
 //! (glam) side: every conversion goes through [`to_iso`] and [`to_vec3`].
 
+use super::{SimConfig, SimError};
 use crate::geometry::Gland;
 use crate::kinematics::JointValues;
 use crate::model::{JointId, RobotModel};
@@ -18,71 +19,6 @@ use rapier3d::math::{Pose, Vector};
 use rapier3d::pipeline::PhysicsWorld;
 use rapier3d::pipeline::{ActiveEvents, EventHandler};
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, urdf_rs};
-
-/// Settings of the physics world.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SimConfig {
-    /// Fixed time step, seconds.
-    pub dt: f64,
-    /// Gravity in the robot frame, m/s^2.
-    pub gravity_robot: Vector3<f64>,
-    /// Motor stiffness (Rapier's acceleration-based model: 1/s^2).
-    pub stiffness: f64,
-    /// Motor damping (1/s).
-    pub damping: f64,
-    /// Rapier's length unit, metres: the typical size of the bodies.
-    pub length_unit: f64,
-    /// Solver iterations per step.
-    pub solver_iterations: usize,
-    /// The gland, robot frame: a sensor the needle enters and a solid the end
-    /// effector must not touch. None: a robot alone.
-    pub gland: Option<Gland>,
-}
-
-impl SimConfig {
-    /// The defaults for this millimetre-sized robot, with gravity `g_robot`.
-    ///
-    /// Length unit 0.01 m: Rapier scales its allowed contact penetration
-    /// (0.005 length units), prediction distance and sleep threshold
-    /// (0.05 length units/s) by it. Its default of 1 m, a body the size of a
-    /// person, would let the 1.27 mm needle sink 5 mm into a contact and would
-    /// call a carriage moving at its full 20 mm/s at rest.
-    /// Stiffness and damping: see the README's table, measured by
-    /// `cargo run --release --example motor_gains`.
-    /// Solver: Rapier's default 4 iterations. The joints are reduced
-    /// coordinates (exact by construction) and the world has no contacts, so
-    /// more iterations buy nothing measurable: the tip lands within 0.0001 mm
-    /// of the FK of its setpoints with 4.
-    pub fn with_gravity(gravity_robot: Vector3<f64>) -> Self {
-        Self {
-            dt: 1e-3,
-            gravity_robot,
-            stiffness: 1e6,
-            damping: 2e3,
-            length_unit: 0.01,
-            solver_iterations: 4,
-            gland: None,
-        }
-    }
-
-    /// The same settings with motor stiffness `k` (1/s^2) and critical
-    /// damping `2 sqrt(k)`.
-    pub fn with_stiffness(self, k: f64) -> Self {
-        Self {
-            stiffness: k,
-            damping: 2.0 * k.max(0.0).sqrt(),
-            ..self
-        }
-    }
-
-    /// The same settings with `gland` (robot frame) in the world.
-    pub fn with_gland(self, gland: Gland) -> Self {
-        Self {
-            gland: Some(gland),
-            ..self
-        }
-    }
-}
 
 /// A contact the physics reported during a step.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize)]
@@ -150,27 +86,6 @@ struct GlandColliders {
     solid: ColliderHandle,
 }
 
-/// Why a world cannot be built from a model.
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    /// The loader did not produce a body or joint the model has.
-    #[error("{file}: the physics loader produced no {what}")]
-    Missing {
-        /// The URDF.
-        file: String,
-        /// What is missing, with its URDF name.
-        what: String,
-    },
-    /// A setting that cannot run.
-    #[error("physics setting '{field}': {problem}")]
-    Setting {
-        /// The setting.
-        field: &'static str,
-        /// What is wrong.
-        problem: String,
-    },
-}
-
 #[derive(Clone, Copy, Debug)]
 struct MotorJoint {
     handle: MultibodyJointHandle,
@@ -214,44 +129,7 @@ pub fn to_vec3(v: &Vector3<f64>) -> Vector {
 impl SimWorld {
     /// Loads `model`'s URDF into a fixed-base multibody (reduced coordinates).
     pub fn new(model: &RobotModel, config: SimConfig) -> Result<Self, SimError> {
-        let setting = |field, ok: bool, problem: String| {
-            if ok {
-                Ok(())
-            } else {
-                Err(SimError::Setting { field, problem })
-            }
-        };
-        setting(
-            "dt",
-            config.dt.is_finite() && config.dt > 0.0 && config.dt <= 0.1,
-            format!("must be in (0, 0.1] s, got {}", config.dt),
-        )?;
-        setting(
-            "stiffness",
-            config.stiffness.is_finite() && config.stiffness > 0.0,
-            format!("must be positive, got {}", config.stiffness),
-        )?;
-        setting(
-            "damping",
-            config.damping.is_finite() && config.damping >= 0.0,
-            format!("must not be negative, got {}", config.damping),
-        )?;
-        setting(
-            "length_unit",
-            config.length_unit.is_finite() && config.length_unit > 0.0,
-            format!("must be positive, got {}", config.length_unit),
-        )?;
-        setting(
-            "gravity",
-            config.gravity_robot.iter().all(|g| g.is_finite()),
-            format!("must be finite, got {:?}", config.gravity_robot.as_slice()),
-        )?;
-        setting(
-            "solver_iterations",
-            config.solver_iterations >= 1,
-            "must be at least 1".into(),
-        )?;
-
+        config.validate()?;
         let options = UrdfLoaderOptions {
             make_roots_fixed: true,
             // Bodies that fall asleep step for free and stop answering motors.
@@ -458,21 +336,6 @@ impl SimWorld {
             }
         }
         q
-    }
-
-    /// The joint velocities (SI).
-    pub fn joint_velocities(&self) -> JointValues {
-        let mut v = JointValues::default();
-        for id in JointId::ALL {
-            let j = self.joints[id as usize];
-            if let Some((mb, link)) = self.world.multibody_joints.get(j.handle)
-                && let Some(l) = mb.link(link)
-            {
-                let qd = mb.joint_velocity(l).iter().next().copied().unwrap_or(0.0);
-                v.set(id, qd as f64);
-            }
-        }
-        v
     }
 
     /// The needle tip in the robot frame, read from the simulated needle link, metres.

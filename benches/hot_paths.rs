@@ -4,7 +4,7 @@
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Point3;
-use needle_twin::calibration::least_squares::robot_points;
+use needle_twin::calibration::robot_points;
 use needle_twin::calibration::{Noise, observe, register, s5_poses};
 use needle_twin::collision::Scene;
 use needle_twin::geometry::{Sampling, sample_in_gland};
@@ -12,7 +12,7 @@ use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::model::RobotModel;
 use needle_twin::reach::{Ranges, ReachConfig, analyse};
 use needle_twin::record::Recorder;
-use needle_twin::record::sim::SimRecorder;
+use needle_twin::record::SimRecorder;
 use needle_twin::rom::range_of_motion;
 use needle_twin::scenario::Scenario;
 use needle_twin::sim::Sampler;

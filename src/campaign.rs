@@ -12,7 +12,7 @@
 //!    registration `T_true p_believed - p` + control `R_true (tip_sim - p_believed)`
 //!    + deflection `R_true (tip_deflected - tip_sim)`.
 
-use crate::calibration::needle::deflected_tip;
+use crate::calibration::deflected_tip;
 use crate::calibration::{Observation, least_squares, observe, s5_poses, stepwise};
 use crate::collision::{Assessment, Scene};
 use crate::frames::Transform;

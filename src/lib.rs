@@ -10,18 +10,32 @@
 //! - [`geometry`], [`frames`]: f64 math, named rigid transforms (`a_from_b`);
 //! - [`model`]: the URDF, validated into a [`model::RobotModel`];
 //! - [`kinematics`]: closed-form FK and IK with joint-limit checks;
-//! - [`rom`]: the ranges of motion the gland needs, in closed form;
-//! - [`scenario`]: the world file (gland, ground-truth registration);
-//! - [`report`]: what the command line prints.
+//! - [`rom`], [`collision`], [`reach`]: the ranges of motion the gland needs,
+//!   the Parry checks of the needle against the gland and the end effector,
+//!   and the part of the gland the robot reaches;
+//! - [`calibration`]: marker observations, the stepwise and least-squares
+//!   registrations, their predicted and measured errors;
+//! - [`scenario`]: the world file (gland, ground-truth registration, noise,
+//!   physics, outputs) and its typed settings;
+//! - [`sim`]: the URDF in Rapier, its motors, the motion sequence, the planner
+//!   of a sequence of targets;
+//! - [`campaign`]: the main job's error chain, target by target;
+//! - [`record`]: the only module that knows Rerun: recordings written and read;
+//! - [`report`]: what each command reports, as text and JSON;
+//! - [`app`]: one function per command, typed request in, report out.
+//!
+//! The model and its derivations are stated in `docs/model.md`.
 //!
 //! Units: SI (metres, radians) inside; millimetres and degrees at every
 //! user-facing surface.
+
+#![warn(missing_docs)]
 
 pub mod app;
 pub mod calibration;
 pub mod campaign;
 pub mod collision;
-pub mod files;
+pub(crate) mod files;
 pub mod frames;
 pub mod geometry;
 pub mod kinematics;

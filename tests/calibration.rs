@@ -8,12 +8,12 @@ mod common;
 
 use common::{assert_close, model, root};
 use nalgebra::{Point3, Vector3};
-use needle_twin::calibration::needle::{chord, deflected_tip, max_deflection};
 use needle_twin::calibration::study::{self, Method, StudyConfig};
 use needle_twin::calibration::{
     CalibrationError, Noise, least_squares, observe, register, rotation_error, s5_poses, stepwise,
     translation_error,
 };
+use needle_twin::calibration::{chord, deflected_tip, max_deflection};
 use needle_twin::frames::Transform;
 use needle_twin::scenario::Scenario;
 use rand::SeedableRng;

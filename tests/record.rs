@@ -6,9 +6,9 @@
 mod common;
 
 use common::{root, run};
-use needle_twin::record::read::read;
-use needle_twin::record::scene::target_path;
-use needle_twin::record::sim::{EVENTS, PLOT_TIP_ERROR, TIP};
+use needle_twin::record::read;
+use needle_twin::record::target_path;
+use needle_twin::record::{EVENTS, PLOT_TIP_ERROR, TIP};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
@@ -364,7 +364,7 @@ fn tampered_copy(
     edit_results: impl Fn(&mut Value),
 ) {
     use needle_twin::record::Recorder;
-    use needle_twin::record::sim::{PROVENANCE, RESULTS};
+    use needle_twin::record::{PROVENANCE, RESULTS};
     let rec = read(from).unwrap();
     let mut provenance: Value = serde_json::from_str(&rec.document(PROVENANCE).unwrap()).unwrap();
     let mut results: Value = serde_json::from_str(&rec.document(RESULTS).unwrap()).unwrap();

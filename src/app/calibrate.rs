@@ -4,15 +4,15 @@
 
 use super::provenance::to_compact;
 use super::{AppError, Inputs, Provenance, argument, finite};
-use crate::calibration::file::{read_observations, write_observations};
 use crate::calibration::study::{Method, StudyConfig, trial_observations};
 use crate::calibration::{least_squares, stepwise, study};
+use crate::calibration::{read_observations, write_observations};
 use crate::frames::Transform;
 use crate::geometry::{Gland, Sampling, sample_in_gland};
 use crate::kinematics::JointValues;
 use crate::model::RobotModel;
 use crate::record::{self, Recorder};
-use crate::report::calibration::{CalibrateReport, ObservationsReport};
+use crate::report::{CalibrateReport, ObservationsReport};
 use crate::scenario::{NoiseModelName, Scenario};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -226,7 +226,7 @@ fn open(
     let id = provenance.recording_id(kind, &to_compact(settings)?);
     let mut rec = Recorder::create(path, &id)?;
     rec.document(
-        record::sim::PROVENANCE,
+        record::PROVENANCE,
         &provenance.calibration(kind, settings)?,
         "text/plain",
     );

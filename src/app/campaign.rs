@@ -5,7 +5,7 @@ use super::provenance::{to_compact, to_text};
 use super::{AppError, Inputs, Provenance, argument, finite};
 use crate::campaign::{self, TargetOutcome};
 use crate::record::{self, Recorder};
-use crate::report::campaign::{CampaignSummary, TargetRow, write_csv};
+use crate::report::{CampaignSummary, TargetRow, write_csv};
 use crate::sim::{ControlConfig, Sampler};
 use std::path::PathBuf;
 

@@ -31,13 +31,13 @@ pub enum AppError {
     Campaign(#[from] crate::campaign::CampaignError),
     /// An observations file.
     #[error(transparent)]
-    Observations(#[from] crate::calibration::file::ObservationsError),
+    Observations(#[from] crate::calibration::ObservationsError),
     /// The physics settings.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
     /// A recording that cannot be read.
     #[error(transparent)]
-    Read(#[from] crate::record::read::ReadError),
+    Read(#[from] crate::record::ReadError),
     /// An output that cannot be written (a recording, a results file).
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),

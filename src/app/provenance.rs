@@ -5,7 +5,7 @@
 
 use super::AppError;
 use crate::model::RobotModel;
-use crate::record::sim::{PlanEntry, SimProvenance, SimSettings};
+use crate::record::{PlanEntry, SimProvenance, SimSettings};
 use crate::scenario::Scenario;
 use crate::sim::{ControlConfig, Planned, SimConfig};
 

@@ -5,7 +5,7 @@ use crate::collision::Scene;
 use crate::geometry::Sampling;
 use crate::model::JointId;
 use crate::reach::{Limits, Ranges, ReachConfig, analyse, place_spans};
-use crate::report::reach::ReachReport;
+use crate::report::ReachReport;
 use crate::rom::{notes_figures, range_of_motion, urdf_interval};
 
 /// What `reach` is asked.

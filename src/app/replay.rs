@@ -3,9 +3,9 @@
 use super::{AppError, program};
 use crate::kinematics::{IkSolution, JointValues, Kinematics};
 use crate::model::RobotModel;
-use crate::record::read::read;
-use crate::record::sim::{PROVENANCE, RESULTS, SimProvenance, SimResults};
-use crate::report::inspect::InspectReport;
+use crate::record::read;
+use crate::record::{PROVENANCE, RESULTS, SimProvenance, SimResults};
+use crate::report::InspectReport;
 use crate::sim::{Planned, TargetRun, simulate};
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;

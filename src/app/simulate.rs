@@ -10,7 +10,7 @@ use crate::geometry::{Sampling, point_m, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::record::Recorder;
-use crate::record::sim::{Live, PROVENANCE, SimProvenance, SimRecorder};
+use crate::record::{Live, PROVENANCE, SimProvenance, SimRecorder};
 use crate::report::{SimReport, SimTargetReport};
 use crate::sim::{
     ControlConfig, Planned, SimConfig, TargetRun, plan_targets, simulate as run_plan,

@@ -3,13 +3,17 @@
 //! registration over every marker and pose, the Fitzpatrick-West-Maurer
 //! error predictions, and the needle-deflection geometry.
 
-pub mod file;
-pub mod least_squares;
-pub mod needle;
-pub mod observe;
-pub mod stepwise;
+mod file;
+mod least_squares;
+mod needle;
+mod observe;
+mod stepwise;
 pub mod study;
-pub mod tre;
+mod tre;
+
+pub use file::{ObservationsError, read_observations, write_observations};
+pub use least_squares::robot_points;
+pub use needle::{chord, deflected_tip, max_deflection};
 
 pub use least_squares::{Registration, Residual, least_squares, register};
 pub use observe::{Noise, Observation, observe};

@@ -10,9 +10,16 @@
 
 pub mod calibration;
 pub mod campaign;
-pub mod read;
-pub mod scene;
-pub mod sim;
+mod read;
+mod scene;
+mod sim;
+
+pub use read::{EntityRows, ReadError, Recording, Strip, read};
+pub use scene::target_path;
+pub use sim::{
+    EVENTS, Live, PLOT_TIP_ERROR, PROVENANCE, PlanEntry, RESULTS, SimProvenance, SimRecorder,
+    SimResults, SimSettings, TIP, target_and_landing,
+};
 
 use crate::frames::Transform;
 use nalgebra::{Isometry3, Point3};

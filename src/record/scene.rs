@@ -12,7 +12,6 @@ use std::collections::HashMap;
 #[derive(Clone, Debug)]
 pub struct LinkTree {
     paths: HashMap<String, String>,
-    parents: HashMap<String, String>,
 }
 
 impl LinkTree {
@@ -37,22 +36,12 @@ impl LinkTree {
             chain.reverse();
             paths.insert(link.name.clone(), format!("{ROBOT}/{}", chain.join("/")));
         }
-        Self { paths, parents }
+        Self { paths }
     }
 
     /// The entity path of `link`.
     pub fn path(&self, link: &str) -> Option<&str> {
         self.paths.get(link).map(String::as_str)
-    }
-
-    /// The parent link of `link`, none for the root.
-    pub fn parent(&self, link: &str) -> Option<&str> {
-        self.parents.get(link).map(String::as_str)
-    }
-
-    /// Every link and its path.
-    pub fn iter(&self) -> impl Iterator<Item = (&str, &str)> {
-        self.paths.iter().map(|(l, p)| (l.as_str(), p.as_str()))
     }
 }
 

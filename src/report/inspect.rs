@@ -1,7 +1,7 @@
 //! `inspect`: what a recording holds.
 
-use crate::record::read::{EntityRows, Recording};
-use crate::record::sim::{PROVENANCE, target_and_landing};
+use crate::record::{EntityRows, Recording};
+use crate::record::{PROVENANCE, target_and_landing};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

@@ -1,16 +1,21 @@
 //! What the command line prints: serialisable reports in user units (mm, deg)
 //! and their terminal rendering. No computation beyond unit conversion.
 
-pub mod calibration;
-pub mod campaign;
-pub mod collision;
-pub mod inspect;
+mod calibration;
+mod campaign;
+mod collision;
+mod inspect;
 mod kinematics;
-pub mod reach;
+mod reach;
 mod simulate;
 mod stats;
 
+pub use calibration::*;
+pub use campaign::*;
+pub use collision::*;
+pub use inspect::*;
 pub use kinematics::*;
+pub use reach::*;
 pub use simulate::*;
 pub use stats::Stats;
 

@@ -3,17 +3,17 @@
 //! from the simulated needle link, not from the closed-form FK.
 
 mod config;
-pub mod control;
+mod control;
 mod plan;
 mod sample;
-pub mod world;
+mod world;
 
 pub use plan::plan_targets;
 pub use sample::{Sampler, StepSample};
 
 pub use config::{SimConfig, SimError};
-pub use control::SimEvent;
 pub use control::{ControlConfig, Controller, Outcome, Phase, TargetRun, Trapezoid};
+pub use control::{Observer, SimEvent};
 pub use world::{EventKind, SimWorld};
 
 use crate::kinematics::{IkSolution, JointValues};

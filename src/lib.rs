@@ -35,7 +35,7 @@ pub mod app;
 pub mod calibration;
 pub mod campaign;
 pub mod collision;
-pub(crate) mod files;
+pub mod files;
 pub mod frames;
 pub mod geometry;
 pub mod kinematics;

@@ -143,10 +143,7 @@ pub fn calibrate(
     if let Some(path) = &req.write_observations {
         // Exactly the study's first trial.
         let obs = trial_observations(&model, &truth, &config, 0);
-        write_observations(path, &obs).map_err(|e| AppError::Output {
-            file: path.display().to_string(),
-            problem: e.to_string(),
-        })?;
+        write_observations(path, &obs)?;
         return Ok(CalibrateResult::Written {
             file: path.display().to_string(),
             observations: obs.len(),

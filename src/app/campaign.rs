@@ -99,10 +99,7 @@ pub fn run(
         .unwrap_or_else(|| "scenario".into());
     let name = format!("{stem}-seed{seed}");
     let csv_path = dir.join(format!("{name}.csv"));
-    write_csv(&csv_path, &rows).map_err(|problem| AppError::Output {
-        file: csv_path.display().to_string(),
-        problem,
-    })?;
+    write_csv(&csv_path, &rows)?;
     let mut recording = None;
     if record {
         let plan: Vec<_> = outcomes.iter().map(TargetOutcome::planned).collect();

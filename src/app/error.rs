@@ -38,9 +38,12 @@ pub enum AppError {
     /// A recording that cannot be read.
     #[error(transparent)]
     Read(#[from] crate::record::ReadError),
-    /// An output that cannot be written (a recording, a results file).
+    /// A recording that cannot be written.
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+    /// A results or observations file that cannot be written.
+    #[error(transparent)]
+    Write(#[from] crate::files::WriteError),
     /// An output file that cannot be written.
     #[error("{file}: {problem}")]
     Output {
@@ -60,7 +63,10 @@ impl AppError {
     /// or of writing its outputs.
     pub fn exit_code(&self) -> u8 {
         match self {
-            AppError::Record(_) | AppError::Output { .. } | AppError::Internal(_) => 1,
+            AppError::Record(_)
+            | AppError::Write(_)
+            | AppError::Output { .. }
+            | AppError::Internal(_) => 1,
             _ => 2,
         }
     }

@@ -130,26 +130,18 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsEr
 pub fn write_observations(
     path: &Path,
     observations: &[Observation],
-) -> Result<(), ObservationsError> {
-    crate::files::write_atomically(path, |partial| {
-        let mut w = csv::Writer::from_path(partial).map_err(|e| e.to_string())?;
-        for o in observations {
-            w.serialize(Row {
-                pose: o.pose,
-                translation_mm: mm(o.joints.translation),
-                rotation_deg: o.joints.rotation.to_degrees(),
-                insertion_mm: mm(o.joints.insertion),
-                marker: o.marker,
-                x_mm: mm(o.mri.x),
-                y_mm: mm(o.mri.y),
-                z_mm: mm(o.mri.z),
-            })
-            .map_err(|e| e.to_string())?;
-        }
-        w.flush().map_err(|e| e.to_string())
-    })
-    .map_err(|e| ObservationsError::File {
-        file: path.display().to_string(),
-        problem: format!("cannot write: {e}"),
-    })
+) -> Result<(), crate::files::WriteError> {
+    crate::files::write_csv(
+        path,
+        observations.iter().map(|o| Row {
+            pose: o.pose,
+            translation_mm: mm(o.joints.translation),
+            rotation_deg: o.joints.rotation.to_degrees(),
+            insertion_mm: mm(o.joints.insertion),
+            marker: o.marker,
+            x_mm: mm(o.mri.x),
+            y_mm: mm(o.mri.y),
+            z_mm: mm(o.mri.z),
+        }),
+    )
 }

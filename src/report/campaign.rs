@@ -155,15 +155,8 @@ impl TargetRow {
 }
 
 /// Writes the rows as CSV, completely or not at all.
-pub fn write_csv(path: &Path, rows: &[TargetRow]) -> Result<(), String> {
-    crate::files::write_atomically(path, |partial| {
-        let mut w = csv::Writer::from_path(partial).map_err(|e| e.to_string())?;
-        for r in rows {
-            w.serialize(r).map_err(|e| e.to_string())?;
-        }
-        w.flush().map_err(|e| e.to_string())
-    })
-    .map_err(|e| format!("{}: cannot write the results: {e}", path.display()))
+pub fn write_csv(path: &Path, rows: &[TargetRow]) -> Result<(), crate::files::WriteError> {
+    crate::files::write_csv(path, rows)
 }
 
 /// One error part over the reached targets, mm.

@@ -283,6 +283,26 @@ pub struct Controller<'a> {
     config: ControlConfig,
 }
 
+/// Why a run can no longer be trusted: it ends as [`Outcome::Diverged`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+enum Fault {
+    /// A body went non-finite or Rapier quarantined it.
+    #[error("{0}")]
+    Unhealthy(String),
+    /// A joint moved past a limit by more than the tolerance (SI).
+    #[error("joint '{joint}' at {:.4} {} left its limits [{:.4}, {:.4}]", joint.to_user(*value), joint.user_unit(), joint.to_user(*lower), joint.to_user(*upper))]
+    LeftLimits {
+        /// The joint.
+        joint: JointId,
+        /// Where it is.
+        value: f64,
+        /// Its lower limit.
+        lower: f64,
+        /// Its upper limit.
+        upper: f64,
+    },
+}
+
 /// Called after every physics step with the world and the current phase and setpoint.
 pub type Observer<'o> = dyn FnMut(&SimWorld, Phase, &JointValues) + 'o;
 
@@ -306,7 +326,7 @@ impl<'a> Controller<'a> {
         goal: &JointValues,
         phase: Phase,
         observe: &mut Observer,
-    ) -> Result<(), String> {
+    ) -> Result<(), Fault> {
         let profiles = JointId::ALL.map(|id| {
             let v = self.model.joint(id).limits.velocity;
             Trapezoid::new(from.get(id), goal.get(id), v, v / self.config.accel_time)
@@ -330,9 +350,9 @@ impl<'a> Controller<'a> {
         Ok(())
     }
 
-    fn guard(&self, world: &SimWorld) -> Result<(), String> {
+    fn guard(&self, world: &SimWorld) -> Result<(), Fault> {
         if let Some(r) = world.health() {
-            return Err(r);
+            return Err(Fault::Unhealthy(r));
         }
         let q = world.joint_positions();
         for id in JointId::ALL {
@@ -342,13 +362,12 @@ impl<'a> Controller<'a> {
                 || v < l.lower - self.config.limit_tolerance
                 || v > l.upper + self.config.limit_tolerance
             {
-                return Err(format!(
-                    "joint '{id}' at {:.4} {} left its limits [{:.4}, {:.4}]",
-                    id.to_user(v),
-                    id.user_unit(),
-                    id.to_user(l.lower),
-                    id.to_user(l.upper)
-                ));
+                return Err(Fault::LeftLimits {
+                    joint: id,
+                    value: v,
+                    lower: l.lower,
+                    upper: l.upper,
+                });
             }
         }
         Ok(())
@@ -381,7 +400,7 @@ impl<'a> Controller<'a> {
             .filter(|&id| goal.get(id) != commanded.get(id))
             .collect();
         let mut drive = Drive::new(&self.config);
-        let result = (|| -> Result<(f64, Outcome), String> {
+        let result = (|| -> Result<(f64, Outcome), Fault> {
             let current = self.kin.clamp(&world.joint_positions());
             let mut retracted = current;
             retracted.insertion = self.model.insertion.limits.lower;
@@ -445,7 +464,12 @@ impl<'a> Controller<'a> {
         let achieved = world.joint_positions();
         let (settle_time, outcome) = match result {
             Ok((t, o)) => (Some(t), o),
-            Err(reason) => (None, Outcome::Diverged { reason }),
+            Err(fault) => (
+                None,
+                Outcome::Diverged {
+                    reason: fault.to_string(),
+                },
+            ),
         };
         if outcome.measured() {
             let mut withdrawn = goal;

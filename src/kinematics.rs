@@ -9,8 +9,7 @@
 
 use crate::frames::{Frame, FrameGraph, Transform};
 use crate::model::{JointId, MARKER_COUNT, RobotModel};
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use rapier3d_urdf::urdf_rs;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 
 /// Joint values in SI units: metres and radians.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -304,42 +303,127 @@ pub fn marker_positions(model: &RobotModel, q: &JointValues) -> [Point3<f64>; MA
     })
 }
 
-/// A link's pose in the root link's frame, composed generically from the raw
-/// URDF joint transforms (origin, then motion along the axis): an independent
-/// route to check the closed form against. Unknown links give `None`.
-pub fn urdf_link_pose(
-    robot: &urdf_rs::Robot,
-    q: &JointValues,
-    link: &str,
-) -> Option<Isometry3<f64>> {
-    let mut pose = Isometry3::identity();
-    let mut current = link.to_string();
-    let mut guard = 0;
-    while let Some(j) = robot.joints.iter().find(|j| j.child.link == current) {
-        guard += 1;
-        if guard > robot.joints.len() {
-            return None;
-        }
-        let axis = Vector3::from(j.axis.xyz.0);
-        let value = match j.name.as_str() {
-            "translation" => q.translation,
-            "rotation" => q.rotation,
-            "insertion" => q.insertion,
-            _ => 0.0,
-        };
-        let motion = match j.joint_type {
-            urdf_rs::JointType::Prismatic => Isometry3::translation(
-                axis.x / axis.norm() * value,
-                axis.y / axis.norm() * value,
-                axis.z / axis.norm() * value,
-            ),
-            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                Isometry3::rotation(axis.normalize() * value)
-            }
-            _ => Isometry3::identity(),
-        };
-        pose = crate::model::urdf_pose(&j.origin) * motion * pose;
-        current = j.parent.link.clone();
+/// The closed form against a second route: the raw URDF joint transforms
+/// composed generically, link by link.
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::Frame;
+    use crate::model::RobotModel;
+    use nalgebra::Vector3;
+    use rapier3d_urdf::urdf_rs;
+    use rand::rngs::StdRng;
+    use rand::{RngExt, SeedableRng};
+
+    fn model() -> RobotModel {
+        RobotModel::from_file(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/urdf/needle_guide.urdf"
+        ))
+        .expect("shipped URDF is valid")
     }
-    robot.links.iter().any(|l| l.name == link).then_some(pose)
+
+    fn mm3(p: &Point3<f64>) -> [f64; 3] {
+        [p.x * 1e3, p.y * 1e3, p.z * 1e3]
+    }
+
+    #[track_caller]
+    fn assert_point_mm(what: &str, got: [f64; 3], expected: [f64; 3], tol_mm: f64) {
+        let d = (0..3)
+            .map(|k| (got[k] - expected[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            d <= tol_mm,
+            "{what}: got {got:?} mm, expected {expected:?} mm, {d:e} apart"
+        );
+    }
+
+    /// A link's pose in the root link's frame, composed generically from the raw
+    /// URDF joint transforms (origin, then motion along the axis): an independent
+    /// route to check the closed form against. Unknown links give `None`.
+    fn urdf_link_pose(
+        robot: &urdf_rs::Robot,
+        q: &JointValues,
+        link: &str,
+    ) -> Option<Isometry3<f64>> {
+        let mut pose = Isometry3::identity();
+        let mut current = link.to_string();
+        let mut guard = 0;
+        while let Some(j) = robot.joints.iter().find(|j| j.child.link == current) {
+            guard += 1;
+            if guard > robot.joints.len() {
+                return None;
+            }
+            let axis = Vector3::from(j.axis.xyz.0);
+            let value = match j.name.as_str() {
+                "translation" => q.translation,
+                "rotation" => q.rotation,
+                "insertion" => q.insertion,
+                _ => 0.0,
+            };
+            let motion = match j.joint_type {
+                urdf_rs::JointType::Prismatic => Isometry3::translation(
+                    axis.x / axis.norm() * value,
+                    axis.y / axis.norm() * value,
+                    axis.z / axis.norm() * value,
+                ),
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    Isometry3::rotation(axis.normalize() * value)
+                }
+                _ => Isometry3::identity(),
+            };
+            pose = crate::model::urdf_pose(&j.origin) * motion * pose;
+            current = j.parent.link.clone();
+        }
+        robot.links.iter().any(|l| l.name == link).then_some(pose)
+    }
+
+    #[test]
+    fn generic_urdf_chain_agrees_with_the_closed_form_for_tip_and_markers() {
+        let m = model();
+        let k = Kinematics::new(&m);
+        let mut rng = StdRng::seed_from_u64(3);
+        for i in 0..2_000 {
+            let q = JointValues {
+                translation: rng.random_range(-0.1..0.1),
+                rotation: rng.random_range(-3.0..3.0),
+                insertion: rng.random_range(0.0..0.15),
+            };
+            let generic_tip = urdf_link_pose(&m.urdf, &q, "needle_tip").expect("needle_tip exists");
+            let generic_tip = Point3::from(generic_tip.translation.vector);
+            assert_point_mm(
+                &format!("#{i} tip"),
+                mm3(&k.fk(&q)),
+                mm3(&generic_tip),
+                1e-9,
+            );
+
+            let g = fk_frames(&m, &q);
+            for mk in 1..=4u8 {
+                let generic =
+                    urdf_link_pose(&m.urdf, &q, &format!("marker_{mk}")).expect("marker exists");
+                let composed = g
+                    .get(Frame::Robot, Frame::MarkerPoint(mk))
+                    .expect("marker frame")
+                    .origin();
+                assert_point_mm(
+                    &format!("#{i} marker_{mk}"),
+                    mm3(&composed),
+                    mm3(&Point3::from(generic.translation.vector)),
+                    1e-9,
+                );
+            }
+            let tip_from_graph = g
+                .get(Frame::Robot, Frame::NeedleTip)
+                .expect("tip frame")
+                .origin();
+            assert_point_mm(
+                &format!("#{i} tip via frame graph"),
+                mm3(&tip_from_graph),
+                mm3(&generic_tip),
+                1e-9,
+            );
+        }
+    }
 }

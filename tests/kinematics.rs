@@ -1,6 +1,6 @@
-//! Closed-form kinematics (docs/model.md S6, S7): the course notes' four cases, round trips
-//! over random configurations and gland targets, and the closed form against a
-//! second route that composes the raw URDF joint transforms generically.
+//! Closed-form kinematics (docs/model.md S6, S7): the course notes' four cases and
+//! round trips over random configurations and gland targets. The second route
+//! through the raw URDF joint transforms is a unit test in `src/kinematics.rs`.
 
 mod common;
 
@@ -8,7 +8,7 @@ use common::{assert_close, assert_point_mm, mm3, model};
 use nalgebra::Point3;
 use needle_twin::frames::Frame;
 use needle_twin::geometry::{Gland, Sampling, sample_in_gland};
-use needle_twin::kinematics::{JointValues, Kinematics, LimitSide, fk_frames, urdf_link_pose};
+use needle_twin::kinematics::{JointValues, Kinematics, LimitSide, fk_frames};
 use needle_twin::model::JointId;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -162,54 +162,6 @@ fn fk_of_ik_returns_the_target_over_10000_gland_targets_sampled_as_in_s7() {
         assert!(gland.contains(&p), "sample {i} lies in the gland");
         let back = k.fk(&k.ik_joints(&p));
         assert_point_mm(&format!("target #{i}"), mm3(&back), mm3(&p), 1e-9);
-    }
-}
-
-#[test]
-fn generic_urdf_chain_agrees_with_the_closed_form_for_tip_and_markers() {
-    let m = model();
-    let k = Kinematics::new(&m);
-    let mut rng = StdRng::seed_from_u64(3);
-    for i in 0..2_000 {
-        let q = JointValues {
-            translation: rng.random_range(-0.1..0.1),
-            rotation: rng.random_range(-3.0..3.0),
-            insertion: rng.random_range(0.0..0.15),
-        };
-        let generic_tip = urdf_link_pose(&m.urdf, &q, "needle_tip").expect("needle_tip exists");
-        let generic_tip = Point3::from(generic_tip.translation.vector);
-        assert_point_mm(
-            &format!("#{i} tip"),
-            mm3(&k.fk(&q)),
-            mm3(&generic_tip),
-            1e-9,
-        );
-
-        let g = fk_frames(&m, &q);
-        for mk in 1..=4u8 {
-            let generic =
-                urdf_link_pose(&m.urdf, &q, &format!("marker_{mk}")).expect("marker exists");
-            let composed = g
-                .get(Frame::Robot, Frame::MarkerPoint(mk))
-                .expect("marker frame")
-                .origin();
-            assert_point_mm(
-                &format!("#{i} marker_{mk}"),
-                mm3(&composed),
-                mm3(&Point3::from(generic.translation.vector)),
-                1e-9,
-            );
-        }
-        let tip_from_graph = g
-            .get(Frame::Robot, Frame::NeedleTip)
-            .expect("tip frame")
-            .origin();
-        assert_point_mm(
-            &format!("#{i} tip via frame graph"),
-            mm3(&tip_from_graph),
-            mm3(&generic_tip),
-            1e-9,
-        );
     }
 }
 

@@ -311,9 +311,9 @@ mod tests {
     use crate::frames::Frame;
     use crate::model::RobotModel;
     use nalgebra::Vector3;
-    use rapier3d_urdf::urdf_rs;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
+    use rapier3d_urdf::urdf_rs;
 
     fn model() -> RobotModel {
         RobotModel::from_file(concat!(

@@ -1,8 +1,9 @@
 //! The scenario file (`assets/scenario.toml`): the world around the robot.
 //!
 //! The URDF describes the robot; the scenario holds everything else: where the
-//! gland is, where the robot truly sits in the scanner, and (as the twin grows)
-//! noise, targets and physics. Every field carries its unit in its name;
+//! gland is, where the robot truly sits in the scanner, the marker noise, the
+//! calibration method, the needle deflection, the targets, the physics and the
+//! outputs. Every field carries its unit in its name;
 //! unknown keys are rejected, and errors name the file, the field and the line.
 
 use crate::frames::{Frame, Transform};

@@ -2,7 +2,8 @@
 //! timeline (and the `target` sequence), the tip trail, joint values and
 //! tracking error as scalar plots, contact and outcome events as a text log;
 //! and, as static data, everything needed to run it again ([`SimProvenance`])
-//! and what it measured ([`SimResults`]), which [`replay`] compares.
+//! and what it measured ([`SimResults`]), which `needle-twin replay`
+//! (`app::replay`) compares.
 
 use super::scene::{self, LinkTree};
 use super::{Recorder, mm3};

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{assert_close, assert_point_mm, model, root, run};
+use common::{assert_close, assert_point_mm, model, root, run, scenario_text};
 use nalgebra::Point3;
 use needle_twin::calibration::{least_squares, stepwise};
 use needle_twin::campaign;
@@ -236,26 +236,6 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
         why.contains("t1") && why.contains("outside the gland"),
         "{why}"
     );
-}
-
-/// The default scenario with the URDF path made absolute, so that a copy in a
-/// temporary folder loads, after `edits` (each `(from, to)` must change it).
-fn scenario_text(edits: &[(&str, &str)]) -> String {
-    let mut text = std::fs::read_to_string(root().join("assets/scenario.toml"))
-        .unwrap()
-        .replace(
-            "urdf = \"../urdf/needle_guide.urdf\"",
-            &format!(
-                "urdf = {:?}",
-                root().join("urdf/needle_guide.urdf").display().to_string()
-            ),
-        );
-    for (from, to) in edits {
-        let next = text.replace(from, to);
-        assert_ne!(next, text, "the edit {from:?} changed nothing");
-        text = next;
-    }
-    text
 }
 
 /// Runs the main job on `text` (no recording), returning its JSON summary and CSV rows.

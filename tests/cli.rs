@@ -199,13 +199,7 @@ fn non_finite_arguments_and_missing_files_exit_2_without_panicking() {
 #[test]
 fn a_scenario_with_an_unknown_field_exits_2_naming_the_field_and_line() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(root().join("assets/scenario.toml"))
-        .unwrap()
-        .replace("radius_mm = 30.0", "radius_mm = 30.0\nradius_cm = 3.0")
-        .replace(
-            "../urdf/needle_guide.urdf",
-            &root().join("urdf/needle_guide.urdf").display().to_string(),
-        );
+    let text = common::scenario_text(&[("radius_mm = 30.0", "radius_mm = 30.0\nradius_cm = 3.0")]);
     let path = dir.path().join("bad.toml");
     std::fs::write(&path, text).unwrap();
     let out = run(&["rom", "--scenario", path.to_str().unwrap()]);
@@ -567,15 +561,11 @@ fn write_observations_writes_exactly_the_first_trial_of_the_study_it_names() {
 #[test]
 fn calibrate_takes_its_marker_settings_from_the_scenario_unless_overridden() {
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(root().join("assets/scenario.toml"))
-        .unwrap()
-        .replace("noise_model = \"fixed\"", "noise_model = \"gaussian\"")
-        .replace("noise_mm = 1.0", "noise_mm = 0.5")
-        .replace("noisy = [1, 2, 3, 4]", "noisy = [1, 2, 3]")
-        .replace(
-            "../urdf/needle_guide.urdf",
-            &root().join("urdf/needle_guide.urdf").display().to_string(),
-        );
+    let text = common::scenario_text(&[
+        ("noise_model = \"fixed\"", "noise_model = \"gaussian\""),
+        ("noise_mm = 1.0", "noise_mm = 0.5"),
+        ("noisy = [1, 2, 3, 4]", "noisy = [1, 2, 3]"),
+    ]);
     let path = dir.path().join("s.toml");
     std::fs::write(&path, text).unwrap();
     let v = json(&[

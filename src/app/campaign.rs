@@ -1,8 +1,9 @@
 //! `run`, the main job: the scenario end to end (calibration, planning,
 //! physics, errors), with a summary, a results CSV and a recording.
 
+use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
-use super::{AppError, Inputs, Provenance, argument, finite};
+use super::{AppError, Inputs, Provenance};
 use crate::campaign::{self, TargetOutcome};
 use crate::record::{self, Recorder};
 use crate::report::{CampaignSummary, TargetRow, write_csv};
@@ -38,14 +39,7 @@ pub fn run(
     let started = std::time::Instant::now();
     let (scenario, model) = inputs.load()?;
     let seed = req.seed.unwrap_or(scenario.seed);
-    let hz = req.record_hz.unwrap_or(scenario.output.record_hz);
-    finite(&[("--record-hz", hz)])?;
-    if hz <= 0.0 {
-        return Err(argument(
-            "--record-hz",
-            format!("must be positive, got {hz}"),
-        ));
-    }
+    let hz = record_hz(req.record_hz, &scenario)?;
     let truth = scenario.mri_from_robot_true();
     let targets = campaign::targets(&model, &scenario, req.targets, seed)?;
     if targets.is_empty() {

@@ -50,6 +50,20 @@ impl Inputs {
     }
 }
 
+/// Logged steps per simulated second: `given` on the command line, else the
+/// scenario's `[output]`; positive and finite.
+pub(crate) fn record_hz(given: Option<f64>, scenario: &Scenario) -> Result<f64, AppError> {
+    let hz = given.unwrap_or(scenario.output.record_hz);
+    super::finite(&[("--record-hz", hz)])?;
+    if hz <= 0.0 {
+        return Err(super::argument(
+            "--record-hz",
+            format!("must be positive, got {hz}"),
+        ));
+    }
+    Ok(hz)
+}
+
 /// A default path relative to the working directory, or else to the
 /// repository the binary was built from, so that the defaults work from anywhere.
 fn default_path(relative: &str) -> PathBuf {

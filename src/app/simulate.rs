@@ -1,8 +1,9 @@
 //! `simulate`: tip targets (robot frame) or raw setpoints executed one after
 //! another in one world, optionally recorded.
 
+use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
-use super::{AppError, Inputs, Provenance, argument, finite};
+use super::{AppError, Inputs, Provenance, finite};
 use crate::campaign::read_points_csv;
 use crate::collision::Scene;
 use crate::frames::Transform;
@@ -56,14 +57,7 @@ pub struct SimulateRequest {
 /// Runs `simulate`.
 pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, AppError> {
     let (scenario, model) = inputs.load()?;
-    let hz = req.record_hz.unwrap_or(scenario.output.record_hz);
-    finite(&[("--record-hz", hz)])?;
-    if hz <= 0.0 {
-        return Err(argument(
-            "--record-hz",
-            format!("must be positive, got {hz}"),
-        ));
-    }
+    let hz = record_hz(req.record_hz, &scenario)?;
     let mut tip_targets: Vec<Point3<f64>> = req.targets.iter().map(|t| point_m(*t)).collect();
     if let Some(path) = &req.targets_csv {
         tip_targets.extend(read_points_csv(path)?);

@@ -62,3 +62,23 @@ pub fn run(args: &[&str]) -> std::process::Output {
         .output()
         .expect("binary runs")
 }
+
+/// The default scenario with the URDF path made absolute, so that a copy in a
+/// temporary folder loads, after `edits` (each `(from, to)` must change it).
+pub fn scenario_text(edits: &[(&str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(root().join("assets/scenario.toml"))
+        .unwrap()
+        .replace(
+            "urdf = \"../urdf/needle_guide.urdf\"",
+            &format!(
+                "urdf = {:?}",
+                root().join("urdf/needle_guide.urdf").display().to_string()
+            ),
+        );
+    for (from, to) in edits {
+        let next = text.replace(from, to);
+        assert_ne!(next, text, "the edit {from:?} changed nothing");
+        text = next;
+    }
+    text
+}

@@ -20,5 +20,5 @@ pub use inputs::{DEFAULT_SCENARIO, Inputs};
 pub use kinematics::{FkRequest, IkRequest, check, fk, ik, rom};
 pub use provenance::{Provenance, program};
 pub use reach::{ReachRequest, reach};
-pub use replay::{ReplayReport, inspect, replay};
+pub use replay::{inspect, replay};
 pub use simulate::{SimulateRequest, simulate};

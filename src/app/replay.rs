@@ -5,10 +5,9 @@ use crate::kinematics::{IkSolution, JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::record::read;
 use crate::record::{PROVENANCE, RESULTS, SimProvenance, SimResults};
-use crate::report::InspectReport;
+use crate::report::{InspectReport, ReplayReport};
 use crate::sim::{Planned, TargetRun, simulate};
 use nalgebra::{Point3, Vector3};
-use serde::Serialize;
 use std::path::Path;
 
 /// `inspect`: what a recording holds.
@@ -16,48 +15,6 @@ pub fn inspect(file: &Path) -> Result<InspectReport, AppError> {
     let recording = read(file)?;
     let bytes = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
     Ok(InspectReport::new(&recording, bytes))
-}
-
-/// How a replay compared with its recording.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct ReplayReport {
-    /// The recording.
-    pub file: String,
-    /// The program that recorded it.
-    pub recorded_by: String,
-    /// The program replaying it.
-    pub replayed_by: String,
-    /// Plan entries.
-    pub targets: usize,
-    /// Entries whose measured tips are bit for bit the same.
-    pub identical: usize,
-    /// Largest tip difference, mm (0 when identical).
-    pub max_difference_mm: f64,
-    /// Entries measured in one run but not the other.
-    pub mismatched: usize,
-    /// Whether the physics reproduced the recording exactly.
-    pub reproduced: bool,
-}
-
-impl ReplayReport {
-    /// One paragraph.
-    pub fn render(&self) -> String {
-        format!(
-            "{}: recorded by {}, replayed by {}\n{} of {} targets reproduced bit for bit; largest tip difference {:.9} mm; {} measured in one run only\n{}\n",
-            self.file,
-            self.recorded_by,
-            self.replayed_by,
-            self.identical,
-            self.targets,
-            self.max_difference_mm,
-            self.mismatched,
-            if self.reproduced {
-                "reproduced: yes"
-            } else {
-                "reproduced: NO"
-            }
-        )
-    }
 }
 
 /// Re-runs the simulation a recording describes and compares its tips with the recorded ones.

@@ -99,10 +99,10 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
             (runs, t, None)
         }
         Some(path) => {
-            let provenance = Provenance::new(&scenario, &model)
-                .simulation(seed, &config, &control, &plan, false);
+            let base = Provenance::new(&scenario, &model);
+            let provenance = base.simulation(seed, &config, &control, &plan, false);
             let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, provenance.seed, hz))?;
-            let id = Provenance::new(&scenario, &model).recording_id("simulate", &id_inputs);
+            let id = base.recording_id("simulate", &id_inputs);
             let mut rec = Recorder::create(path, &id)?;
             let notes = assessed
                 .iter()

@@ -174,3 +174,45 @@ impl InspectReport {
         s
     }
 }
+
+/// How a replay compared with its recording.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReplayReport {
+    /// The recording.
+    pub file: String,
+    /// The program that recorded it.
+    pub recorded_by: String,
+    /// The program replaying it.
+    pub replayed_by: String,
+    /// Plan entries.
+    pub targets: usize,
+    /// Entries whose measured tips are bit for bit the same.
+    pub identical: usize,
+    /// Largest tip difference, mm (0 when identical).
+    pub max_difference_mm: f64,
+    /// Entries measured in one run but not the other.
+    pub mismatched: usize,
+    /// Whether the physics reproduced the recording exactly.
+    pub reproduced: bool,
+}
+
+impl ReplayReport {
+    /// One paragraph.
+    pub fn render(&self) -> String {
+        format!(
+            "{}: recorded by {}, replayed by {}\n{} of {} targets reproduced bit for bit; largest tip difference {:.9} mm; {} measured in one run only\n{}\n",
+            self.file,
+            self.recorded_by,
+            self.replayed_by,
+            self.identical,
+            self.targets,
+            self.max_difference_mm,
+            self.mismatched,
+            if self.reproduced {
+                "reproduced: yes"
+            } else {
+                "reproduced: NO"
+            }
+        )
+    }
+}

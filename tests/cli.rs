@@ -620,3 +620,31 @@ fn an_output_that_cannot_be_written_is_a_fault_exit_1_not_bad_input() {
         assert!(err.contains("/dev/null/"), "{args:?} names the file: {err}");
     }
 }
+
+#[test]
+fn a_bad_marker_setting_names_the_scenario_field_it_came_from_or_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("far.toml");
+    std::fs::write(
+        &path,
+        common::scenario_text(&[("step_mm = 10.0", "step_mm = 1000.0")]),
+    )
+    .unwrap();
+    let out = run(&[
+        "calibrate",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--trials",
+        "10",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("markers.step_mm") && err.contains(path.to_str().unwrap()),
+        "{err}"
+    );
+    let out = run(&["calibrate", "--step-mm", "1000", "--trials", "10"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("argument --step-mm"), "{err}");
+}

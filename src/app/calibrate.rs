@@ -3,7 +3,7 @@
 //! observations file, or one simulated observation set written out.
 
 use super::provenance::to_compact;
-use super::{AppError, Inputs, Provenance, argument, finite};
+use super::{AppError, Inputs, Provenance, argument};
 use crate::calibration::study::{Method, StudyConfig, trial_observations};
 use crate::calibration::{least_squares, stepwise, study};
 use crate::calibration::{read_observations, write_observations};
@@ -101,10 +101,45 @@ pub fn calibrate(
     let noise_model = req.noise_model.unwrap_or(markers.noise_model);
     let step_mm = req.step_mm.unwrap_or(markers.step_mm);
     let noisy = req.noisy_markers.unwrap_or_else(|| markers.noisy_mask());
-    finite(&[("--noise-mm", noise_mm), ("--step-mm", step_mm)])?;
-    if noise_mm < 0.0 {
-        return Err(argument(
+    // A bad value names where it came from: the flag, or the scenario's field.
+    let bad = |flag: &str, field: &str, given: bool, problem: String| {
+        if given {
+            argument(flag, problem)
+        } else {
+            AppError::input(
+                scenario.path.display(),
+                format!("field '{field}': {problem}"),
+            )
+        }
+    };
+    for (flag, field, given, v) in [
+        (
             "--noise-mm",
+            "markers.noise_mm",
+            req.noise_mm.is_some(),
+            noise_mm,
+        ),
+        (
+            "--step-mm",
+            "markers.step_mm",
+            req.step_mm.is_some(),
+            step_mm,
+        ),
+    ] {
+        if !v.is_finite() {
+            return Err(bad(
+                flag,
+                field,
+                given,
+                format!("must be a finite number, got {v}"),
+            ));
+        }
+    }
+    if noise_mm < 0.0 {
+        return Err(bad(
+            "--noise-mm",
+            "markers.noise_mm",
+            req.noise_mm.is_some(),
             format!("must not be negative, got {noise_mm}"),
         ));
     }
@@ -116,8 +151,10 @@ pub fn calibrate(
     let room_t = model.translation.limits.upper - home.translation;
     let room_d = model.insertion.limits.upper - model.insertion.limits.lower;
     if !(step > 0.0 && step <= room_t && step <= room_d) {
-        return Err(argument(
+        return Err(bad(
             "--step-mm",
+            "markers.step_mm",
+            req.step_mm.is_some(),
             format!(
                 "must be positive and leave the poses inside the joint limits (at most {:.3} mm here), got {step_mm}",
                 1e3 * room_t.min(room_d)

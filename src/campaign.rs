@@ -147,8 +147,28 @@ pub fn read_points_csv(path: &Path) -> Result<Vec<Point3<f64>>, CampaignError> {
         file: file.clone(),
         problem,
     };
-    let mut reader =
-        csv::Reader::from_path(path).map_err(|e| err(format!("cannot read the targets: {e}")))?;
+    if path.is_dir() {
+        return Err(err("is a folder, not a CSV file of targets".into()));
+    }
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| err(format!("cannot read the targets: {e}")))?;
+    // A file without its header would lose its first row to it, silently.
+    let header = reader
+        .headers()
+        .map_err(|e| err(format!("cannot read the targets: {e}")))?;
+    let names: Vec<&str> = header.iter().collect();
+    if names != ["x_mm", "y_mm", "z_mm"] {
+        return Err(err(if names.iter().all(|n| n.is_empty()) {
+            "is empty: the first line must be the header x_mm,y_mm,z_mm".into()
+        } else {
+            format!(
+                "line 1 must be the header x_mm,y_mm,z_mm, got '{}'",
+                names.join(",")
+            )
+        }));
+    }
     let mut out = Vec::new();
     for (i, row) in reader.deserialize::<Row>().enumerate() {
         let line = i + 2;

@@ -648,3 +648,38 @@ fn a_bad_marker_setting_names_the_scenario_field_it_came_from_or_the_flag() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("argument --step-mm"), "{err}");
 }
+
+#[test]
+fn a_targets_csv_must_start_with_its_header_and_may_space_its_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    // A headerless row would become the header and vanish; an empty file and
+    // a folder hold no targets at all. Each is refused, naming the file.
+    let folder = dir.path().display().to_string();
+    for (file, why) in [
+        (
+            write("headerless.csv", "50,0,64.142\n"),
+            "must be the header x_mm,y_mm,z_mm",
+        ),
+        (write("empty.csv", ""), "is empty"),
+        (folder, "is a folder"),
+    ] {
+        let out = run(&["simulate", "--targets-csv", &file]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(&file) && err.contains(why), "{file}: {err}");
+    }
+    let spaced = write("spaced.csv", "x_mm, y_mm, z_mm\n50, 0, 64.142\n");
+    let v = json(&["simulate", "--targets-csv", &spaced, "--json"]);
+    assert_eq!(v["summary"]["settled"], 1);
+    assert_close(
+        "target z",
+        f(&v["results"][0]["target_mm"][2]),
+        64.142,
+        1e-9,
+    );
+}

@@ -12,6 +12,9 @@ pub enum AppError {
         /// What is wrong with it.
         problem: String,
     },
+    /// The command was given nothing to do, or contradictory instructions.
+    #[error("{0}")]
+    Usage(String),
     /// An input file is unusable (the message names the file and field).
     #[error("{file}: {problem}")]
     Input {

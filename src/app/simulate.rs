@@ -68,12 +68,9 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     tip_targets
         .extend((0..req.random).map(|_| sample_in_gland(&gland, Sampling::Volume, &mut rng)));
     if tip_targets.is_empty() && req.joints.is_empty() {
-        return Err(AppError::Argument {
-            arg: "simulate".into(),
-            problem:
-                "give targets with --target X,Y,Z, --targets-csv FILE, --random N or --joints T,R,D"
-                    .into(),
-        });
+        return Err(AppError::Usage(
+            "simulate: give targets with --target X,Y,Z, --targets-csv FILE, --random N or --joints T,R,D".into(),
+        ));
     }
     let mut config = scenario.sim_config();
     if let Some(k) = req.stiffness {

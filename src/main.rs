@@ -78,12 +78,11 @@ fn main() -> ExitCode {
         Err(Failure::App(e)) => {
             let code = e.exit_code();
             let message = e.to_string();
-            eprintln!("error: {message}");
+            say_error(&message);
             if json {
-                println!(
-                    "{}",
-                    serde_json::json!({ "error": message, "exit_code": code })
-                );
+                let v = serde_json::json!({ "error": message, "exit_code": code });
+                // Nothing more can be said if stdout is gone too.
+                let _ = write_out(&format!("{v}\n"));
             }
             ExitCode::from(code)
         }
@@ -159,7 +158,7 @@ fn replay(json: bool, file: &Path) -> Outcome {
     v["error"] = serde_json::json!(message);
     v["exit_code"] = serde_json::json!(1);
     emit(json, &v, |_| report.render())?;
-    eprintln!("error: {message}");
+    say_error(&message);
     Err(Failure::Reported(1))
 }
 
@@ -179,14 +178,35 @@ fn progress_bar(json: bool, unit: &str) -> indicatif::ProgressBar {
     bar
 }
 
-/// Prints `report`: pretty JSON with `--json`, else its text.
+/// Prints `report`: pretty JSON with `--json`, else its text. A closed pipe
+/// or a full disk ends the command with exit 1 and a word on stderr, never a
+/// panic.
 fn emit<T: Serialize>(json: bool, report: &T, render: impl Fn(&T) -> String) -> Outcome {
-    if json {
+    let text = if json {
         let text = serde_json::to_string_pretty(report)
             .map_err(|e| AppError::Internal(format!("the report cannot be serialised: {e}")))?;
-        println!("{text}");
+        text + "\n"
     } else {
-        print!("{}", render(report));
-    }
-    Ok(())
+        render(report)
+    };
+    write_out(&text).map_err(|e| {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            say_error(&format!("cannot write the output: {e}"));
+        }
+        Failure::Reported(1)
+    })
+}
+
+/// Writes `text` to stdout and flushes it.
+fn write_out(text: &str) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.flush()
+}
+
+/// `error: message` on stderr, if stderr is still there.
+fn say_error(message: &str) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr().lock(), "error: {message}");
 }

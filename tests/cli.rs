@@ -683,3 +683,39 @@ fn a_targets_csv_must_start_with_its_header_and_may_space_its_values() {
         1e-9,
     );
 }
+
+#[test]
+fn a_full_disk_or_a_closed_pipe_on_stdout_ends_with_exit_1_not_a_panic() {
+    use std::process::{Command, Stdio};
+    let bin = env!("CARGO_BIN_EXE_needle-twin");
+    // /dev/full: every write fails with ENOSPC.
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .unwrap();
+    let out = Command::new(bin)
+        .arg("rom")
+        .current_dir(root())
+        .stdout(Stdio::from(full))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        !err.contains("panicked") && err.contains("No space left"),
+        "{err}"
+    );
+    // A reader that went away before the report was written: EPIPE, quietly.
+    let mut child = Command::new(bin)
+        .args(["simulate", "--random", "1", "--json"])
+        .current_dir(root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -70,7 +70,22 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // --help and --version, and argument errors without --json, as clap says them.
+        Err(e) if !e.use_stderr() || !std::env::args().any(|a| a == "--json") => e.exit(),
+        Err(e) => {
+            let message = e.kind().to_string();
+            let rendered = e.render().to_string();
+            let detail = rendered.trim().trim_start_matches("error: ");
+            let _ = write_out(&format!(
+                "{}\n",
+                serde_json::json!({ "error": detail, "kind": message, "exit_code": 2 })
+            ));
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
+    };
     let json = cli.json;
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,

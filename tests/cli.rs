@@ -719,3 +719,37 @@ fn a_full_disk_or_a_closed_pipe_on_stdout_ends_with_exit_1_not_a_panic() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn argument_errors_name_the_flag_and_with_json_are_one_object_on_stdout() {
+    // clap's own errors (a missing argument) with --json: one object, exit 2.
+    let out = run(&["ik", "1", "2", "--json"]);
+    assert_eq!(out.status.code(), Some(2));
+    let v: Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["exit_code"], 2);
+    assert!(v["error"].as_str().unwrap().contains("<Z>"), "{v}");
+    // Out-of-range physics flags name the flag and its unit, negative or tiny.
+    for (args, culprit) in [
+        (
+            vec!["simulate", "--random", "1", "--dt-ms", "-1"],
+            "argument --dt-ms",
+        ),
+        (
+            vec!["simulate", "--random", "1", "--dt-ms=1e-300"],
+            "argument --dt-ms",
+        ),
+        (
+            vec!["simulate", "--random", "1", "--stiffness", "-5"],
+            "argument --stiffness",
+        ),
+        (
+            vec!["simulate", "--random", "1", "--record-hz", "-3"],
+            "argument --record-hz",
+        ),
+    ] {
+        let out = run(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(culprit), "{args:?}: {err}");
+    }
+}

@@ -26,7 +26,7 @@ pub struct RunRequest {
     #[arg(long)]
     pub no_record: bool,
     /// Logged steps per simulated second in the recording (default: the scenario's).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub record_hz: Option<f64>,
 }
 

@@ -3,7 +3,7 @@
 
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
-use super::{AppError, Inputs, Provenance, finite};
+use super::{AppError, Inputs, Provenance, argument};
 use crate::campaign::read_points_csv;
 use crate::collision::Scene;
 use crate::frames::Transform;
@@ -41,16 +41,16 @@ pub struct SimulateRequest {
     #[arg(long = "joints", value_name = "T,R,D", allow_hyphen_values = true, value_parser = super::args::parse_triple)]
     pub joints: Vec<[f64; 3]>,
     /// Motor stiffness, 1/s^2 (damping follows as critical, 2 sqrt(k)).
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
     pub stiffness: Option<f64>,
     /// Physics time step, ms.
-    #[arg(long, value_name = "MS")]
+    #[arg(long, value_name = "MS", allow_negative_numbers = true)]
     pub dt_ms: Option<f64>,
     /// Record the run to this Rerun file (.rrd).
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
     /// Steps logged per simulated second in the recording (at least the physics rate: every step; default: the scenario's `[output]`, 100).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub record_hz: Option<f64>,
 }
 
@@ -74,11 +74,23 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     }
     let mut config = scenario.sim_config();
     if let Some(k) = req.stiffness {
-        finite(&[("--stiffness", k)])?;
+        if !(k.is_finite() && k > 0.0) {
+            return Err(argument(
+                "--stiffness",
+                format!("must be a positive number (1/s^2), got {k}"),
+            ));
+        }
         config = config.with_stiffness(k);
     }
     if let Some(dt) = req.dt_ms {
-        finite(&[("--dt-ms", dt)])?;
+        // The physics accepts (0, 100] ms; below 1 us a run of seconds would
+        // take millions of steps per second of motion.
+        if !(dt.is_finite() && (1e-3..=100.0).contains(&dt)) {
+            return Err(argument(
+                "--dt-ms",
+                format!("must be from 0.001 to 100 ms, got {dt:?}"),
+            ));
+        }
         config.dt = dt / 1e3;
     }
     let control = ControlConfig::default();

@@ -753,3 +753,29 @@ fn argument_errors_name_the_flag_and_with_json_are_one_object_on_stdout() {
         assert!(err.contains(culprit), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn counts_past_their_stated_maximum_are_refused_before_anything_is_allocated() {
+    let huge = "18446744073709551615";
+    for (args, culprit) in [
+        (vec!["calibrate", "--trials", huge], "argument --trials"),
+        (
+            vec!["calibrate", "--trials", "10", "--gland-targets", huge],
+            "argument --trials",
+        ),
+        (vec!["simulate", "--random", huge], "argument --random"),
+        (vec!["reach", "--samples", huge], "argument --samples"),
+        (
+            vec!["run", "--targets", "1000000000", "--no-record"],
+            "argument --targets",
+        ),
+    ] {
+        let out = run(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(culprit) && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+}

@@ -2,6 +2,7 @@
 //! scenario's marker noise, a least-squares registration from an
 //! observations file, or one simulated observation set written out.
 
+use super::error::{count, limits};
 use super::provenance::to_compact;
 use super::{AppError, Inputs, Provenance, argument};
 use crate::calibration::study::{Method, StudyConfig, trial_observations};
@@ -143,8 +144,17 @@ pub fn calibrate(
             format!("must not be negative, got {noise_mm}"),
         ));
     }
-    if req.trials == 0 {
-        return Err(argument("--trials", "must be at least 1"));
+    count("--trials", req.trials, limits::TRIAL_TARGETS)?;
+    let per_trial = req.gland_targets.saturating_add(1);
+    if req.trials.saturating_mul(per_trial) > limits::TRIAL_TARGETS {
+        return Err(argument(
+            "--trials",
+            format!(
+                "{} trials of {per_trial} targets (--gland-targets + 1) exceed the {} trial-targets a study may keep in memory",
+                req.trials,
+                limits::TRIAL_TARGETS
+            ),
+        ));
     }
     let step = step_mm / 1e3;
     let home = JointValues::home(&model);

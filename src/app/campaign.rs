@@ -1,9 +1,10 @@
 //! `run`, the main job: the scenario end to end (calibration, planning,
 //! physics, errors), with a summary, a results CSV and a recording.
 
+use super::error::limits;
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
-use super::{AppError, Inputs, Provenance};
+use super::{AppError, Inputs, Provenance, argument};
 use crate::campaign::{self, TargetOutcome};
 use crate::record::{self, Recorder};
 use crate::report::{CampaignSummary, TargetRow, write_csv};
@@ -41,6 +42,22 @@ pub fn run(
     let seed = req.seed.unwrap_or(scenario.seed);
     let hz = record_hz(req.record_hz, &scenario)?;
     let truth = scenario.mri_from_robot_true();
+    let random = req.targets.unwrap_or(scenario.targets.random);
+    if random > limits::TARGETS {
+        return Err(match req.targets {
+            Some(_) => argument(
+                "--targets",
+                format!("at most {}, got {random}", limits::TARGETS),
+            ),
+            None => AppError::input(
+                scenario.path.display(),
+                format!(
+                    "field 'targets.random': at most {}, got {random}",
+                    limits::TARGETS
+                ),
+            ),
+        });
+    }
     let targets = campaign::targets(&model, &scenario, req.targets, seed)?;
     if targets.is_empty() {
         return Err(AppError::input(

@@ -91,6 +91,34 @@ pub fn argument(arg: &str, problem: impl std::fmt::Display) -> AppError {
     }
 }
 
+/// The largest counts the commands accept, refused before anything is
+/// allocated. Each bounds the memory a command holds at once (its per-item
+/// results are kept for the report) or, where the work streams, its time.
+pub mod limits {
+    /// `calibrate --trials` times its targets (`--gland-targets` + 1): the
+    /// study keeps every trial's TRE at every target for both methods,
+    /// about 53 bytes each (measured: 10^5 trials of 101 targets peak at
+    /// 530 MB), so 10^7 of them stay near half a gigabyte.
+    pub const TRIAL_TARGETS: usize = 10_000_000;
+    /// `simulate --random` and `run --targets`: each target is about 9 s of
+    /// simulated motion (0.05 s of wall time) and keeps its report row.
+    pub const TARGETS: usize = 100_000;
+    /// `reach --samples`: streamed in chunks, so bounded in time only
+    /// (10^9 samples take about a minute on 2 cores).
+    pub const SAMPLES: usize = 1_000_000_000;
+}
+
+/// `value` of argument `name` within `1..=max`.
+pub fn count(name: &str, value: usize, max: usize) -> Result<(), AppError> {
+    if value == 0 {
+        return Err(argument(name, "must be at least 1"));
+    }
+    if value > max {
+        return Err(argument(name, format!("at most {max}, got {value}")));
+    }
+    Ok(())
+}
+
 /// Every `(name, value)` finite, or the first that is not, as a bad argument.
 pub fn finite(args: &[(&str, f64)]) -> Result<(), AppError> {
     match args.iter().find(|(_, v)| !v.is_finite()) {

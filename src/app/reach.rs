@@ -1,6 +1,7 @@
 //! `reach`: which part of the gland the robot reaches, and what stops the rest.
 
-use super::{AppError, Inputs, argument};
+use super::error::{count, limits};
+use super::{AppError, Inputs};
 use crate::collision::Scene;
 use crate::geometry::Sampling;
 use crate::model::JointId;
@@ -27,9 +28,7 @@ pub struct ReachRequest {
 
 /// Runs the reach analysis.
 pub fn reach(inputs: &Inputs, req: &ReachRequest) -> Result<ReachReport, AppError> {
-    if req.samples == 0 {
-        return Err(argument("--samples", "must be at least 1"));
-    }
+    count("--samples", req.samples, limits::SAMPLES)?;
     let (scenario, model) = inputs.load()?;
     let gland = scenario.gland();
     let rom =

@@ -1,6 +1,7 @@
 //! `simulate`: tip targets (robot frame) or raw setpoints executed one after
 //! another in one world, optionally recorded.
 
+use super::error::{count, limits};
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
 use super::{AppError, Inputs, Provenance, argument};
@@ -58,6 +59,9 @@ pub struct SimulateRequest {
 pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, AppError> {
     let (scenario, model) = inputs.load()?;
     let hz = record_hz(req.record_hz, &scenario)?;
+    if req.random > 0 {
+        count("--random", req.random, limits::TARGETS)?;
+    }
     let mut tip_targets: Vec<Point3<f64>> = req.targets.iter().map(|t| point_m(*t)).collect();
     if let Some(path) = &req.targets_csv {
         tip_targets.extend(read_points_csv(path)?);

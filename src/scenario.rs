@@ -461,10 +461,11 @@ impl Scenario {
         }
         let ph = &self.physics;
         finite("physics.dt_ms", &[ph.dt_ms])?;
-        if !(ph.dt_ms > 0.0 && ph.dt_ms <= 100.0) {
+        // Below 1 us a second of motion takes a million steps.
+        if !(ph.dt_ms >= 1e-3 && ph.dt_ms <= 100.0) {
             return Err(bad(
                 "physics.dt_ms",
-                format!("must be in (0, 100] ms, got {}", ph.dt_ms),
+                format!("must be from 0.001 to 100 ms, got {:?}", ph.dt_ms),
             ));
         }
         finite("physics.stiffness_per_s2", &[ph.stiffness_per_s2])?;
@@ -482,6 +483,14 @@ impl Scenario {
             ));
         }
         finite("physics.gravity_mri_m_per_s2", &ph.gravity_mri_m_per_s2)?;
+        // The physics is f32: an acceleration of 1e308 overflows inside it.
+        // 1000 m/s^2 (about 100 g) is far beyond any scanner room.
+        if let Some(g) = ph.gravity_mri_m_per_s2.iter().find(|g| g.abs() > 1000.0) {
+            return Err(bad(
+                "physics.gravity_mri_m_per_s2",
+                format!("each component must be within +-1000 m/s^2, got {g:e}"),
+            ));
+        }
         finite("output.record_hz", &[self.output.record_hz])?;
         if self.output.record_hz <= 0.0 {
             return Err(bad(

@@ -173,6 +173,19 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
             base.replace("radius_mm = 30.0", "radius_mm = \"thirty\""),
             "radius_mm",
         ),
+        // f32 physics: 1e308 would overflow inside Rapier and panic.
+        (
+            base.replace(
+                "gravity_mri_m_per_s2 = [0.0, -9.81, 0.0]",
+                "gravity_mri_m_per_s2 = [0, 1e308, 0]",
+            ),
+            "physics.gravity_mri_m_per_s2",
+        ),
+        // A step of 1e-300 ms would never finish.
+        (
+            base.replace("dt_ms = 1.0", "dt_ms = 1e-300"),
+            "physics.dt_ms",
+        ),
         (
             base.replace(
                 &format!("{:?}", absolute_urdf.display().to_string()),
@@ -196,7 +209,7 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "case {i}: {err}");
         assert!(
-            err.contains("line") || i == 2,
+            err.contains("line") || text.contains("missing.urdf"),
             "case {i} names the line: {err}"
         );
         assert!(!outdir.exists(), "case {i} wrote output");

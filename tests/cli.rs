@@ -151,6 +151,18 @@ fn check_refuses_broken_urdfs_with_exit_2_naming_the_problem() {
             good.replace("<robot name", "<robot <name"),
             "not a valid URDF document",
         ),
+        // A velocity of 1e-30 m/s would make simulate run forever.
+        (
+            "slow.urdf",
+            good.replace(r#"velocity="0.02""#, r#"velocity="1e-30""#),
+            "velocity 1e-30 is below",
+        ),
+        // An end effector of radius 1e308 is not a needle guide (it printed "inf mm").
+        (
+            "huge.urdf",
+            good.replace(r#"cylinder radius="0.015""#, r#"cylinder radius="1e308""#),
+            "beyond 10 m",
+        ),
     ];
     for (name, text, expected) in cases {
         let (code, stderr, path) = broken(name, &text);

@@ -3,6 +3,17 @@
 
 use super::*;
 
+/// Largest length (and joint range) a needle guide can have, m: ten metres.
+const MAX_LENGTH_M: f64 = 10.0;
+/// Largest link mass, kg.
+const MAX_MASS_KG: f64 = 1000.0;
+/// Largest joint effort, N (N m).
+const MAX_EFFORT_N: f64 = 1e5;
+/// Largest joint velocity, m/s (rad/s).
+const MAX_VELOCITY: f64 = 100.0;
+/// Smallest joint velocity, m/s (rad/s): 0.1 mm/s.
+const MIN_VELOCITY: f64 = 1e-4;
+
 /// Collects the problems of one URDF.
 #[derive(Default)]
 pub(super) struct Validator {
@@ -96,23 +107,60 @@ impl Validator {
         }
     }
 
+    /// Every value finite and within `max` in size: the physics is f32 and
+    /// the analytic side squares lengths, so a 1e308 would overflow later.
+    fn check_size(&mut self, subject: &str, field: &str, values: &[f64], max: f64, unit: &str) {
+        self.check_finite(subject, field, values);
+        if let Some(v) = values.iter().find(|v| v.is_finite() && v.abs() > max) {
+            self.problem(format!(
+                "{subject}: {field} {v:e} is beyond {max} {unit}, far outside a needle guide"
+            ));
+        }
+    }
+
     pub(super) fn finite_numbers(&mut self, robot: &urdf_rs::Robot) {
         for j in &robot.joints {
             let s = format!("joint '{}'", j.name);
-            self.check_finite(&s, "<origin xyz>", &j.origin.xyz.0);
+            self.check_size(&s, "<origin xyz>", &j.origin.xyz.0, MAX_LENGTH_M, "m");
             self.check_finite(&s, "<origin rpy>", &j.origin.rpy.0);
             self.check_finite(&s, "<axis xyz>", &j.axis.xyz.0);
             let l = &j.limit;
-            self.check_finite(&s, "<limit>", &[l.lower, l.upper, l.effort, l.velocity]);
+            self.check_size(
+                &s,
+                "<limit> lower/upper",
+                &[l.lower, l.upper],
+                MAX_LENGTH_M,
+                "m or rad",
+            );
+            self.check_size(&s, "<limit> effort", &[l.effort], MAX_EFFORT_N, "N");
+            self.check_size(
+                &s,
+                "<limit> velocity",
+                &[l.velocity],
+                MAX_VELOCITY,
+                "m/s or rad/s",
+            );
         }
         for l in &robot.links {
             let s = format!("link '{}'", l.name);
             let i = &l.inertial;
-            self.check_finite(&s, "<inertial><origin xyz>", &i.origin.xyz.0);
+            self.check_size(
+                &s,
+                "<inertial><origin xyz>",
+                &i.origin.xyz.0,
+                MAX_LENGTH_M,
+                "m",
+            );
             self.check_finite(&s, "<inertial><origin rpy>", &i.origin.rpy.0);
-            self.check_finite(&s, "<mass>", &[i.mass.value]);
+            self.check_size(&s, "<mass>", &[i.mass.value], MAX_MASS_KG, "kg");
             let m = &i.inertia;
-            self.check_finite(&s, "<inertia>", &[m.ixx, m.ixy, m.ixz, m.iyy, m.iyz, m.izz]);
+            self.check_size(
+                &s,
+                "<inertia>",
+                &[m.ixx, m.ixy, m.ixz, m.iyy, m.iyz, m.izz],
+                MAX_MASS_KG * MAX_LENGTH_M * MAX_LENGTH_M,
+                "kg m^2",
+            );
             let shapes = l
                 .visual
                 .iter()
@@ -123,7 +171,13 @@ impl Validator {
                         .map(|c| ("<collision>", &c.origin, &c.geometry)),
                 );
             for (what, origin, geometry) in shapes {
-                self.check_finite(&s, &format!("{what}<origin xyz>"), &origin.xyz.0);
+                self.check_size(
+                    &s,
+                    &format!("{what}<origin xyz>"),
+                    &origin.xyz.0,
+                    MAX_LENGTH_M,
+                    "m",
+                );
                 self.check_finite(&s, &format!("{what}<origin rpy>"), &origin.rpy.0);
                 let dims: Vec<f64> = match geometry {
                     urdf_rs::Geometry::Box { size } => size.0.to_vec(),
@@ -132,7 +186,7 @@ impl Validator {
                     urdf_rs::Geometry::Sphere { radius } => vec![*radius],
                     urdf_rs::Geometry::Mesh { .. } => vec![],
                 };
-                self.check_finite(&s, &format!("{what}<geometry>"), &dims);
+                self.check_size(&s, &format!("{what}<geometry>"), &dims, MAX_LENGTH_M, "m");
                 if dims.iter().any(|d| *d < 0.0) {
                     self.problem(format!(
                         "{s}: {what}<geometry> has a negative size: {dims:?}"
@@ -243,6 +297,11 @@ impl Validator {
             if l.velocity <= 0.0 {
                 self.problem(format!(
                     "joint '{id}': <limit> velocity must be positive, got {}",
+                    l.velocity
+                ));
+            } else if l.velocity < MIN_VELOCITY {
+                self.problem(format!(
+                    "joint '{id}': <limit> velocity {:e} is below {MIN_VELOCITY} (m/s or rad/s): a move of 1 mm would take hours",
                     l.velocity
                 ));
             }

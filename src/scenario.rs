@@ -64,8 +64,10 @@ pub fn field_line(text: &str, field: &str) -> Option<usize> {
 #[serde(deny_unknown_fields)]
 pub struct RigidMm {
     /// Translation, mm.
+    #[serde(deserialize_with = "three")]
     pub translation_mm: [f64; 3],
     /// Roll, pitch, yaw about fixed X, Y, Z, degrees.
+    #[serde(deserialize_with = "three")]
     pub rpy_deg: [f64; 3],
 }
 
@@ -80,6 +82,15 @@ impl RigidMm {
             UnitQuaternion::from_euler_angles(r, p, y),
         )
     }
+}
+
+/// Exactly three numbers: serde would take the first three of a longer
+/// array and drop the rest.
+fn three<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v: Vec<f64> = Vec::deserialize(d)?;
+    <[f64; 3]>::try_from(v.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!("expected exactly 3 numbers, got {}", v.len()))
+    })
 }
 
 /// The frame a position is given in.
@@ -100,6 +111,7 @@ pub enum GivenFrame {
 #[serde(deny_unknown_fields)]
 pub struct GlandSection {
     /// Centre, mm, in `frame`.
+    #[serde(deserialize_with = "three")]
     pub centre_mm: [f64; 3],
     /// The frame of `centre_mm` (default `robot`).
     #[serde(default)]
@@ -290,6 +302,7 @@ pub struct PhysicsSection {
     /// Rapier's length unit, m.
     pub length_unit_m: f64,
     /// Gravity in the MRI frame, m/s^2 (patient supine: (0, -9.81, 0)).
+    #[serde(deserialize_with = "three")]
     pub gravity_mri_m_per_s2: [f64; 3],
 }
 

@@ -181,6 +181,14 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
             ),
             "physics.gravity_mri_m_per_s2",
         ),
+        // Serde would keep the first three numbers and drop the rest.
+        (
+            base.replace(
+                "centre_mm = [50.0, 0.0, 64.142]",
+                "centre_mm = [50.0, 0.0, 64.142, 999]",
+            ),
+            "exactly 3 numbers",
+        ),
         // A step of 1e-300 ms would never finish.
         (
             base.replace("dt_ms = 1.0", "dt_ms = 1e-300"),

@@ -40,7 +40,7 @@ pub enum CampaignError {
         problem: String,
     },
     /// The calibration refused its observations.
-    #[error("calibration: {0}")]
+    #[error(transparent)]
     Calibration(#[from] crate::calibration::CalibrationError),
     /// The physics refused its settings.
     #[error(transparent)]

@@ -84,6 +84,9 @@ impl RigidMm {
     }
 }
 
+/// Largest marker noise, mm: beyond it the noise is larger than the robot.
+pub const MAX_NOISE_MM: f64 = 100.0;
+
 /// Exactly three numbers: serde would take the first three of a longer
 /// array and drop the rest.
 fn three<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
@@ -445,10 +448,13 @@ impl Scenario {
 
         let mk = &self.markers;
         finite("markers.noise_mm", &[mk.noise_mm])?;
-        if mk.noise_mm < 0.0 {
+        if !(0.0..=MAX_NOISE_MM).contains(&mk.noise_mm) {
             return Err(bad(
                 "markers.noise_mm",
-                format!("must not be negative, got {}", mk.noise_mm),
+                format!(
+                    "must be from 0 to {MAX_NOISE_MM} mm (noise beyond the robot's own size), got {:?}",
+                    mk.noise_mm
+                ),
             ));
         }
         if let Some(k) = mk.noisy.iter().find(|k| !(1..=4).contains(*k)) {

@@ -189,6 +189,11 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
             ),
             "exactly 3 numbers",
         ),
+        // Noise larger than the robot: it used to report collinear points.
+        (
+            base.replace("noise_mm = 1.0", "noise_mm = 1e308"),
+            "markers.noise_mm",
+        ),
         // A step of 1e-300 ms would never finish.
         (
             base.replace("dt_ms = 1.0", "dt_ms = 1e-300"),

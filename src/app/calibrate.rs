@@ -14,7 +14,7 @@ use crate::kinematics::JointValues;
 use crate::model::RobotModel;
 use crate::record::{self, Recorder};
 use crate::report::{CalibrateReport, ObservationsReport};
-use crate::scenario::{NoiseModelName, Scenario};
+use crate::scenario::{MAX_NOISE_MM, NoiseModelName, Scenario};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::Serialize;
@@ -136,12 +136,12 @@ pub fn calibrate(
             ));
         }
     }
-    if noise_mm < 0.0 {
+    if !(0.0..=MAX_NOISE_MM).contains(&noise_mm) {
         return Err(bad(
             "--noise-mm",
             "markers.noise_mm",
             req.noise_mm.is_some(),
-            format!("must not be negative, got {noise_mm}"),
+            format!("must be from 0 to {MAX_NOISE_MM} mm, got {noise_mm:?}"),
         ));
     }
     count("--trials", req.trials, limits::TRIAL_TARGETS)?;

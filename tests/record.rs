@@ -600,3 +600,22 @@ fn the_recorded_links_sit_where_the_joints_put_them_and_the_robot_where_the_regi
         );
     }
 }
+
+#[test]
+fn a_recording_path_that_is_not_utf8_is_recorded_not_a_panic() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir
+        .path()
+        .join(std::ffi::OsStr::from_bytes(b"latin-\xe9.rrd"));
+    let out = Command::new(env!("CARGO_BIN_EXE_needle-twin"))
+        .args(["simulate", "--target", "50,0,64.142", "--record"])
+        .arg(&file)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(file.exists());
+}

@@ -36,7 +36,9 @@ impl Provenance {
     pub fn new(scenario: &Scenario, model: &RobotModel) -> Self {
         Self {
             program: program(),
-            command_line: std::env::args().collect(),
+            command_line: std::env::args_os()
+                .map(|a| a.to_string_lossy().into_owned())
+                .collect(),
             scenario_file: scenario.path.display().to_string(),
             scenario_text: scenario.text.clone(),
             urdf_file: model.source.clone(),

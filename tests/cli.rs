@@ -197,14 +197,7 @@ fn non_finite_arguments_and_missing_files_exit_2_without_panicking() {
         ),
         (vec!["ik", "1", "2"], "<Z>"),
     ] {
-        let out = run(&args);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
-        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
-        assert!(
-            stderr.contains(culprit),
-            "{args:?} names {culprit}: {stderr}"
-        );
+        common::assert_fails(&args, 2, &[culprit]);
     }
 }
 
@@ -626,10 +619,7 @@ fn an_output_that_cannot_be_written_is_a_fault_exit_1_not_bad_input() {
             "/dev/null/out",
         ],
     ] {
-        let out = run(&args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
-        assert!(err.contains("/dev/null/"), "{args:?} names the file: {err}");
+        common::assert_fails(&args, 1, &["/dev/null/"]);
     }
 }
 
@@ -642,23 +632,17 @@ fn a_bad_marker_setting_names_the_scenario_field_it_came_from_or_the_flag() {
         common::scenario_text(&[("step_mm = 10.0", "step_mm = 1000.0")]),
     )
     .unwrap();
-    let out = run(&[
-        "calibrate",
-        "--scenario",
-        path.to_str().unwrap(),
-        "--trials",
-        "10",
-    ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("markers.step_mm") && err.contains(path.to_str().unwrap()),
-        "{err}"
+    let p = path.to_str().unwrap();
+    common::assert_fails(
+        &["calibrate", "--scenario", p, "--trials", "10"],
+        2,
+        &["markers.step_mm", p],
     );
-    let out = run(&["calibrate", "--step-mm", "1000", "--trials", "10"]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("argument --step-mm"), "{err}");
+    common::assert_fails(
+        &["calibrate", "--step-mm", "1000", "--trials", "10"],
+        2,
+        &["argument --step-mm"],
+    );
 }
 
 #[test]
@@ -759,10 +743,7 @@ fn argument_errors_name_the_flag_and_with_json_are_one_object_on_stdout() {
             "argument --record-hz",
         ),
     ] {
-        let out = run(&args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(culprit), "{args:?}: {err}");
+        common::assert_fails(&args, 2, &[culprit]);
     }
 }
 
@@ -782,12 +763,6 @@ fn counts_past_their_stated_maximum_are_refused_before_anything_is_allocated() {
             "argument --targets",
         ),
     ] {
-        let out = run(&args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(
-            err.contains(culprit) && !err.contains("panicked"),
-            "{args:?}: {err}"
-        );
+        common::assert_fails(&args, 2, &[culprit]);
     }
 }

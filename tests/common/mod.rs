@@ -82,3 +82,17 @@ pub fn scenario_text(edits: &[(&str, &str)]) -> String {
     }
     text
 }
+
+/// Runs `args`, asserts exit `code` with every one of `needles` on stderr and
+/// no panic, and returns stderr.
+#[track_caller]
+pub fn assert_fails(args: &[&str], code: i32, needles: &[&str]) -> String {
+    let out = run(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?} should say {n:?}: {err}");
+    }
+    err
+}

@@ -97,80 +97,13 @@ pub fn calibrate(
     if let Some(path) = &req.observations {
         return from_file(&scenario, &model, path, req.record.as_ref());
     }
-    let markers = &scenario.markers;
-    let noise_mm = req.noise_mm.unwrap_or(markers.noise_mm);
-    let noise_model = req.noise_model.unwrap_or(markers.noise_model);
-    let step_mm = req.step_mm.unwrap_or(markers.step_mm);
-    let noisy = req.noisy_markers.unwrap_or_else(|| markers.noisy_mask());
-    // A bad value names where it came from: the flag, or the scenario's field.
-    let bad = |flag: &str, field: &str, given: bool, problem: String| {
-        if given {
-            argument(flag, problem)
-        } else {
-            AppError::input(
-                scenario.path.display(),
-                format!("field '{field}': {problem}"),
-            )
-        }
-    };
-    for (flag, field, given, v) in [
-        (
-            "--noise-mm",
-            "markers.noise_mm",
-            req.noise_mm.is_some(),
-            noise_mm,
-        ),
-        (
-            "--step-mm",
-            "markers.step_mm",
-            req.step_mm.is_some(),
-            step_mm,
-        ),
-    ] {
-        if !v.is_finite() {
-            return Err(bad(
-                flag,
-                field,
-                given,
-                format!("must be a finite number, got {v}"),
-            ));
-        }
-    }
-    if !(0.0..=MAX_NOISE_MM).contains(&noise_mm) {
-        return Err(bad(
-            "--noise-mm",
-            "markers.noise_mm",
-            req.noise_mm.is_some(),
-            format!("must be from 0 to {MAX_NOISE_MM} mm, got {noise_mm:?}"),
-        ));
-    }
-    count("--trials", req.trials, limits::TRIAL_TARGETS)?;
-    let per_trial = req.gland_targets.saturating_add(1);
-    if req.trials.saturating_mul(per_trial) > limits::TRIAL_TARGETS {
-        return Err(argument(
-            "--trials",
-            format!(
-                "{} trials of {per_trial} targets (--gland-targets + 1) exceed the {} trial-targets a study may keep in memory",
-                req.trials,
-                limits::TRIAL_TARGETS
-            ),
-        ));
-    }
-    let step = step_mm / 1e3;
-    let home = JointValues::home(&model);
-    let room_t = model.translation.limits.upper - home.translation;
-    let room_d = model.insertion.limits.upper - model.insertion.limits.lower;
-    if !(step > 0.0 && step <= room_t && step <= room_d) {
-        return Err(bad(
-            "--step-mm",
-            "markers.step_mm",
-            req.step_mm.is_some(),
-            format!(
-                "must be positive and leave the poses inside the joint limits (at most {:.3} mm here), got {step_mm}",
-                1e3 * room_t.min(room_d)
-            ),
-        ));
-    }
+    let Markers {
+        noise_mm,
+        noise_model,
+        step_mm,
+        step,
+        noisy,
+    } = markers(&scenario, &model, req)?;
     let seed = req.seed.unwrap_or(scenario.seed);
     let truth = scenario.mri_from_robot_true();
     let gland = scenario.gland();
@@ -229,6 +162,105 @@ pub fn calibrate(
         report.recording = Some(rec.finish()?.display().to_string());
     }
     Ok(CalibrateResult::Study(Box::new(report)))
+}
+
+/// The marker settings of a study: the command line's, else the scenario's.
+struct Markers {
+    noise_mm: f64,
+    noise_model: NoiseModelName,
+    step_mm: f64,
+    /// The step, m.
+    step: f64,
+    noisy: [bool; 4],
+}
+
+/// Resolves and checks the marker settings and the trial count; a bad value
+/// names where it came from, the flag or the scenario's field.
+fn markers(
+    scenario: &Scenario,
+    model: &RobotModel,
+    req: &CalibrateRequest,
+) -> Result<Markers, AppError> {
+    let markers = &scenario.markers;
+    let noise_mm = req.noise_mm.unwrap_or(markers.noise_mm);
+    let noise_model = req.noise_model.unwrap_or(markers.noise_model);
+    let step_mm = req.step_mm.unwrap_or(markers.step_mm);
+    let noisy = req.noisy_markers.unwrap_or_else(|| markers.noisy_mask());
+    let bad = |flag: &str, field: &str, given: bool, problem: String| {
+        if given {
+            argument(flag, problem)
+        } else {
+            AppError::input(
+                scenario.path.display(),
+                format!("field '{field}': {problem}"),
+            )
+        }
+    };
+    for (flag, field, given, v) in [
+        (
+            "--noise-mm",
+            "markers.noise_mm",
+            req.noise_mm.is_some(),
+            noise_mm,
+        ),
+        (
+            "--step-mm",
+            "markers.step_mm",
+            req.step_mm.is_some(),
+            step_mm,
+        ),
+    ] {
+        if !v.is_finite() {
+            return Err(bad(
+                flag,
+                field,
+                given,
+                format!("must be a finite number, got {v}"),
+            ));
+        }
+    }
+    if !(0.0..=MAX_NOISE_MM).contains(&noise_mm) {
+        return Err(bad(
+            "--noise-mm",
+            "markers.noise_mm",
+            req.noise_mm.is_some(),
+            format!("must be from 0 to {MAX_NOISE_MM} mm, got {noise_mm:?}"),
+        ));
+    }
+    count("--trials", req.trials, limits::TRIAL_TARGETS)?;
+    let per_trial = req.gland_targets.saturating_add(1);
+    if req.trials.saturating_mul(per_trial) > limits::TRIAL_TARGETS {
+        return Err(argument(
+            "--trials",
+            format!(
+                "{} trials of {per_trial} targets (--gland-targets + 1) exceed the {} trial-targets a study may keep in memory",
+                req.trials,
+                limits::TRIAL_TARGETS
+            ),
+        ));
+    }
+    let step = step_mm / 1e3;
+    let home = JointValues::home(model);
+    let room_t = model.translation.limits.upper - home.translation;
+    let room_d = model.insertion.limits.upper - model.insertion.limits.lower;
+    if !(step > 0.0 && step <= room_t && step <= room_d) {
+        return Err(bad(
+            "--step-mm",
+            "markers.step_mm",
+            req.step_mm.is_some(),
+            format!(
+                "must be positive and leave the poses inside the joint limits (at most {:.3} mm here), got {step_mm}",
+                1e3 * room_t.min(room_d)
+            ),
+        ));
+    }
+    Ok(Markers {
+        noise_mm,
+        noise_model,
+        step_mm,
+        step,
+        noisy,
+    })
 }
 
 /// The gland centre and `n` volume-uniform gland targets, seeded.

@@ -21,7 +21,7 @@ use crate::frames::Transform;
 use crate::geometry::{Gland, point_m, rng_stream, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
-use crate::scenario::{CalibrationMethodName, DeflectionModelName, Scenario};
+use crate::scenario::{CalibrationMethodName, DeflectionModelName, GivenFrame, Scenario};
 use crate::sim::{ControlConfig, Controller, Planned, SimConfig, SimWorld, TargetRun};
 use crate::sim::{Sampler, StepSample};
 use nalgebra::{Point3, Vector3};
@@ -119,13 +119,24 @@ pub fn targets(
             mri: truth.apply(&p),
         })
         .collect();
-    if let Some(csv) = &scenario.targets.csv_mri {
-        let path = scenario.resolve(csv);
-        for p in read_points_csv(&path)? {
+    let mut csv_rows: Vec<(usize, u64)> = Vec::new();
+    let csv_path = scenario
+        .targets
+        .csv_mri
+        .as_ref()
+        .map(|c| scenario.resolve(c));
+    if let Some(path) = &csv_path {
+        for t in read_targets_csv(path)? {
+            csv_rows.push((out.len(), t.line));
             out.push(TargetSpec {
-                label: String::new(),
+                label: t.label.unwrap_or_default(),
                 source: TargetSource::Csv,
-                mri: p,
+                // Rows without a frame are MRI (the field's name says so); a
+                // robot row is where the robot really is, as the notes' cases.
+                mri: match t.frame.unwrap_or(GivenFrame::Mri) {
+                    GivenFrame::Mri => t.point,
+                    GivenFrame::Robot => truth.apply(&t.point),
+                },
             });
         }
     }
@@ -138,8 +149,32 @@ pub fn targets(
             ),
         });
     }
+    // Unlabelled targets are t1, t2, ... by their place in the run; a CSV
+    // label may not take the name of another target.
+    let generated: std::collections::HashSet<String> = out
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.label.is_empty())
+        .map(|(i, _)| format!("t{}", i + 1))
+        .collect();
+    for (k, line) in &csv_rows {
+        if generated.contains(&out[*k].label) {
+            return Err(CampaignError::Targets {
+                file: csv_path
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default(),
+                problem: format!(
+                    "line {line}, column label: '{}' is the name the run gives another target (unlabelled targets are t1, t2, ... in run order); choose another label",
+                    out[*k].label
+                ),
+            });
+        }
+    }
     for (i, t) in out.iter_mut().enumerate() {
-        t.label = format!("t{}", i + 1);
+        if t.label.is_empty() {
+            t.label = format!("t{}", i + 1);
+        }
     }
     Ok(out)
 }
@@ -149,62 +184,75 @@ pub fn targets(
 /// time, so 10^5 of them are about 1.7 hours on this machine's 2 cores.
 pub const MAX_TARGETS: usize = 100_000;
 
-/// Points from a CSV with header `x_mm,y_mm,z_mm` (any frame; the caller
-/// says which), metres; at most [`MAX_TARGETS`] rows, refused past that
-/// before the rest is read.
-pub fn read_points_csv(path: &Path) -> Result<Vec<Point3<f64>>, CampaignError> {
-    #[derive(serde::Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Row {
-        x_mm: f64,
-        y_mm: f64,
-        z_mm: f64,
-    }
+/// One row of a targets CSV.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CsvTarget {
+    /// The physical line it was on.
+    pub line: u64,
+    /// Its `label` column, when the file has one.
+    pub label: Option<String>,
+    /// Its `frame` column, when the file has one; else the command's frame.
+    pub frame: Option<GivenFrame>,
+    /// The point, metres, in its frame.
+    pub point: Point3<f64>,
+}
+
+/// The columns of a targets CSV: `x_mm,y_mm,z_mm` required, `label` and
+/// `frame` (`robot` or `mri`) optional, in any order.
+pub const TARGET_COLUMNS: [&str; 3] = ["x_mm", "y_mm", "z_mm"];
+
+/// Reads a targets CSV (see [`crate::csv_input`] for what is allowed): at
+/// most [`MAX_TARGETS`] rows, refused past that before the rest is read;
+/// labels must be unique and not empty.
+pub fn read_targets_csv(path: &Path) -> Result<Vec<CsvTarget>, CampaignError> {
     let file = path.display().to_string();
     let err = |problem: String| CampaignError::Targets {
         file: file.clone(),
         problem,
     };
-    if path.is_dir() {
-        return Err(err("is a folder, not a CSV file of targets".into()));
-    }
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| err(format!("cannot read the targets: {e}")))?;
-    // A file without its header would lose its first row to it, silently.
-    let header = reader
-        .headers()
-        .map_err(|e| err(format!("cannot read the targets: {e}")))?;
-    let names: Vec<&str> = header.iter().collect();
-    if names != ["x_mm", "y_mm", "z_mm"] {
-        return Err(err(if names.iter().all(|n| n.is_empty()) {
-            "is empty: the first line must be the header x_mm,y_mm,z_mm".into()
-        } else {
-            format!(
-                "line 1 must be the header x_mm,y_mm,z_mm, got '{}'",
-                names.join(",")
-            )
-        }));
-    }
-    let mut out = Vec::new();
-    for (i, row) in reader.deserialize::<Row>().enumerate() {
-        let line = i + 2;
+    let mut input =
+        crate::csv_input::Input::open(path, "targets", &TARGET_COLUMNS, &["label", "frame"])
+            .map_err(err)?;
+    let mut out: Vec<CsvTarget> = Vec::new();
+    let mut labels: std::collections::HashMap<String, u64> = std::collections::HashMap::new();
+    while let Some(row) = input.next_row().map_err(err)? {
         if out.len() == MAX_TARGETS {
             return Err(err(format!(
-                "line {line}: more than {MAX_TARGETS} targets; at most {MAX_TARGETS} are taken in one run (split the file)"
+                "line {}: more than {MAX_TARGETS} targets; at most {MAX_TARGETS} are taken in one run (split the file)",
+                row.line
             )));
         }
-        let r =
-            row.map_err(|e| err(format!("line {line}: expected columns x_mm,y_mm,z_mm: {e}")))?;
-        for (name, v) in [("x_mm", r.x_mm), ("y_mm", r.y_mm), ("z_mm", r.z_mm)] {
-            if !v.is_finite() {
-                return Err(err(format!(
-                    "line {line}: field {name} is not a finite number"
-                )));
+        let [x, y, z] = [row.number("x_mm"), row.number("y_mm"), row.number("z_mm")];
+        let point = point_m([x.map_err(err)?, y.map_err(err)?, z.map_err(err)?]);
+        let label = match row.text("label") {
+            None => None,
+            Some("") => return Err(err(row.problem("label", "is empty".into()))),
+            Some(l) => {
+                if let Some(first) = labels.insert(l.to_string(), row.line) {
+                    return Err(err(row.problem(
+                        "label",
+                        format!("'{l}' is already the label of line {first}"),
+                    )));
+                }
+                Some(l.to_string())
             }
-        }
-        out.push(point_m([r.x_mm, r.y_mm, r.z_mm]));
+        };
+        let frame = match row.text("frame") {
+            None => None,
+            Some("robot") => Some(GivenFrame::Robot),
+            Some("mri") => Some(GivenFrame::Mri),
+            Some(f) => {
+                return Err(err(
+                    row.problem("frame", format!("'{f}' is not a frame: robot or mri"))
+                ));
+            }
+        };
+        out.push(CsvTarget {
+            line: row.line,
+            label,
+            frame,
+            point,
+        });
     }
     Ok(out)
 }
@@ -218,8 +266,10 @@ pub struct Calibration {
     pub estimate: Transform,
     /// Least-squares FRE, metres.
     pub fre: Option<f64>,
-    /// The observations it came from.
+    /// The observations it came from (none when it was read from a file).
     pub observations: Vec<Observation>,
+    /// The registration file it was read from, if it was.
+    pub file: Option<String>,
 }
 
 /// Calibrates from one set of simulated observations (the scenario's noise).
@@ -255,6 +305,7 @@ pub fn calibrate(
         estimate,
         fre,
         observations,
+        file: None,
     })
 }
 
@@ -288,7 +339,7 @@ pub struct TargetOutcome {
     pub outside_gland: Option<f64>,
     /// The planner's checks (limits, collisions) on the believed target, from rest.
     pub assessment: Assessment,
-    /// The physics run, when the target was reachable.
+    /// The physics run, when the target was inserted.
     pub run: Option<TargetRun>,
     /// The needle's bend: angle and azimuth, radians.
     pub deflection: Option<(f64, f64)>,
@@ -307,9 +358,15 @@ pub struct TargetOutcome {
 }
 
 impl TargetOutcome {
-    /// Whether the planner let it run.
+    /// Whether the robot can put its tip there: the joint limits and every
+    /// collision check (the same verdict as `ik`'s `reachable`).
     pub fn reachable(&self) -> bool {
-        self.outside_gland.is_none() && self.assessment.ok()
+        self.assessment.ok()
+    }
+
+    /// Whether the run inserts towards it: in the gland and reachable.
+    pub fn inserted(&self) -> bool {
+        self.outside_gland.is_none() && self.reachable()
     }
 
     /// The entry of a recording's plan: the believed target, its setpoints,
@@ -318,7 +375,7 @@ impl TargetOutcome {
         Planned {
             target: Some(self.believed_robot),
             solution: self.assessment.solution,
-            execute: self.reachable(),
+            execute: self.inserted(),
             bend: self.bend,
         }
     }
@@ -420,7 +477,7 @@ pub fn execute(
                 target_now_mri: None,
                 samples: Vec::new(),
             };
-            if outcome.reachable() {
+            if outcome.inserted() {
                 let mut world = SimWorld::new(model, *config)?;
                 if let Some(t) = config.tissue {
                     world.set_bend(bend(&t, seed, i));

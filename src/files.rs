@@ -210,6 +210,20 @@ pub fn write_csv<T: serde::Serialize>(
     commit_all(vec![staged]).map(|_| ())
 }
 
+/// Writes `text` to `path` completely or not at all (a partial file renamed
+/// once written).
+pub fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
+    let partial = partial_path(path);
+    if let Err(e) = std::fs::write(&partial, text) {
+        discard_partial(&partial);
+        return Err(WriteError::Write {
+            file: path.display().to_string(),
+            cause: csv::Error::from(e),
+        });
+    }
+    commit_all(vec![Staged::new(partial, path.to_path_buf())]).map(|_| ())
+}
+
 /// Writes `rows` as a CSV to a partial file for `path`, complete, not yet renamed.
 pub fn stage_csv<T: serde::Serialize>(
     path: &Path,

@@ -6,9 +6,13 @@
 //! transforms and answers any `a_from_b` by composing and inverting along the
 //! tree; nothing else in the crate multiplies matrices by hand.
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::fmt;
+
+/// How far from orthonormal a given rotation matrix may be
+/// (`max |R^T R - I|`): six printed decimals are off by up to 5e-7 each.
+pub const RIGID_TOLERANCE: f64 = 1e-5;
 
 /// A named coordinate frame of the twin.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, Serialize)]
@@ -104,6 +108,69 @@ impl Transform {
             from,
             Isometry3::from_parts(Translation3::from(translation_m), rotation),
         )
+    }
+
+    /// `to_from_from` from a 4x4 homogeneous matrix given by rows, its
+    /// translation in millimetres, checked as rigid: finite, the last row
+    /// `0 0 0 1`, the rotation part orthonormal to [`RIGID_TOLERANCE`] (a
+    /// matrix printed to six decimals passes) with determinant +1 (no
+    /// mirror). What passes is snapped to the nearest rotation. The error
+    /// says what is wrong, in words.
+    pub fn from_matrix_mm(to: Frame, from: Frame, rows: &[[f64; 4]; 4]) -> Result<Self, String> {
+        if let Some((r, c)) = (0..4)
+            .flat_map(|r| (0..4).map(move |c| (r, c)))
+            .find(|&(r, c)| !rows[r][c].is_finite())
+        {
+            return Err(format!(
+                "row {}, column {} is not a finite number",
+                r + 1,
+                c + 1
+            ));
+        }
+        if rows[3] != [0.0, 0.0, 0.0, 1.0] {
+            return Err(format!(
+                "the last row must be 0, 0, 0, 1 (a rigid transform), got {:?}",
+                rows[3]
+            ));
+        }
+        let r = Matrix3::from_fn(|i, j| rows[i][j]);
+        let off = (r.transpose() * r - Matrix3::identity()).abs().max();
+        if off > RIGID_TOLERANCE {
+            return Err(format!(
+                "the rotation part is not orthonormal: R^T R differs from the identity by {off:.2e} (at most {RIGID_TOLERANCE:e}); scaling or shear is not a rigid transform"
+            ));
+        }
+        if r.determinant() < 0.0 {
+            return Err(
+                "the rotation part has determinant -1: a mirror, not a rotation (a right-handed frame became left-handed)"
+                    .into(),
+            );
+        }
+        // The nearest rotation (polar decomposition by SVD).
+        let svd = r.svd(true, true);
+        let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+            return Err("the rotation part cannot be decomposed".into());
+        };
+        let rotation =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(u * v_t));
+        let t = Vector3::new(rows[0][3], rows[1][3], rows[2][3]) / 1e3;
+        Ok(Self::from_parts(to, from, t, rotation))
+    }
+
+    /// The 4x4 homogeneous matrix by rows, translation in millimetres.
+    pub fn to_matrix_mm(&self) -> [[f64; 4]; 4] {
+        let m = self.iso.to_homogeneous();
+        let mut out = [[0.0; 4]; 4];
+        for (r, row) in out.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = if c == 3 && r < 3 {
+                    m[(r, c)] * 1e3
+                } else {
+                    m[(r, c)]
+                };
+            }
+        }
+        out
     }
 
     /// `b_from_a` from `a_from_b`.

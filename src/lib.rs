@@ -39,6 +39,7 @@ pub mod app;
 pub mod calibration;
 pub mod campaign;
 pub mod collision;
+pub mod csv_input;
 pub mod files;
 pub mod frames;
 pub mod geometry;

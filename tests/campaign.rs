@@ -94,6 +94,7 @@ fn a_small_campaign_adds_up_and_its_outputs_agree() {
     // Unreachable targets say why, once (the label is its own column).
     let t4 = rows.iter().find(|r| r["label"] == "t4").unwrap();
     assert_eq!(t4["reachable"], "false");
+    assert_eq!(t4["inserted"], "false");
     assert!(
         !t4["reasons"].contains("t4") && t4["reasons"].contains(" mm outside the gland"),
         "{}",
@@ -318,12 +319,13 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
     ]);
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["targets"], 1);
-    assert_eq!(v["reachable"], 0);
+    assert_eq!(v["in_gland"], 0);
+    assert_eq!(v["inserted"], 0);
     // The MRI origin is |(2, 19.8975, -30.9845)| - 30 = 6.8775 mm outside the
     // gland: its centre (50, 0, 64.142) mm carried by Rz(90) Ry(15) and
     // (2, -45, -80) mm, by hand. The label is not repeated in the reason.
-    assert_eq!(v["unreachable"][0][0], "t1");
-    let why = v["unreachable"][0][1].as_str().unwrap();
+    assert_eq!(v["not_inserted"][0][0], "t1");
+    let why = v["not_inserted"][0][1].as_str().unwrap();
     let (mm, rest) = why.split_once(' ').unwrap();
     assert_close("distance outside", mm.parse().unwrap(), 6.8775, 6e-4);
     assert_eq!(rest, "mm outside the gland", "{why}");

@@ -253,11 +253,11 @@ fn a_mutated_csv_is_refused_or_gives_finite_rows() {
                 );
             }
             std::fs::write(&tgt_path, apply(targets, &b)).unwrap();
-            if let Ok(points) = needle_twin::campaign::read_points_csv(&tgt_path) {
+            if let Ok(points) = needle_twin::campaign::read_targets_csv(&tgt_path) {
                 prop_assert!(
                     points
                         .iter()
-                        .all(|p| p.coords.iter().all(|v| v.is_finite()))
+                        .all(|p| p.point.coords.iter().all(|v| v.is_finite()))
                 );
             }
             Ok(())

@@ -715,3 +715,37 @@ fn a_session_is_recorded_message_by_message() {
         .collect();
     assert!(times.windows(2).all(|w| w[0] <= w[1]), "{times:?}");
 }
+
+#[test]
+fn a_registration_file_calibrates_every_session_from_the_start() {
+    // The true registration as a file: a target is accepted without any
+    // CALIBRATION message, where without it the answer is 13 (see above).
+    let dir = tempfile::tempdir().unwrap();
+    let reg = dir.path().join("registration.json");
+    let mut rows: Vec<Vec<f64>> = calibration_rows().iter().map(|r| r.to_vec()).collect();
+    rows.push(vec![0.0, 0.0, 0.0, 1.0]);
+    std::fs::write(
+        &reg,
+        serde_json::json!({ "mri_from_robot_mm": rows }).to_string(),
+    )
+    .unwrap();
+    let srv = server(&[
+        "--scenario",
+        "assets/rigid.toml",
+        "--sessions",
+        "1",
+        "--registration",
+        reg.to_str().unwrap(),
+    ]);
+    let mut c = Client::connect(srv.port);
+    let got = target(&mut c, [50.0, 0.0, 64.142]);
+    assert_eq!(
+        names(&got)[2..],
+        [
+            "STATUS TARGETING code 1 TARGETING",
+            "TRANSFORM ACK_0003",
+            "STATUS TARGET code 1 TARGET",
+            "TRANSFORM TARGET"
+        ]
+    );
+}

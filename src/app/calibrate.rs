@@ -48,9 +48,9 @@ pub struct CalibrateRequest {
     /// Seed (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Which method(s).
-    #[arg(long = "method", value_enum, default_value_t = Methods::Both)]
-    pub methods: Methods,
+    /// Which method(s) (default: both; with --observations, least squares, the only one that takes any poses).
+    #[arg(long = "method", value_enum)]
+    pub methods: Option<Methods>,
     /// The markers that get noise, e.g. 1,2,3 (the course notes' choice; default: the scenario's `[markers]`, all four).
     #[arg(long, value_name = "LIST", value_parser = super::args::parse_markers)]
     pub noisy_markers: Option<[bool; 4]>,
@@ -60,9 +60,18 @@ pub struct CalibrateRequest {
     /// Gland targets (volume-uniform) over which TRE is measured, besides the centre.
     #[arg(long, value_name = "N", default_value_t = 100)]
     pub gland_targets: usize,
-    /// Calibrate from this observations CSV instead of simulating.
-    #[arg(long, value_name = "FILE", conflicts_with = "write_observations")]
+    /// Calibrate from this observations CSV instead of simulating (the study's flags do not apply).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets"])]
     pub observations: Option<PathBuf>,
+    /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file for `--registration`.
+    #[arg(long, value_name = "FILE.json")]
+    pub write_registration: Option<PathBuf>,
+    /// With --observations: a residual beyond this is reported as an outlier (default: 3 times the scenario's markers.noise_mm, at least 0.1 mm).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub outlier_mm: Option<f64>,
+    /// With --observations: refuse the observations (exit 2, no registration written) if their FRE exceeds this.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub max_fre_mm: Option<f64>,
     /// Write one simulated observation set (the study's first trial) as CSV, and stop.
     #[arg(long, value_name = "FILE")]
     pub write_observations: Option<PathBuf>,
@@ -94,12 +103,32 @@ pub fn calibrate(
     bar: &indicatif::ProgressBar,
 ) -> Result<CalibrateResult, AppError> {
     let (scenario, model) = inputs.load()?;
-    for p in [&req.record, &req.write_observations].into_iter().flatten() {
+    for p in [
+        &req.record,
+        &req.write_observations,
+        &req.write_registration,
+    ]
+    .into_iter()
+    .flatten()
+    {
         crate::files::check_writable(p)?;
     }
     if let Some(path) = &req.observations {
-        return from_file(&scenario, &model, path, req.record.as_ref());
+        return from_file(&scenario, &model, path, req);
     }
+    for (flag, given) in [
+        ("--write-registration", req.write_registration.is_some()),
+        ("--outlier-mm", req.outlier_mm.is_some()),
+        ("--max-fre-mm", req.max_fre_mm.is_some()),
+    ] {
+        if given {
+            return Err(argument(
+                flag,
+                "applies to a registration from a file: give --observations FILE (a study makes thousands of registrations)".to_string(),
+            ));
+        }
+    }
+    let methods = req.methods.unwrap_or(Methods::Both);
     let Markers {
         noise_mm,
         noise_model,
@@ -116,7 +145,7 @@ pub fn calibrate(
         noise: noise_model.noise(noise_mm),
         noisy,
         step,
-        methods: match req.methods {
+        methods: match methods {
             Methods::Stepwise => vec![Method::Stepwise],
             Methods::LeastSquares => vec![Method::LeastSquares],
             Methods::Both => vec![Method::Stepwise, Method::LeastSquares],
@@ -154,7 +183,7 @@ pub fn calibrate(
             "noisy_markers": noisy_list,
             "step_mm": step_mm,
             "gland_targets": req.gland_targets,
-            "method": req.methods,
+            "method": methods,
         });
         let mut rec = open(&scenario, &model, path, "calibrate", &settings)?;
         let obs = trial_observations(&model, &truth, &config, 0);
@@ -275,17 +304,75 @@ fn study_targets(gland: &Gland, seed: u64, n: usize) -> Vec<nalgebra::Point3<f64
     targets
 }
 
-/// A least-squares registration from an observations file.
+/// The smallest default outlier threshold, mm: with noiseless markers
+/// rounding alone would make outliers of every residual.
+pub const MIN_OUTLIER_MM: f64 = 0.1;
+
+/// A least-squares registration from an observations file, its outliers
+/// reported, refused beyond `--max-fre-mm`, and written as a registration
+/// file if asked.
 fn from_file(
     scenario: &Scenario,
     model: &RobotModel,
     path: &std::path::Path,
-    record: Option<&PathBuf>,
+    req: &CalibrateRequest,
 ) -> Result<CalibrateResult, AppError> {
+    if let Some(m @ (Methods::Stepwise | Methods::Both)) = req.methods {
+        return Err(argument(
+            "--method",
+            format!(
+                "{} needs the course notes' pose sequence, which a file of observations need not follow: a file is calibrated by least squares (--method least-squares)",
+                if m == Methods::Stepwise {
+                    "stepwise"
+                } else {
+                    "both"
+                }
+            ),
+        ));
+    }
+    let positive = |flag: &str, v: Option<f64>| -> Result<(), AppError> {
+        match v {
+            Some(x) if !(x.is_finite() && x > 0.0) => Err(argument(
+                flag,
+                format!("must be a positive number of mm, got {x}"),
+            )),
+            _ => Ok(()),
+        }
+    };
+    positive("--outlier-mm", req.outlier_mm)?;
+    positive("--max-fre-mm", req.max_fre_mm)?;
     let obs = read_observations(path)?;
     let reg = least_squares(model, &obs).map_err(|e| AppError::input(path.display(), e))?;
     let mut report = ObservationsReport::new(&path.display().to_string(), &reg);
-    if let Some(rrd) = record {
+    let (threshold, basis) = match req.outlier_mm {
+        Some(t) => (t, "--outlier-mm".to_string()),
+        None => (
+            (3.0 * scenario.markers.noise_mm).max(MIN_OUTLIER_MM),
+            format!(
+                "3 x markers.noise_mm {} mm of {}",
+                scenario.markers.noise_mm,
+                scenario.path.display()
+            ),
+        ),
+    };
+    report.mark_outliers(threshold, &basis);
+    if let Some(max) = req.max_fre_mm
+        && report.fre_mm > max
+    {
+        return Err(AppError::input(
+            path.display(),
+            format!(
+                "FRE {:.4} mm exceeds --max-fre-mm {max} mm{}; no registration written",
+                report.fre_mm,
+                report.outlier_summary()
+            ),
+        ));
+    }
+    if let Some(out) = &req.write_registration {
+        super::registration::write(out, &report, "least-squares")?;
+        report.registration_file = Some(out.display().to_string());
+    }
+    if let Some(rrd) = &req.record {
         let settings = serde_json::json!({ "observations": path.display().to_string() });
         let mut rec = open(scenario, model, rrd, "calibrate-observations", &settings)?;
         record::calibration::observations(&mut rec, &obs, None, Some(&reg));

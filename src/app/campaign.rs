@@ -29,6 +29,9 @@ pub struct RunRequest {
     /// Logged steps per simulated second in the recording (default: the scenario's).
     #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub record_hz: Option<f64>,
+    /// The robot's registration from a file (`calibrate --write-registration`) instead of calibrating from simulated markers; the scenario's stays the truth.
+    #[arg(long, value_name = "FILE")]
+    pub registration: Option<PathBuf>,
 }
 
 /// Runs the main job. Every input is checked before any output is written.
@@ -83,8 +86,23 @@ pub fn run(
             "no targets: set targets.random, targets.notes_cases or targets.csv_mri",
         ));
     }
-    let calibration = campaign::calibrate(&model, &scenario, seed)
-        .map_err(|e| AppError::input(scenario.path.display(), e))?;
+    let calibration = match &req.registration {
+        None => campaign::calibrate(&model, &scenario, seed)
+            .map_err(|e| AppError::input(scenario.path.display(), e))?,
+        Some(path) => {
+            let b = super::registration::read(path)?;
+            campaign::Calibration {
+                method: match b.method.as_str() {
+                    "stepwise" => crate::scenario::CalibrationMethodName::Stepwise,
+                    _ => crate::scenario::CalibrationMethodName::LeastSquares,
+                },
+                estimate: b.mri_from_robot,
+                fre: b.fre_mm.map(|f| f / 1e3),
+                observations: Vec::new(),
+                file: Some(b.file),
+            }
+        }
+    };
     let config = scenario.sim_config();
     let control = ControlConfig::default();
     if record && targets.len() > limits::RECORDED_TARGETS {

@@ -1,14 +1,14 @@
 //! `fk`, `ik`, `rom` and `check`: the analytic commands.
 
-use super::{AppError, Inputs, finite};
+use super::{AppError, Inputs, argument, finite, registration};
 use crate::collision::Scene;
-use crate::geometry::point_m;
+use crate::geometry::{Gland, mm, point_m};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::report::{CheckReport, FkReport, IkReport, RomReport};
 use crate::rom::{notes_figures, range_of_motion};
 use crate::scenario::GivenFrame;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// What `fk` is asked.
 #[derive(Clone, Copy, Debug, clap::Args)]
@@ -25,7 +25,7 @@ pub struct FkRequest {
 }
 
 /// What `ik` is asked.
-#[derive(Clone, Copy, Debug, clap::Args)]
+#[derive(Clone, Debug, clap::Args)]
 pub struct IkRequest {
     /// Target x, mm.
     #[arg(allow_negative_numbers = true)]
@@ -36,9 +36,12 @@ pub struct IkRequest {
     /// Target z, mm.
     #[arg(allow_negative_numbers = true)]
     pub z: f64,
-    /// The frame the target is given in (mri uses the scenario's mri_from_robot_true).
+    /// The frame the target is given in (mri goes through --registration, else the scenario's mri_from_robot_true).
     #[arg(long, value_enum, default_value_t = GivenFrame::Robot)]
     pub frame: GivenFrame,
+    /// The robot's registration (a file from `calibrate --write-registration`) for an MRI target; the scenario's stays the truth.
+    #[arg(long, value_name = "FILE")]
+    pub registration: Option<PathBuf>,
 }
 
 /// `fk`: the tip and every frame for joint values in mm, deg, mm.
@@ -67,18 +70,52 @@ pub fn ik(inputs: &Inputs, req: &IkRequest) -> Result<IkReport, AppError> {
         ("Y", target_mm[1]),
         ("Z", target_mm[2]),
     ])?;
+    if req.registration.is_some() && frame == GivenFrame::Robot {
+        return Err(argument(
+            "--registration",
+            "maps MRI targets into the robot frame: give the target with --frame mri".to_string(),
+        ));
+    }
     let (scenario, model) = inputs.load()?;
+    let belief = req
+        .registration
+        .as_deref()
+        .map(registration::read)
+        .transpose()?;
+    let truth = scenario.mri_from_robot_true();
+    let believed = belief.as_ref().map_or(truth, |b| b.mri_from_robot);
     let given = point_m(target_mm);
     let (robot_p, mri_p) = match frame {
         GivenFrame::Robot => (given, None),
-        GivenFrame::Mri => (
-            scenario.mri_from_robot_true().inverse().apply(&given),
-            Some(given),
-        ),
+        GivenFrame::Mri => (believed.inverse().apply(&given), Some(given)),
     };
-    let scene = Scene::new(&model, scenario.gland(), scenario.rectal_wall_gap());
+    // The gland where the robot believes it: seen in the image, carried by its registration.
+    let gland = scenario.gland();
+    let gland = Gland {
+        centre: believed.inverse().apply(&truth.apply(&gland.centre)),
+        ..gland
+    };
+    let beyond = (robot_p - gland.centre).norm() - gland.radius;
+    let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
     let a = scene.assess_target(&scene.rest(), &robot_p);
-    Ok(IkReport::new(&robot_p, mri_p.as_ref(), &a))
+    let mut report = IkReport::new(
+        &robot_p,
+        mri_p.as_ref(),
+        (beyond > 0.0).then_some(beyond),
+        &a,
+    );
+    if frame == GivenFrame::Mri {
+        report.registration = Some(match &belief {
+            None => "the scenario's mri_from_robot_true".into(),
+            Some(b) => format!("{} ({})", b.file, b.method),
+        });
+    }
+    if belief.is_some() {
+        let real = truth.inverse().apply(&given);
+        report.true_target_robot_mm = Some([mm(real.x), mm(real.y), mm(real.z)]);
+        report.registration_error_mm = Some(mm((robot_p - real).norm()));
+    }
+    Ok(report)
 }
 
 /// `rom`: the ranges of motion the gland needs, beside the course notes' figures.

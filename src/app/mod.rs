@@ -10,6 +10,7 @@ mod inputs;
 mod kinematics;
 mod provenance;
 mod reach;
+pub mod registration;
 mod replay;
 mod serve;
 mod simulate;

@@ -40,6 +40,9 @@ pub struct ServeRequest {
     /// Record every session (messages in and out, with the robot's tip) to this Rerun file.
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
+    /// Start every session calibrated with this registration file (`calibrate --write-registration`); a CALIBRATION message replaces it.
+    #[arg(long, value_name = "FILE")]
+    pub registration: Option<PathBuf>,
 }
 
 /// What a `serve` run did.
@@ -113,6 +116,12 @@ pub fn serve(inputs: &Inputs, req: &ServeRequest) -> Result<ServeReport, AppErro
         faults,
         true_tip: req.true_tip,
         sessions: req.sessions,
+        calibration: req
+            .registration
+            .as_deref()
+            .map(super::registration::read)
+            .transpose()?
+            .map(|b| b.mri_from_robot),
     };
     let listener = TcpListener::bind((req.bind.as_str(), port)).map_err(|e| {
         argument(

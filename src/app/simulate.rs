@@ -5,15 +5,16 @@ use super::error::{count, limits};
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
 use super::{AppError, Inputs, Provenance, argument};
-use crate::campaign::read_points_csv;
+use crate::campaign::read_targets_csv;
 use crate::collision::Scene;
 use crate::frames::Transform;
-use crate::geometry::{Sampling, point_m, sample_in_gland};
+use crate::geometry::{Sampling, mm, point_m, point_mm, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::record::Recorder;
 use crate::record::{Live, PROVENANCE, SimProvenance, SimRecorder};
 use crate::report::{SimReport, SimTargetReport};
+use crate::scenario::GivenFrame;
 use crate::sim::{
     ControlConfig, Planned, SimConfig, TargetRun, plan_targets, simulate as run_plan,
     simulate_observed,
@@ -26,12 +27,18 @@ use std::path::PathBuf;
 /// What `simulate` is asked.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct SimulateRequest {
-    /// A tip target in the robot frame, mm, as X,Y,Z (repeatable).
+    /// A tip target, mm, as X,Y,Z in the --frame (repeatable).
     #[arg(long = "target", value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = super::args::parse_triple)]
     pub targets: Vec<[f64; 3]>,
-    /// A CSV of tip targets in the robot frame with header x_mm,y_mm,z_mm.
+    /// A CSV of tip targets: header x_mm,y_mm,z_mm, optional label and frame (robot or mri; rows without it are in the --frame).
     #[arg(long, value_name = "FILE")]
     pub targets_csv: Option<PathBuf>,
+    /// The frame of --target and of CSV rows without a frame column.
+    #[arg(long, value_enum, default_value_t = GivenFrame::Robot)]
+    pub frame: GivenFrame,
+    /// The robot's registration for MRI targets (a file from `calibrate --write-registration`; default: the scenario's true one).
+    #[arg(long, value_name = "FILE")]
+    pub registration: Option<PathBuf>,
     /// N random targets in the scenario's gland, uniform in volume.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub random: usize,
@@ -65,10 +72,40 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     if req.random > 0 {
         count("--random", req.random, limits::TARGETS)?;
     }
-    let mut tip_targets: Vec<Point3<f64>> = req.targets.iter().map(|t| point_m(*t)).collect();
+    let belief = req
+        .registration
+        .as_deref()
+        .map(super::registration::read)
+        .transpose()?;
+    let truth = scenario.mri_from_robot_true();
+    let believed = belief.as_ref().map_or(truth, |b| b.mri_from_robot);
+    // (label, frame, point as given)
+    let mut given: Vec<(Option<String>, GivenFrame, Point3<f64>)> = req
+        .targets
+        .iter()
+        .map(|t| (None, req.frame, point_m(*t)))
+        .collect();
     if let Some(path) = &req.targets_csv {
-        tip_targets.extend(read_points_csv(path)?);
+        given.extend(
+            read_targets_csv(path)?
+                .into_iter()
+                .map(|t| (t.label, t.frame.unwrap_or(req.frame), t.point)),
+        );
     }
+    if belief.is_some() && !given.iter().any(|g| g.1 == GivenFrame::Mri) {
+        return Err(argument(
+            "--registration",
+            "maps MRI targets into the robot frame, and no target is in MRI: give --frame mri or a frame column"
+                .to_string(),
+        ));
+    }
+    let mut tip_targets: Vec<Point3<f64>> = given
+        .iter()
+        .map(|(_, frame, p)| match frame {
+            GivenFrame::Robot => *p,
+            GivenFrame::Mri => believed.inverse().apply(p),
+        })
+        .collect();
     if tip_targets.len().saturating_add(req.random) > limits::TARGETS {
         return Err(argument(
             "--random",
@@ -112,7 +149,13 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
         config.dt = dt / 1e3;
     }
     let control = ControlConfig::default();
-    let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
+    // The planner sees the gland where the robot believes it (the same as
+    // the truth without --registration).
+    let believed_gland = crate::geometry::Gland {
+        centre: believed.inverse().apply(&truth.apply(&gland.centre)),
+        ..gland
+    };
+    let scene = Scene::new(&model, believed_gland, scenario.rectal_wall_gap());
     let kin = Kinematics::new(&model);
     let raw: Vec<JointValues> = req
         .joints
@@ -176,11 +219,30 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
         .zip(&runs)
         .zip(&assessed)
         .enumerate()
-        .map(|(i, ((p, run), a))| match run {
-            Some(run) => {
-                SimTargetReport::executed(i + 1, p.target.as_ref(), a, run, config.tissue.is_some())
+        .map(|(i, ((p, run), a))| {
+            let mut r = match run {
+                Some(run) => SimTargetReport::executed(
+                    i + 1,
+                    p.target.as_ref(),
+                    a,
+                    run,
+                    config.tissue.is_some(),
+                ),
+                None => SimTargetReport::rejected(i + 1, p.target.as_ref(), a),
+            };
+            if let Some((label, frame, point)) = given.get(i) {
+                r.label = label.clone();
+                if *frame == GivenFrame::Mri {
+                    r.target_mri_mm = Some(point_mm(point));
+                    // Where the tip really is: the scenario's truth, not the belief.
+                    if let Some(tip) = run.as_ref().filter(|r| r.outcome.measured()) {
+                        let tip_mri = truth.apply(&tip.tip);
+                        r.tip_mri_mm = Some(point_mm(&tip_mri));
+                        r.error_mri_mm = Some(mm((tip_mri - point).norm()));
+                    }
+                }
             }
-            None => SimTargetReport::rejected(i + 1, p.target.as_ref(), a),
+            r
         })
         .collect();
     let mut report = SimReport::new(&config, results, simulated_s);

@@ -32,8 +32,7 @@ pub enum ObservationsError {
     },
 }
 
-#[derive(serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
+#[derive(serde::Serialize)]
 struct Row {
     pose: usize,
     translation_mm: f64,
@@ -50,23 +49,44 @@ struct Row {
 /// 1,000,000 rows read in 1.3 s at a 163 MB peak (`/usr/bin/time -v`).
 pub const MAX_OBSERVATIONS: usize = 1_000_000;
 
-/// Reads and checks an observations file (at most [`MAX_OBSERVATIONS`] rows).
+/// The columns of an observations file.
+pub const OBSERVATION_COLUMNS: [&str; 8] = [
+    "pose",
+    "translation_mm",
+    "rotation_deg",
+    "insertion_mm",
+    "marker",
+    "x_mm",
+    "y_mm",
+    "z_mm",
+];
+
+/// Reads and checks an observations file (at most [`MAX_OBSERVATIONS`]
+/// rows; comments, blank lines and any column order as
+/// [`crate::csv_input`] allows).
 pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsError> {
     let file = path.display().to_string();
-    let mut reader = csv::Reader::from_path(path).map_err(|e| ObservationsError::File {
+    let mut input = crate::csv_input::Input::open(path, "observations", &OBSERVATION_COLUMNS, &[])
+        .map_err(|problem| ObservationsError::File {
+            file: file.clone(),
+            problem,
+        })?;
+    let row_err = |line: u64, problem: String| ObservationsError::Row {
         file: file.clone(),
-        problem: format!("cannot read the observations: {e}"),
-    })?;
-    let row_err = |line: usize, problem: String| ObservationsError::Row {
+        line: line as usize,
+        problem,
+    };
+    // csv_input's problems already say their line.
+    let said = |problem: String| ObservationsError::File {
         file: file.clone(),
-        line,
         problem,
     };
     let mut out: Vec<Observation> = Vec::new();
-    let mut poses: std::collections::HashMap<usize, JointValues> = std::collections::HashMap::new();
-    let mut seen: std::collections::HashSet<(usize, u8)> = std::collections::HashSet::new();
-    for (i, row) in reader.deserialize::<Row>().enumerate() {
-        let line = i + 2;
+    let mut poses: std::collections::HashMap<u64, (JointValues, u64)> =
+        std::collections::HashMap::new();
+    let mut seen: std::collections::HashMap<(u64, u8), u64> = std::collections::HashMap::new();
+    while let Some(r) = input.next_row().map_err(said)? {
+        let line = r.line;
         if out.len() == MAX_OBSERVATIONS {
             return Err(row_err(
                 line,
@@ -75,63 +95,47 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsEr
                 ),
             ));
         }
-        let r = row.map_err(|e| {
-            row_err(
-                line,
-                format!(
-                    "expected columns pose,translation_mm,rotation_deg,insertion_mm,marker,x_mm,y_mm,z_mm: {e}"
-                ),
-            )
-        })?;
-        for (name, v) in [
-            ("translation_mm", r.translation_mm),
-            ("rotation_deg", r.rotation_deg),
-            ("insertion_mm", r.insertion_mm),
-            ("x_mm", r.x_mm),
-            ("y_mm", r.y_mm),
-            ("z_mm", r.z_mm),
-        ] {
-            if !v.is_finite() {
-                return Err(row_err(
-                    line,
-                    format!("field {name} is not a finite number"),
-                ));
-            }
+        let pose = r.whole("pose").map_err(said)?;
+        let marker = r.whole("marker").map_err(said)?;
+        if !(1..=MARKER_COUNT as u64).contains(&marker) {
+            return Err(said(r.problem(
+                "marker",
+                format!("{marker} is not a marker 1..{MARKER_COUNT}"),
+            )));
         }
-        if !(1..=MARKER_COUNT as u8).contains(&r.marker) {
-            return Err(row_err(
-                line,
-                format!(
-                    "field marker: {} is not a marker 1..{MARKER_COUNT}",
-                    r.marker
-                ),
-            ));
+        let marker = marker as u8;
+        let mut v = [0.0; 6];
+        for (k, name) in OBSERVATION_COLUMNS[1..4]
+            .iter()
+            .chain(&OBSERVATION_COLUMNS[5..])
+            .enumerate()
+        {
+            v[k] = r.number(name).map_err(said)?;
         }
-        let joints = JointValues::from_user(r.translation_mm, r.rotation_deg, r.insertion_mm);
+        let joints = JointValues::from_user(v[0], v[1], v[2]);
         // Looked up, not scanned: a million rows read in linear time.
-        if let Some(first) = poses.get(&r.pose)
+        if let Some((first, first_line)) = poses.get(&pose)
             && *first != joints
         {
             return Err(row_err(
                 line,
                 format!(
-                    "pose {}: joint values differ from the pose's earlier rows",
-                    r.pose
+                    "pose {pose}: joint values differ from the pose's first row (line {first_line})"
                 ),
             ));
         }
-        poses.entry(r.pose).or_insert(joints);
-        if !seen.insert((r.pose, r.marker)) {
+        poses.entry(pose).or_insert((joints, line));
+        if let Some(first) = seen.insert((pose, marker), line) {
             return Err(row_err(
                 line,
-                format!("pose {}: marker {} appears twice", r.pose, r.marker),
+                format!("pose {pose}: marker {marker} appears twice (first on line {first})"),
             ));
         }
         out.push(Observation {
-            pose: r.pose,
+            pose: pose as usize,
             joints,
-            marker: r.marker,
-            mri: point_m([r.x_mm, r.y_mm, r.z_mm]),
+            marker,
+            mri: point_m([v[3], v[4], v[5]]),
         });
     }
     if out.is_empty() {

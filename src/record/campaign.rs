@@ -28,7 +28,9 @@ pub fn campaign(
         crate::scenario::CalibrationMethodName::LeastSquares => "least_squares",
     };
     super::calibration::estimated_frame(rec, name, &calibration.estimate);
-    super::calibration::observed_markers(rec, &calibration.observations);
+    if !calibration.observations.is_empty() {
+        super::calibration::observed_markers(rec, &calibration.observations);
+    }
     let targets: Vec<(usize, Point3<f64>)> = outcomes
         .iter()
         .enumerate()

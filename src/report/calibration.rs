@@ -274,7 +274,7 @@ impl CalibrateReport {
 }
 
 /// One observation's residual, mm.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
 pub struct ResidualUser {
     /// Pose label.
     pub pose: usize,
@@ -303,6 +303,14 @@ pub struct ObservationsReport {
     pub needle_angle_deg: Option<f64>,
     /// Per row.
     pub residuals: Vec<ResidualUser>,
+    /// A residual beyond this is an outlier, mm.
+    pub outlier_threshold_mm: f64,
+    /// Where the threshold came from.
+    pub outlier_threshold_from: String,
+    /// The residuals beyond it, largest first.
+    pub outliers: Vec<ResidualUser>,
+    /// The registration file written, when one was asked for.
+    pub registration_file: Option<String>,
     /// The recording written, when one was asked for.
     pub recording: Option<String>,
 }
@@ -341,8 +349,50 @@ impl ObservationsReport {
                     vector_mm: [mm(r.vector.x), mm(r.vector.y), mm(r.vector.z)],
                 })
                 .collect(),
+            outlier_threshold_mm: f64::INFINITY,
+            outlier_threshold_from: String::new(),
+            outliers: Vec::new(),
+            registration_file: None,
             recording: None,
         }
+    }
+
+    /// Marks the residuals beyond `threshold_mm` (set by `from`) as outliers.
+    pub fn mark_outliers(&mut self, threshold_mm: f64, from: &str) {
+        self.outlier_threshold_mm = threshold_mm;
+        self.outlier_threshold_from = from.to_string();
+        self.outliers = self
+            .residuals
+            .iter()
+            .filter(|r| r.residual_mm > threshold_mm)
+            .cloned()
+            .collect();
+        self.outliers
+            .sort_by(|a, b| b.residual_mm.total_cmp(&a.residual_mm));
+    }
+
+    /// `; outliers: pose P marker M X mm, ...` or nothing.
+    pub fn outlier_summary(&self) -> String {
+        if self.outliers.is_empty() {
+            return String::new();
+        }
+        let list: Vec<String> = self
+            .outliers
+            .iter()
+            .map(|r| {
+                format!(
+                    "pose {} marker {} {:.3} mm",
+                    r.pose, r.marker, r.residual_mm
+                )
+            })
+            .collect();
+        format!(
+            "; {} outlier{} beyond {:.3} mm: {}",
+            self.outliers.len(),
+            if self.outliers.len() == 1 { "" } else { "s" },
+            self.outlier_threshold_mm,
+            list.join(", ")
+        )
     }
 
     /// The matrix, FRE and residuals.
@@ -367,7 +417,39 @@ impl ObservationsReport {
         }
         let _ = writeln!(s, "residuals:  pose  marker  mm");
         for r in &self.residuals {
-            let _ = writeln!(s, "  {:>14} {:>7} {:>8.4}", r.pose, r.marker, r.residual_mm);
+            let flag = if r.residual_mm > self.outlier_threshold_mm {
+                "  outlier"
+            } else {
+                ""
+            };
+            let _ = writeln!(
+                s,
+                "  {:>14} {:>7} {:>8.4}{flag}",
+                r.pose, r.marker, r.residual_mm
+            );
+        }
+        if self.outliers.is_empty() {
+            let _ = writeln!(
+                s,
+                "no outliers: every residual within {:.3} mm ({})",
+                self.outlier_threshold_mm, self.outlier_threshold_from
+            );
+        } else {
+            let worst = &self.outliers[0];
+            let _ = writeln!(
+                s,
+                "warning: {} residual{} beyond {:.3} mm ({}); the largest, pose {} marker {} at {:.3} mm, is the likeliest misplaced marker (least squares spreads one bad marker over the others)",
+                self.outliers.len(),
+                if self.outliers.len() == 1 { "" } else { "s" },
+                self.outlier_threshold_mm,
+                self.outlier_threshold_from,
+                worst.pose,
+                worst.marker,
+                worst.residual_mm
+            );
+        }
+        if let Some(r) = &self.registration_file {
+            let _ = writeln!(s, "registration: {r} (use with --registration {r})");
         }
         if let Some(r) = &self.recording {
             let _ = writeln!(s, "recording: {r}");

@@ -39,8 +39,10 @@ pub struct TargetRow {
     pub believed_robot_z_mm: f64,
     /// Inside the gland.
     pub in_gland: bool,
-    /// Let through by the planner.
+    /// Within the joint limits and every collision check (as `ik` says).
     pub reachable: bool,
+    /// Inserted: in the gland and reachable.
+    pub inserted: bool,
     /// Why not (`; `-separated).
     pub reasons: String,
     /// Setpoint.
@@ -149,6 +151,7 @@ impl TargetRow {
             believed_robot_z_mm: mm(o.believed_robot.z),
             in_gland: o.outside_gland.is_none(),
             reachable: o.reachable(),
+            inserted: o.inserted(),
             reasons: o.reasons().join("; "),
             translation_mm: mm(q.translation),
             rotation_deg: q.rotation.to_degrees(),
@@ -220,12 +223,19 @@ pub struct CampaignSummary {
     pub seed: u64,
     /// Targets.
     pub targets: usize,
-    /// Let through by the planner.
+    /// In the gland.
+    pub in_gland: usize,
+    /// Within the joint limits and every collision check.
     pub reachable: usize,
+    /// Inserted: in the gland and reachable.
+    pub inserted: usize,
     /// Measured in the physics (settled or held at a limit).
     pub reached: usize,
     /// Calibration method.
     pub calibration_method: String,
+    /// The registration file the robot's belief came from (none: calibrated
+    /// from the scenario's simulated markers).
+    pub registration_file: Option<String>,
     /// Least-squares FRE of the calibration, mm.
     pub calibration_fre_mm: Option<f64>,
     /// Estimated against true registration: rotation, degrees.
@@ -261,8 +271,8 @@ pub struct CampaignSummary {
     pub results_csv: Option<String>,
     /// The recording.
     pub recording: Option<String>,
-    /// Unreachable targets with their reasons.
-    pub unreachable: Vec<(String, String)>,
+    /// The targets not inserted (outside the gland or unreachable), each with its reasons.
+    pub not_inserted: Vec<(String, String)>,
 }
 
 impl CampaignSummary {
@@ -310,9 +320,12 @@ impl CampaignSummary {
             scenario: scenario.to_string(),
             seed,
             targets: rows.len(),
+            in_gland: rows.iter().filter(|r| r.in_gland).count(),
             reachable: rows.iter().filter(|r| r.reachable).count(),
+            inserted: rows.iter().filter(|r| r.inserted).count(),
             reached: reached.len(),
             calibration_method: calibration.method.name().to_string(),
+            registration_file: calibration.file.clone(),
             calibration_fre_mm: calibration.fre.map(mm),
             registration_rotation_error_deg: rotation_error(&calibration.estimate, truth)
                 .to_degrees(),
@@ -331,9 +344,9 @@ impl CampaignSummary {
             wall_s,
             results_csv: None,
             recording: None,
-            unreachable: rows
+            not_inserted: rows
                 .iter()
-                .filter(|r| !r.reachable)
+                .filter(|r| !r.inserted)
                 .map(|r| (r.label.clone(), r.reasons.clone()))
                 .collect(),
         }
@@ -349,8 +362,12 @@ impl CampaignSummary {
         );
         let _ = writeln!(
             s,
-            "calibration ({}): registration off by {:.3} deg and {:.3} mm{}",
+            "calibration ({}{}): registration off by {:.3} deg and {:.3} mm{}",
             self.calibration_method,
+            self.registration_file
+                .as_ref()
+                .map(|f| format!(", from {f}"))
+                .unwrap_or_default(),
             self.registration_rotation_error_deg,
             self.registration_origin_error_mm,
             self.calibration_fre_mm
@@ -359,8 +376,8 @@ impl CampaignSummary {
         );
         let _ = writeln!(
             s,
-            "targets {}   reachable {}   reached {}",
-            self.targets, self.reachable, self.reached
+            "targets {}   in gland {}   reachable {}   inserted {}   reached {}",
+            self.targets, self.in_gland, self.reachable, self.inserted, self.reached
         );
         let _ = writeln!(
             s,
@@ -413,8 +430,8 @@ impl CampaignSummary {
                 }
             );
         }
-        for (label, why) in &self.unreachable {
-            let _ = writeln!(s, "unreachable {label}: {why}");
+        for (label, why) in &self.not_inserted {
+            let _ = writeln!(s, "not inserted {label}: {why}");
         }
         let _ = writeln!(
             s,

@@ -125,19 +125,40 @@ pub struct IkReport {
     pub rotation_deg: f64,
     /// Insertion, mm.
     pub insertion_mm: f64,
+    /// Whether the target lies in the gland (as the robot believes the gland).
+    pub in_gland: bool,
+    /// How far outside the gland's surface, mm, when it is outside.
+    pub outside_gland_mm: Option<f64>,
     /// Whether the robot can put its tip there (limits and collisions).
     pub reachable: bool,
     /// Every reason it cannot (empty when reachable).
     pub reasons: Vec<ReasonUser>,
+    /// Whether `run` would insert towards it: in the gland and reachable.
+    pub would_run: bool,
+    /// The registration an MRI target went through: the scenario's
+    /// `mri_from_robot_true`, or a registration file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub registration: Option<String>,
+    /// With a registration file: where the target really is in the robot
+    /// frame (the scenario's truth), mm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_target_robot_mm: Option<[f64; 3]>,
+    /// With a registration file: how far a perfect insertion to the believed
+    /// target lands from the real one, mm (the registration's error there).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub registration_error_mm: Option<f64>,
     /// Needle, end effector and gland at the setpoint, reached from the rest position.
     pub collisions: CollisionUser,
 }
 
 impl IkReport {
     /// The report of one assessed target.
+    /// `outside_gland` is how far outside the gland the target lies
+    /// (metres, none inside).
     pub fn new(
         target_robot: &Point3<f64>,
         target_mri: Option<&Point3<f64>>,
+        outside_gland: Option<f64>,
         a: &Assessment,
     ) -> Self {
         let j = JointsUser::from(&a.solution.joints);
@@ -147,8 +168,14 @@ impl IkReport {
             translation_mm: j.translation_mm,
             rotation_deg: j.rotation_deg,
             insertion_mm: j.insertion_mm,
+            in_gland: outside_gland.is_none(),
+            outside_gland_mm: outside_gland.map(mm),
             reachable: a.ok(),
             reasons: assessment_reasons(a),
+            would_run: outside_gland.is_none() && a.ok(),
+            registration: None,
+            true_target_robot_mm: None,
+            registration_error_mm: None,
             collisions: a.into(),
         }
     }
@@ -164,14 +191,32 @@ impl IkReport {
                 p[0], p[1], p[2]
             );
         }
+        if let Some(r) = &self.registration {
+            let _ = writeln!(s, "registration: {r}");
+        }
         let _ = writeln!(
             s,
             "target (robot): ({:.3}, {:.3}, {:.3}) mm",
             t[0], t[1], t[2]
         );
+        if let (Some(p), Some(e)) = (self.true_target_robot_mm, self.registration_error_mm) {
+            let _ = writeln!(
+                s,
+                "truly at:       ({:.3}, {:.3}, {:.3}) mm in the robot frame (the scenario's truth): a perfect insertion misses by {e:.3} mm",
+                p[0], p[1], p[2]
+            );
+        }
         let _ = writeln!(s, "translation {:>10.3} mm", self.translation_mm);
         let _ = writeln!(s, "rotation    {:>10.3} deg", self.rotation_deg);
         let _ = writeln!(s, "insertion   {:>10.3} mm", self.insertion_mm);
+        match self.outside_gland_mm {
+            None => {
+                let _ = writeln!(s, "in gland: yes");
+            }
+            Some(d) => {
+                let _ = writeln!(s, "in gland: no, {d:.3} mm outside its surface");
+            }
+        }
         if self.reachable {
             let _ = writeln!(s, "reachable: yes");
         } else {
@@ -180,6 +225,15 @@ impl IkReport {
                 let _ = writeln!(s, "  {}", r.message);
             }
         }
+        let _ = writeln!(
+            s,
+            "run would insert: {}",
+            if self.would_run {
+                "yes"
+            } else {
+                "no (it inserts only towards targets in the gland that are reachable)"
+            }
+        );
         let _ = writeln!(s, "collision checks:");
         s.push_str(&self.collisions.render());
         s

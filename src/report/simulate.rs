@@ -13,6 +13,18 @@ use std::fmt::Write as _;
 pub struct SimTargetReport {
     /// 1-based position in the run.
     pub index: usize,
+    /// The target's label from its CSV's `label` column.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+    /// The target as given in MRI coordinates, mm (`--frame mri` or a CSV row's frame).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_mri_mm: Option<[f64; 3]>,
+    /// The simulated tip carried to MRI by the scenario's true registration, mm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_mri_mm: Option<[f64; 3]>,
+    /// |tip - target| in MRI, mm: control, bending and the registration's error together.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_mri_mm: Option<f64>,
     /// The tip target, robot frame, mm (none when joints were given directly).
     pub target_mm: Option<[f64; 3]>,
     /// The setpoints.
@@ -218,10 +230,13 @@ impl SimReport {
             if let Some(why) = r.outcome.get("reason").and_then(|v| v.as_str()) {
                 outcome.push_str(&format!(": {why}"));
             }
+            if let Some(e) = r.error_mri_mm {
+                outcome.push_str(&format!("; {e:.3} mm from the MRI target"));
+            }
+            let name = r.label.clone().unwrap_or_else(|| r.index.to_string());
             let _ = writeln!(
                 s,
-                "{:>4} {target:>26} {achieved:>27} {dev:>10} {settle:>9}  {outcome}",
-                r.index
+                "{name:>4} {target:>26} {achieved:>27} {dev:>10} {settle:>9}  {outcome}"
             );
         }
         let m = &self.summary;
@@ -296,6 +311,10 @@ impl SimTargetReport {
     pub fn rejected(index: usize, target: Option<&Point3<f64>>, a: &Assessment) -> Self {
         Self {
             index,
+            label: None,
+            target_mri_mm: None,
+            tip_mri_mm: None,
+            error_mri_mm: None,
             target_mm: target.map(point_mm),
             commanded: (&a.solution.joints).into(),
             reachable: false,
@@ -330,6 +349,10 @@ impl SimTargetReport {
             );
         Self {
             index,
+            label: None,
+            target_mri_mm: None,
+            tip_mri_mm: None,
+            error_mri_mm: None,
             target_mm: target.map(point_mm),
             commanded: (&run.commanded).into(),
             reachable: a.ok(),

@@ -64,29 +64,89 @@ pub fn field_line(text: &str, field: &str) -> Option<usize> {
 }
 
 /// A rigid transform as a user writes it: millimetres and URDF-style
-/// roll-pitch-yaw in degrees (fixed axes X, Y, Z).
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+/// roll-pitch-yaw in degrees (fixed axes X, Y, Z), or a 4x4 homogeneous
+/// matrix by rows with its translation in millimetres (as `calibrate`
+/// prints it), checked as rigid.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RigidMm {
     /// Translation, mm.
-    #[serde(deserialize_with = "three")]
-    pub translation_mm: [f64; 3],
+    #[serde(default, deserialize_with = "three_opt")]
+    pub translation_mm: Option<[f64; 3]>,
     /// Roll, pitch, yaw about fixed X, Y, Z, degrees.
-    #[serde(deserialize_with = "three")]
-    pub rpy_deg: [f64; 3],
+    #[serde(default, deserialize_with = "three_opt")]
+    pub rpy_deg: Option<[f64; 3]>,
+    /// The whole transform as four rows of four numbers, translation in mm.
+    #[serde(default)]
+    pub matrix_mm: Option<Vec<Vec<f64>>>,
 }
 
 impl RigidMm {
-    /// As a `to_from_from` transform, metres.
-    pub fn to_transform(&self, to: Frame, from: Frame) -> Transform {
-        let [r, p, y] = self.rpy_deg.map(f64::to_radians);
-        Transform::from_parts(
-            to,
-            from,
-            Vector3::from(self.translation_mm.map(m)),
-            UnitQuaternion::from_euler_angles(r, p, y),
-        )
+    /// Translation and roll-pitch-yaw.
+    pub fn from_rpy(translation_mm: [f64; 3], rpy_deg: [f64; 3]) -> Self {
+        Self {
+            translation_mm: Some(translation_mm),
+            rpy_deg: Some(rpy_deg),
+            matrix_mm: None,
+        }
     }
+
+    /// As a `to_from_from` transform, metres; `field` names it in the error.
+    pub fn checked(&self, to: Frame, from: Frame, field: &str) -> Result<Transform, String> {
+        match (&self.matrix_mm, self.translation_mm, self.rpy_deg) {
+            (Some(rows), None, None) => {
+                let m = four_by_four(rows).map_err(|e| format!("{field}.matrix_mm: {e}"))?;
+                Transform::from_matrix_mm(to, from, &m)
+                    .map_err(|e| format!("{field}.matrix_mm: {e}"))
+            }
+            (None, Some(t), Some(rpy)) => {
+                if let Some(v) = t.iter().find(|v| !v.is_finite()) {
+                    return Err(format!(
+                        "{field}.translation_mm: {v} is not a finite number"
+                    ));
+                }
+                if let Some(v) = rpy.iter().find(|v| !v.is_finite()) {
+                    return Err(format!("{field}.rpy_deg: {v} is not a finite number"));
+                }
+                let [r, p, y] = rpy.map(f64::to_radians);
+                Ok(Transform::from_parts(
+                    to,
+                    from,
+                    Vector3::from(t.map(m)),
+                    UnitQuaternion::from_euler_angles(r, p, y),
+                ))
+            }
+            (Some(_), _, _) => Err(format!(
+                "{field}: give either matrix_mm or translation_mm and rpy_deg, not both"
+            )),
+            (None, None, _) => Err(format!(
+                "{field}: translation_mm is missing (give translation_mm and rpy_deg, or matrix_mm)"
+            )),
+            (None, _, None) => Err(format!(
+                "{field}: rpy_deg is missing (give translation_mm and rpy_deg, or matrix_mm)"
+            )),
+        }
+    }
+}
+
+/// Four rows of four numbers.
+pub fn four_by_four(rows: &[Vec<f64>]) -> Result<[[f64; 4]; 4], String> {
+    if rows.len() != 4 {
+        return Err(format!(
+            "expected 4 rows of 4 numbers, got {} rows",
+            rows.len()
+        ));
+    }
+    let mut out = [[0.0; 4]; 4];
+    for (k, (o, r)) in out.iter_mut().zip(rows).enumerate() {
+        *o = <[f64; 4]>::try_from(r.as_slice())
+            .map_err(|_| format!("row {} has {} numbers, expected 4", k + 1, r.len()))?;
+    }
+    Ok(out)
+}
+
+fn three_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
+    three(d).map(Some)
 }
 
 /// Largest marker noise, mm: beyond it the noise is larger than the robot.
@@ -131,7 +191,7 @@ pub struct GlandSection {
 }
 
 /// `[registration]`: where the robot really is in the scanner.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RegistrationSection {
     /// The ground truth `mri_from_robot`.
@@ -450,12 +510,13 @@ impl Scenario {
                 format!("must not be negative, got {}", g.rectal_wall_gap_mm),
             ));
         }
-        let t = &self.registration.mri_from_robot_true;
-        finite(
-            "registration.mri_from_robot_true.translation_mm",
-            &t.translation_mm,
-        )?;
-        finite("registration.mri_from_robot_true.rpy_deg", &t.rpy_deg)?;
+        self.registration
+            .mri_from_robot_true
+            .checked(Frame::Mri, Frame::Robot, "registration.mri_from_robot_true")
+            .map_err(|e| {
+                let (field, problem) = e.split_once(": ").unwrap_or((&e, ""));
+                bad(field, problem.to_string())
+            })?;
 
         let mk = &self.markers;
         finite("markers.noise_mm", &[mk.noise_mm])?;
@@ -603,8 +664,12 @@ impl Scenario {
 
     /// The ground truth `mri_from_robot`.
     pub fn mri_from_robot_true(&self) -> Transform {
+        // Checked when the scenario was read.
         self.registration
             .mri_from_robot_true
-            .to_transform(Frame::Mri, Frame::Robot)
+            .checked(Frame::Mri, Frame::Robot, "")
+            .unwrap_or_else(|_| {
+                Transform::new(Frame::Mri, Frame::Robot, nalgebra::Isometry3::identity())
+            })
     }
 }

@@ -59,6 +59,9 @@ pub struct ServeConfig {
     pub true_tip: bool,
     /// Stop after this many sessions (none: serve forever).
     pub sessions: Option<usize>,
+    /// The registration each session starts with (`--registration`), as if
+    /// the navigation software had sent it; a CALIBRATION replaces it.
+    pub calibration: Option<crate::frames::Transform>,
 }
 
 impl Default for ServeConfig {
@@ -69,6 +72,7 @@ impl Default for ServeConfig {
             faults: Faults::default(),
             true_tip: false,
             sessions: None,
+            calibration: None,
         }
     }
 }

@@ -129,7 +129,7 @@ pub fn run(
             entries: Vec::new(),
             motion: Vec::new(),
         },
-        calibration: None,
+        calibration: config.calibration,
         target: None,
         open: true,
         deferred: Vec::new(),

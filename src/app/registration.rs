@@ -1,0 +1,139 @@
+//! Registration files: a calibration's estimate of `mri_from_robot` written
+//! by `calibrate --observations FILE --write-registration OUT` and taken by
+//! `ik`, `simulate`, `run` and `serve` as `--registration OUT`, the robot's
+//! belief of where it sits in the scanner (the scenario's
+//! `mri_from_robot_true` stays the truth it is judged against).
+//!
+//! The file is JSON: `mri_from_robot_mm` (4x4 by rows, translation in mm)
+//! is the only field a reader needs; the rest says where it came from.
+
+use super::AppError;
+use crate::frames::{Frame, Transform};
+use crate::report::{ObservationsReport, ResidualUser};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The value of a registration file's `format`.
+pub const FORMAT: &str = "needle-twin registration";
+
+/// A registration file as written.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RegistrationFile {
+    /// [`FORMAT`].
+    pub format: String,
+    /// 1.
+    pub version: u32,
+    /// The estimate, 4x4 by rows, translation in mm.
+    pub mri_from_robot_mm: Vec<Vec<f64>>,
+    /// How it was estimated (`least-squares`).
+    pub method: String,
+    /// The observations it was estimated from.
+    pub source: Option<String>,
+    /// Observations used.
+    pub observations: Option<usize>,
+    /// Distinct poses.
+    pub poses: Option<usize>,
+    /// RMS residual, mm.
+    pub fre_mm: Option<f64>,
+    /// The needle angle the observations show, degrees.
+    pub needle_angle_deg: Option<f64>,
+    /// Per observation.
+    #[serde(default)]
+    pub residuals: Vec<ResidualUser>,
+}
+
+/// A registration as the robot believes it, read from a file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Belief {
+    /// The estimate of `mri_from_robot`.
+    pub mri_from_robot: Transform,
+    /// The file.
+    pub file: String,
+    /// Its method.
+    pub method: String,
+    /// Its FRE, mm.
+    pub fre_mm: Option<f64>,
+}
+
+/// Writes the registration of `report` (from `method`) to `path`.
+pub fn write(path: &Path, report: &ObservationsReport, method: &str) -> Result<(), AppError> {
+    let file = RegistrationFile {
+        format: FORMAT.into(),
+        version: 1,
+        mri_from_robot_mm: report
+            .mri_from_robot_mm
+            .iter()
+            .map(|r| r.to_vec())
+            .collect(),
+        method: method.into(),
+        source: Some(report.file.clone()),
+        observations: Some(report.observations),
+        poses: Some(report.poses),
+        fre_mm: Some(report.fre_mm),
+        needle_angle_deg: report.needle_angle_deg,
+        residuals: report.residuals.clone(),
+    };
+    let fail = |e: serde_json::Error| {
+        AppError::Internal(format!("the registration cannot be serialised: {e}"))
+    };
+    // The matrix one row per line, as it reads on paper.
+    let placeholder = "__mri_from_robot_mm__";
+    let mut v = serde_json::to_value(&file).map_err(fail)?;
+    v["mri_from_robot_mm"] = serde_json::json!(placeholder);
+    let mut rows = Vec::new();
+    for r in &file.mri_from_robot_mm {
+        rows.push(format!("    {}", serde_json::to_string(r).map_err(fail)?));
+    }
+    let text = serde_json::to_string_pretty(&v).map_err(fail)?.replace(
+        &format!("\"{placeholder}\""),
+        &format!("[\n{}\n  ]", rows.join(",\n")),
+    );
+    crate::files::write_text(path, &(text + "\n"))?;
+    Ok(())
+}
+
+/// Reads and checks a registration file: JSON with `mri_from_robot_mm` a
+/// rigid 4x4 (see [`Transform::from_matrix_mm`]); a `format`, if there, must
+/// be [`FORMAT`].
+pub fn read(path: &Path) -> Result<Belief, AppError> {
+    #[derive(Deserialize)]
+    struct Loose {
+        format: Option<String>,
+        mri_from_robot_mm: Option<Vec<Vec<f64>>>,
+        method: Option<String>,
+        fre_mm: Option<f64>,
+    }
+    let file = path.display().to_string();
+    let bad = |problem: String| AppError::Input {
+        file: file.clone(),
+        problem,
+    };
+    if path.is_dir() {
+        return Err(bad("is a folder, not a registration file".into()));
+    }
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| bad(format!("cannot read the registration: {e}")))?;
+    let loose: Loose = serde_json::from_str(&text).map_err(|e| {
+        bad(format!(
+            "not a registration file (JSON written by calibrate --write-registration): {e}"
+        ))
+    })?;
+    if let Some(f) = loose.format.as_deref()
+        && f != FORMAT
+    {
+        return Err(bad(format!("format is '{f}', expected '{FORMAT}'")));
+    }
+    let rows = loose
+        .mri_from_robot_mm
+        .ok_or_else(|| bad("field mri_from_robot_mm is missing".into()))?;
+    let m = crate::scenario::four_by_four(&rows)
+        .map_err(|e| bad(format!("field mri_from_robot_mm: {e}")))?;
+    let mri_from_robot = Transform::from_matrix_mm(Frame::Mri, Frame::Robot, &m)
+        .map_err(|e| bad(format!("field mri_from_robot_mm: {e}")))?;
+    Ok(Belief {
+        mri_from_robot,
+        file,
+        method: loose.method.unwrap_or_else(|| "given".into()),
+        fre_mm: loose.fre_mm.filter(|v| v.is_finite()),
+    })
+}

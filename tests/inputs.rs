@@ -1,0 +1,554 @@
+//! What a user hands the twin (issue 17): targets CSVs with comments,
+//! labels and frames; the registration file from a measured calibration
+//! and the commands that take it; a scenario's registration as a 4x4
+//! matrix; observation outliers; flags that do not apply; one definition
+//! of reachable.
+
+mod common;
+
+use common::{assert_close, assert_fails, root, run_ok, scenario_text};
+use nalgebra::{Isometry3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use serde_json::Value;
+use std::collections::HashMap;
+
+fn json(args: &[&str]) -> Value {
+    serde_json::from_slice(&run_ok(args).stdout).unwrap()
+}
+
+/// The default scenario's true registration, by hand: Rz(90) Ry(15) and
+/// (2, -45, -80) mm (rpy (0, 15, 90) about fixed X, Y, Z).
+fn truth_by_hand() -> Isometry3<f64> {
+    let r = Rotation3::from_axis_angle(&Vector3::z_axis(), 90f64.to_radians())
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), 15f64.to_radians());
+    Isometry3::from_parts(
+        Translation3::new(2.0, -45.0, -80.0),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
+
+fn matrix_of(v: &Value) -> Matrix4<f64> {
+    Matrix4::from_fn(|r, c| v[r][c].as_f64().unwrap())
+}
+
+fn triple(v: &Value) -> [f64; 3] {
+    [0, 1, 2].map(|k| v[k].as_f64().unwrap())
+}
+
+#[test]
+fn a_targets_csv_takes_comments_blank_lines_labels_and_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("targets.csv");
+    // The gland centre twice: in the robot frame, and carried to MRI by
+    // hand (truth_by_hand applied to (50, 0, 64.142) mm).
+    let centre_mri = truth_by_hand() * Point3::new(50.0, 0.0, 64.142);
+    std::fs::write(
+        &csv,
+        format!(
+            "# two views of the gland centre\n\nlabel , frame, x_mm,y_mm,z_mm\n\ncentre, robot, 50, 0, 64.142\n# the same point as the scanner sees it\nseen, mri, {}, {}, {}\n",
+            centre_mri.x, centre_mri.y, centre_mri.z
+        ),
+    )
+    .unwrap();
+    let v = json(&[
+        "--scenario",
+        "assets/rigid.toml",
+        "simulate",
+        "--targets-csv",
+        csv.to_str().unwrap(),
+        "--json",
+    ]);
+    let r = &v["results"];
+    assert_eq!(r[0]["label"], "centre");
+    assert_eq!(r[1]["label"], "seen");
+    // Both rows are the same robot target (to rounding of the text).
+    common::assert_point_mm(
+        "seen",
+        triple(&r[1]["target_mm"]),
+        [50.0, 0.0, 64.142],
+        1e-9,
+    );
+    // Only the MRI row is judged in MRI: the rigid world's tip is on its
+    // target within the control error (the truth is the belief here).
+    assert!(r[0].get("error_mri_mm").is_none());
+    let e = r[1]["error_mri_mm"].as_f64().unwrap();
+    assert!(e < 1e-3, "MRI error {e} mm");
+    common::assert_point_mm(
+        "tip in MRI",
+        triple(&r[1]["tip_mri_mm"]),
+        centre_mri.coords.into(),
+        1e-3,
+    );
+
+    // A bad value after comments and blank lines names its physical line and column.
+    std::fs::write(&csv, "x_mm,y_mm,z_mm\n# c\n\n50,0,64\n\n50,0,x\n").unwrap();
+    assert_fails(
+        &["simulate", "--targets-csv", csv.to_str().unwrap()],
+        2,
+        &["targets.csv: line 6, column z_mm: 'x' is not a number"],
+    );
+    for (text, needle) in [
+        (
+            "50,0,64\n",
+            "line 1: '50,0,64' is a row of numbers, not the header",
+        ),
+        ("x_mm,y_mm,z_mm,colour\n", "column 'colour' is not known"),
+        (
+            "label,x_mm,y_mm,z_mm\na,50,0,64\na,50,0,65\n",
+            "line 3, column label: 'a' is already the label of line 2",
+        ),
+        (
+            "frame,x_mm,y_mm,z_mm\nras,50,0,64\n",
+            "line 2, column frame: 'ras' is not a frame: robot or mri",
+        ),
+        ("# nothing\n\n", "is empty"),
+    ] {
+        std::fs::write(&csv, text).unwrap();
+        assert_fails(
+            &["simulate", "--targets-csv", csv.to_str().unwrap()],
+            2,
+            &[needle],
+        );
+    }
+}
+
+#[test]
+fn a_measured_registration_is_written_and_becomes_the_robots_belief() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = dir.path().join("registration.json");
+    let reg_s = reg.to_str().unwrap();
+    let v = json(&[
+        "calibrate",
+        "--observations",
+        "assets/observations.csv",
+        "--write-registration",
+        reg_s,
+        "--json",
+    ]);
+    assert_eq!(v["registration_file"], reg_s);
+    let file: Value = serde_json::from_str(&std::fs::read_to_string(&reg).unwrap()).unwrap();
+    assert_eq!(file["format"], "needle-twin registration");
+    assert_eq!(file["method"], "least-squares");
+    assert_eq!(file["source"], "assets/observations.csv");
+    assert_eq!(file["residuals"].as_array().unwrap().len(), 12);
+    // The file holds the least-squares estimate made again by the library.
+    let model = common::model();
+    let obs = needle_twin::calibration::read_observations(&root().join("assets/observations.csv"))
+        .unwrap();
+    let ls = needle_twin::calibration::least_squares(&model, &obs).unwrap();
+    let mut expected = ls.mri_from_robot.iso.to_homogeneous();
+    for r in 0..3 {
+        expected[(r, 3)] *= 1e3;
+    }
+    let est = matrix_of(&file["mri_from_robot_mm"]);
+    assert!((est - expected).abs().max() < 1e-12, "{est} vs {expected}");
+    assert_close("FRE", file["fre_mm"].as_f64().unwrap(), ls.fre * 1e3, 1e-12);
+
+    // ik: the MRI target through the belief; the truth says where it really is.
+    let target = [2.0, 20.0, -31.0];
+    let v = json(&[
+        "ik",
+        "--frame",
+        "mri",
+        "--registration",
+        reg_s,
+        "2",
+        "20",
+        "-31",
+        "--json",
+    ]);
+    let p = Point3::from(target);
+    let est_iso = Isometry3::from_parts(
+        Translation3::new(est[(0, 3)], est[(1, 3)], est[(2, 3)]),
+        UnitQuaternion::from_matrix(&est.fixed_view::<3, 3>(0, 0).into_owned()),
+    );
+    let believed = est_iso.inverse() * p;
+    let real = truth_by_hand().inverse() * p;
+    common::assert_point_mm(
+        "believed",
+        triple(&v["target_robot_mm"]),
+        believed.coords.into(),
+        1e-6,
+    );
+    common::assert_point_mm(
+        "real",
+        triple(&v["true_target_robot_mm"]),
+        real.coords.into(),
+        1e-3,
+    );
+    assert_close(
+        "registration error",
+        v["registration_error_mm"].as_f64().unwrap(),
+        (believed - real).norm(),
+        1e-3,
+    );
+    assert!(
+        v["registration"]
+            .as_str()
+            .unwrap()
+            .contains("registration.json")
+    );
+
+    // run: the file replaces the simulated calibration.
+    let out = dir.path().join("out");
+    let v = json(&[
+        "--scenario",
+        "assets/rigid.toml",
+        "run",
+        "--targets",
+        "3",
+        "--registration",
+        reg_s,
+        "--out",
+        out.to_str().unwrap(),
+        "--no-record",
+        "--json",
+    ]);
+    assert_eq!(v["registration_file"], reg_s);
+    let origin_off = (Vector3::new(est[(0, 3)], est[(1, 3)], est[(2, 3)])
+        - Vector3::new(2.0, -45.0, -80.0))
+    .norm();
+    assert_close(
+        "origin error",
+        v["registration_origin_error_mm"].as_f64().unwrap(),
+        origin_off,
+        1e-9,
+    );
+    // Every reached target's registration part is T_true T_est^-1 p - p.
+    let mut rows = csv::Reader::from_path(v["results_csv"].as_str().unwrap()).unwrap();
+    let mut checked = 0;
+    for row in rows.deserialize::<HashMap<String, String>>() {
+        let row = row.unwrap();
+        if row["error_registration_x_mm"].is_empty() {
+            continue;
+        }
+        let n = |k: &str| row[k].parse::<f64>().unwrap();
+        let p = Point3::new(
+            n("target_mri_x_mm"),
+            n("target_mri_y_mm"),
+            n("target_mri_z_mm"),
+        );
+        let part = truth_by_hand() * (est_iso.inverse() * p) - p;
+        for (k, a) in ["x", "y", "z"].iter().enumerate() {
+            assert_close(
+                &format!("{} registration {a}", row["label"]),
+                n(&format!("error_registration_{a}_mm")),
+                part[k],
+                1e-3,
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked >= 3, "{checked} targets checked");
+}
+
+#[test]
+fn a_registration_file_or_matrix_that_is_not_rigid_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let reg = dir.path().join("bad.json");
+    let reg_s = reg.to_str().unwrap();
+    for (rows, needle) in [
+        (
+            "[[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]",
+            "not orthonormal",
+        ),
+        ("[[-1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]", "a mirror"),
+        (
+            "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]",
+            "the last row must be 0, 0, 0, 1",
+        ),
+        ("[[1,0,0,0],[0,1,0,0],[0,0,1,0]]", "expected 4 rows"),
+    ] {
+        std::fs::write(&reg, format!("{{\"mri_from_robot_mm\": {rows}}}")).unwrap();
+        assert_fails(
+            &[
+                "ik",
+                "--frame",
+                "mri",
+                "--registration",
+                reg_s,
+                "0",
+                "0",
+                "0",
+            ],
+            2,
+            &["bad.json: field mri_from_robot_mm", needle],
+        );
+        let scenario = dir.path().join("s.toml");
+        std::fs::write(
+            &scenario,
+            scenario_text(&[(
+                "{ translation_mm = [2.0, -45.0, -80.0], rpy_deg = [0.0, 15.0, 90.0] }",
+                &format!("{{ matrix_mm = {rows} }}"),
+            )]),
+        )
+        .unwrap();
+        assert_fails(
+            &[
+                "--scenario",
+                scenario.to_str().unwrap(),
+                "ik",
+                "0",
+                "0",
+                "0",
+            ],
+            2,
+            &["registration.mri_from_robot_true.matrix_mm", needle],
+        );
+    }
+    std::fs::write(
+        &reg,
+        "{\"format\": \"something else\", \"mri_from_robot_mm\": []}",
+    )
+    .unwrap();
+    assert_fails(
+        &[
+            "ik",
+            "--frame",
+            "mri",
+            "--registration",
+            reg_s,
+            "0",
+            "0",
+            "0",
+        ],
+        2,
+        &["format is 'something else'"],
+    );
+    // A robot-frame target does not use a registration: saying so, not ignoring it.
+    assert_fails(
+        &["ik", "--registration", reg_s, "0", "0", "0"],
+        2,
+        &["argument --registration", "--frame mri"],
+    );
+}
+
+#[test]
+fn a_scenario_registration_as_a_matrix_is_the_same_as_its_roll_pitch_yaw() {
+    let dir = tempfile::tempdir().unwrap();
+    // The matrix by hand, printed to six decimals as `calibrate` prints it.
+    let t = truth_by_hand().to_homogeneous();
+    let rows: Vec<String> = (0..4)
+        .map(|r| {
+            let row: Vec<String> = (0..4).map(|c| format!("{:.6}", t[(r, c)])).collect();
+            format!("[{}]", row.join(", "))
+        })
+        .collect();
+    let scenario = dir.path().join("matrix.toml");
+    std::fs::write(
+        &scenario,
+        scenario_text(&[(
+            "{ translation_mm = [2.0, -45.0, -80.0], rpy_deg = [0.0, 15.0, 90.0] }",
+            &format!("{{ matrix_mm = [{}] }}", rows.join(", ")),
+        )]),
+    )
+    .unwrap();
+    let a = json(&["ik", "--frame", "mri", "2", "20", "-31", "--json"]);
+    let b = json(&[
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "ik",
+        "--frame",
+        "mri",
+        "2",
+        "20",
+        "-31",
+        "--json",
+    ]);
+    // Six decimals of a rotation are 5e-7 off: at 100 mm, 1e-4 mm.
+    common::assert_point_mm(
+        "matrix vs rpy",
+        triple(&b["target_robot_mm"]),
+        triple(&a["target_robot_mm"]),
+        2e-4,
+    );
+    // Both forms at once is ambiguous.
+    std::fs::write(
+        &scenario,
+        scenario_text(&[(
+            "rpy_deg = [0.0, 15.0, 90.0] }",
+            "rpy_deg = [0.0, 15.0, 90.0], matrix_mm = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]] }",
+        )]),
+    )
+    .unwrap();
+    assert_fails(
+        &["--scenario", scenario.to_str().unwrap(), "rom"],
+        2,
+        &["registration.mri_from_robot_true", "not both"],
+    );
+}
+
+#[test]
+fn an_observation_far_off_is_reported_by_marker_and_pose_and_max_fre_refuses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("assets/observations.csv")).unwrap();
+    let v = json(&[
+        "calibrate",
+        "--observations",
+        "assets/observations.csv",
+        "--json",
+    ]);
+    // The example's residuals are all under 0.4 mm: no outlier at 3 x 1 mm.
+    assert_eq!(v["outliers"].as_array().unwrap().len(), 0);
+    assert_close(
+        "threshold",
+        v["outlier_threshold_mm"].as_f64().unwrap(),
+        3.0,
+        1e-12,
+    );
+    // Pose 1, marker 2 moved by 100 mm in x.
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let k = lines
+        .iter()
+        .position(|l| l.starts_with("1,") && l.split(',').nth(4) == Some("2"))
+        .unwrap();
+    let mut f: Vec<String> = lines[k].split(',').map(str::to_string).collect();
+    f[5] = format!("{}", f[5].parse::<f64>().unwrap() + 100.0);
+    lines[k] = f.join(",");
+    let bad = dir.path().join("moved.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let v = json(&[
+        "calibrate",
+        "--observations",
+        bad.to_str().unwrap(),
+        "--json",
+    ]);
+    let out = v["outliers"].as_array().unwrap();
+    assert!(!out.is_empty());
+    assert_eq!(
+        (out[0]["pose"].as_u64(), out[0]["marker"].as_u64()),
+        (Some(1), Some(2))
+    );
+    // A 100 mm displacement among 12 points: its residual keeps most of it
+    // (a least-squares fit of N points moves toward an outlier by about 1/N).
+    assert!(out[0]["residual_mm"].as_f64().unwrap() > 50.0);
+    let text =
+        String::from_utf8(run_ok(&["calibrate", "--observations", bad.to_str().unwrap()]).stdout)
+            .unwrap();
+    assert!(
+        text.contains("warning:") && text.contains("pose 1 marker 2"),
+        "{text}"
+    );
+    let reg = dir.path().join("reg.json");
+    assert_fails(
+        &[
+            "calibrate",
+            "--observations",
+            bad.to_str().unwrap(),
+            "--max-fre-mm",
+            "1",
+            "--write-registration",
+            reg.to_str().unwrap(),
+        ],
+        2,
+        &[
+            "moved.csv: FRE",
+            "exceeds --max-fre-mm 1 mm",
+            "pose 1 marker 2",
+        ],
+    );
+    assert!(!reg.exists(), "no registration written");
+}
+
+#[test]
+fn flags_an_observations_file_does_not_use_are_refused_not_ignored() {
+    for (flags, needle) in [
+        (vec!["--trials", "5"], "--trials"),
+        (vec!["--noise-mm", "2"], "--noise-mm"),
+        (vec!["--seed", "3"], "--seed"),
+        (vec!["--method", "stepwise"], "argument --method"),
+        (vec!["--method", "both"], "argument --method"),
+    ] {
+        let mut args = vec!["calibrate", "--observations", "assets/observations.csv"];
+        args.extend(flags);
+        assert_fails(&args, 2, &[needle]);
+    }
+    run_ok(&[
+        "calibrate",
+        "--observations",
+        "assets/observations.csv",
+        "--method",
+        "least-squares",
+    ]);
+    assert_fails(
+        &[
+            "calibrate",
+            "--write-registration",
+            "/tmp/x.json",
+            "--trials",
+            "10",
+        ],
+        2,
+        &["--observations"],
+    );
+}
+
+#[test]
+fn reachable_means_the_same_in_ik_and_in_run_and_in_gland_is_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = json(&[
+        "run",
+        "--targets",
+        "0",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--no-record",
+        "--json",
+    ]);
+    // The course notes' cases 1-3 are the FK of joint values inside every
+    // limit, so reachable, and outside the gland (README: 7.084, 12.445,
+    // 5.427 mm); case 4 is neither; the gland centre is both.
+    assert_eq!(v["targets"], 5);
+    assert_eq!(v["in_gland"], 1);
+    assert_eq!(v["inserted"], 1);
+    let mut rows = csv::Reader::from_path(v["results_csv"].as_str().unwrap()).unwrap();
+    let rows: Vec<HashMap<String, String>> = rows.deserialize().map(|r| r.unwrap()).collect();
+    for (i, row) in rows.iter().enumerate() {
+        let n = |k: &str| row[k].parse::<f64>().unwrap();
+        let (x, y, z) = (
+            n("target_mri_x_mm"),
+            n("target_mri_y_mm"),
+            n("target_mri_z_mm"),
+        );
+        let ik = json(&[
+            "ik",
+            "--frame",
+            "mri",
+            &x.to_string(),
+            &y.to_string(),
+            &z.to_string(),
+            "--json",
+        ]);
+        assert_eq!(
+            row["in_gland"],
+            ik["in_gland"].to_string(),
+            "{}",
+            row["label"]
+        );
+        assert_eq!(
+            row["reachable"],
+            ik["reachable"].to_string(),
+            "{}",
+            row["label"]
+        );
+        assert_eq!(
+            row["inserted"],
+            ik["would_run"].to_string(),
+            "{}",
+            row["label"]
+        );
+        let expected_reachable = i < 3 || i == 4;
+        assert_eq!(
+            row["reachable"],
+            expected_reachable.to_string(),
+            "{}",
+            row["label"]
+        );
+    }
+    let outside = rows[0]["reasons"]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse::<f64>()
+        .unwrap();
+    assert_close("t1 outside", outside, 7.084, 5e-4);
+}

@@ -552,3 +552,53 @@ fn reachable_means_the_same_in_ik_and_in_run_and_in_gland_is_apart() {
         .unwrap();
     assert_close("t1 outside", outside, 7.084, 5e-4);
 }
+
+#[test]
+fn a_copied_scenario_whose_urdf_is_missing_says_the_field_line_and_resolved_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("copy");
+    std::fs::create_dir(&sub).unwrap();
+    // The default scenario copied as it is: its urdf is relative to its folder.
+    let text = std::fs::read_to_string(root().join("assets/scenario.toml")).unwrap();
+    let line = 1 + text.lines().position(|l| l.starts_with("urdf = ")).unwrap();
+    let scenario = sub.join("s.toml");
+    std::fs::write(&scenario, &text).unwrap();
+    let resolved = dir.path().join("urdf/needle_guide.urdf");
+    let err = assert_fails(
+        &[
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "ik",
+            "50",
+            "0",
+            "64",
+        ],
+        2,
+        &[
+            &format!("s.toml: line {line}: field 'urdf' = \"../urdf/needle_guide.urdf\""),
+            &format!("is {}", resolved.display()),
+            "taken from the scenario's folder",
+        ],
+    );
+    assert_eq!(err.matches("os error").count(), 1, "{err}");
+}
+
+#[test]
+fn check_gives_the_markers_at_the_home_calibrate_uses() {
+    let v = json(&["check", "urdf/needle_guide.urdf", "--json"]);
+    // Mid-range translation [-35, 65] and rotation [-40, 40], the needle at
+    // its lower limit 0: the calibration's first pose.
+    let h = &v["home"];
+    for (k, want) in [
+        ("translation_mm", 15.0),
+        ("rotation_deg", 0.0),
+        ("insertion_mm", 0.0),
+    ] {
+        assert_close(k, h[k].as_f64().unwrap(), want, 1e-12);
+    }
+    // Marker 4 rides on the needle at the pivot, (0, 0, t) at insertion 0;
+    // the first marker, on the end effector, at (-15, 0, t - 10).
+    let m = &v["markers_home_mm"];
+    common::assert_point_mm("marker 4", triple(&m[3]), [0.0, 0.0, 15.0], 1e-9);
+    common::assert_point_mm("marker 1", triple(&m[0]), [-15.0, 0.0, 5.0], 1e-9);
+}

@@ -36,10 +36,36 @@ impl Inputs {
         }
     }
 
-    /// The URDF given with `--urdf`, or `scenario`'s.
+    /// The URDF given with `--urdf`, or `scenario`'s. A scenario's URDF that
+    /// cannot be read is reported with the scenario's field and line and the
+    /// path it resolved to (a copied scenario keeps its relative `urdf`).
     pub fn model_for(&self, scenario: &Scenario) -> Result<RobotModel, AppError> {
-        let path = self.urdf.clone().unwrap_or_else(|| scenario.urdf_path());
-        Ok(RobotModel::from_file(path)?)
+        if let Some(p) = &self.urdf {
+            return Ok(RobotModel::from_file(p)?);
+        }
+        let path = scenario.urdf_path();
+        match RobotModel::from_file(&path) {
+            Err(crate::model::ModelError::Read { source, .. }) => {
+                let text = std::fs::read_to_string(&scenario.path).unwrap_or_default();
+                let line = crate::scenario::field_line(&text, "urdf")
+                    .map(|l| format!("line {l}: "))
+                    .unwrap_or_default();
+                let relative = if scenario.urdf.is_relative() {
+                    " (a relative urdf is taken from the scenario's folder)"
+                } else {
+                    ""
+                };
+                Err(AppError::input(
+                    scenario.path.display(),
+                    format!(
+                        "{line}field 'urdf' = {:?} is {}{relative}, which cannot be read: {source}",
+                        scenario.urdf.display().to_string(),
+                        tidy(&path).display()
+                    ),
+                ))
+            }
+            other => Ok(other?),
+        }
     }
 
     /// Both.
@@ -77,4 +103,22 @@ fn default_path(relative: &str) -> PathBuf {
     } else {
         here.to_path_buf()
     }
+}
+
+/// `path` with its `.` and `..` resolved by name (it need not exist).
+fn tidy(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out
 }

@@ -65,18 +65,21 @@ pub fn replay(path: &Path) -> Result<ReplayReport, AppError> {
     let config = provenance.sim.to_config();
     let control = provenance.control;
     let runs: Vec<Option<TargetRun>> = if provenance.separate_worlds {
-        let mut runs = Vec::with_capacity(plan.len());
-        for p in &plan {
-            let (mut r, _) = simulate(
-                &model,
-                config,
-                control,
-                std::slice::from_ref(p),
-                &mut |_, _, _| {},
-            )?;
-            runs.push(r.pop().flatten());
-        }
-        runs
+        // Each target in its own world from rest, as the main job ran them:
+        // on every core, each result in its place.
+        use rayon::prelude::*;
+        plan.par_iter()
+            .map(|p| {
+                simulate(
+                    &model,
+                    config,
+                    control,
+                    std::slice::from_ref(p),
+                    &mut |_, _, _| {},
+                )
+                .map(|(mut r, _)| r.pop().flatten())
+            })
+            .collect::<Result<_, _>>()?
     } else {
         simulate(&model, config, control, &plan, &mut |_, _, _| {})?.0
     };

@@ -387,9 +387,8 @@ impl ObservationsReport {
             })
             .collect();
         format!(
-            "; {} outlier{} beyond {:.3} mm: {}",
-            self.outliers.len(),
-            if self.outliers.len() == 1 { "" } else { "s" },
+            "; {} beyond {:.3} mm: {}",
+            super::count(self.outliers.len(), "outlier"),
             self.outlier_threshold_mm,
             list.join(", ")
         )
@@ -400,8 +399,10 @@ impl ObservationsReport {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "{}: {} observations at {} poses, least-squares registration",
-            self.file, self.observations, self.poses
+            "{}: {} at {}, least-squares registration",
+            self.file,
+            super::count(self.observations, "observation"),
+            super::count(self.poses, "pose")
         );
         let _ = writeln!(s, "mri_from_robot (translation in mm):");
         for row in &self.mri_from_robot_mm {
@@ -438,9 +439,8 @@ impl ObservationsReport {
             let worst = &self.outliers[0];
             let _ = writeln!(
                 s,
-                "warning: {} residual{} beyond {:.3} mm ({}); the largest, pose {} marker {} at {:.3} mm, is the likeliest misplaced marker (least squares spreads one bad marker over the others)",
-                self.outliers.len(),
-                if self.outliers.len() == 1 { "" } else { "s" },
+                "warning: {} beyond {:.3} mm ({}); the largest, pose {} marker {} at {:.3} mm, is the likeliest misplaced marker (least squares spreads one bad marker over the others)",
+                super::count(self.outliers.len(), "residual"),
                 self.outlier_threshold_mm,
                 self.outlier_threshold_from,
                 worst.pose,

@@ -427,7 +427,10 @@ pub struct CheckReport {
     pub needle_exit_depth_mm: f64,
     /// Per joint: `[lower, upper]` in mm or deg, effort (N or N m), velocity (mm/s or deg/s).
     pub joints: Vec<CheckJoint>,
-    /// Marker positions at home, robot frame, mm.
+    /// The home pose the markers are given at: the calibration's first pose
+    /// (translation and rotation mid-range, the needle retracted).
+    pub home: JointsUser,
+    /// Marker positions at that home, robot frame, mm.
     pub markers_home_mm: Vec<[f64; 3]>,
 }
 
@@ -449,9 +452,11 @@ pub struct CheckJoint {
 impl CheckReport {
     /// Summarises a validated model.
     pub fn new(model: &RobotModel) -> Self {
-        let home = JointValues::home(model);
+        // Where `calibrate` sees the markers first, so that the two agree.
+        let home = crate::calibration::s5_poses(model, 0.0)[0];
         Self {
             file: model.source.clone(),
+            home: (&home).into(),
             valid: true,
             needle_angle_deg: model.needle_angle.to_degrees(),
             end_effector_diameter_mm: mm(2.0 * model.end_effector.radius),
@@ -503,6 +508,12 @@ impl CheckReport {
                 j.unit
             );
         }
+        let h = &self.home;
+        let _ = writeln!(
+            s,
+            "markers at the calibration's home (translation {:.3} mm, rotation {:.3} deg, insertion {:.3} mm: mid-range, needle retracted):",
+            h.translation_mm, h.rotation_deg, h.insertion_mm
+        );
         for (k, p) in self.markers_home_mm.iter().enumerate() {
             let _ = writeln!(
                 s,

@@ -101,6 +101,15 @@ impl From<&LimitViolation> for ReasonUser {
 
 /// A duration in seconds as milliseconds, rounded to the microsecond: a
 /// whole number of 1 ms steps reads as such (9 steps of 0.001 s times 1e3
+/// `n` and its noun, plural unless `n` is 1: `1 pose`, `3 poses`.
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 /// is 9.000000000000002).
 pub fn ms_of(seconds: f64) -> f64 {
     (seconds * 1e6).round() / 1e3

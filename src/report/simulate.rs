@@ -242,8 +242,13 @@ impl SimReport {
         let m = &self.summary;
         let _ = writeln!(
             s,
-            "{} targets: {} settled, {} held at a limit, {} rejected, {} faults; {:.1} s simulated",
-            m.targets, m.settled, m.held_at_limit, m.rejected, m.faults, m.simulated_s
+            "{}: {} settled, {} held at a limit, {} rejected, {}; {:.1} s simulated",
+            super::count(m.targets, "target"),
+            m.settled,
+            m.held_at_limit,
+            m.rejected,
+            super::count(m.faults, "fault"),
+            m.simulated_s
         );
         let _ = writeln!(
             s,

@@ -412,15 +412,29 @@ fn an_observation_far_off_is_reported_by_marker_and_pose_and_max_fre_refuses_it(
         bad.to_str().unwrap(),
         "--json",
     ]);
+    // Least squares spreads the 100 mm over every residual (several beyond
+    // 3 mm); against the fit of the other 11 it stands alone: the 100 mm in
+    // x plus its own noise (the example's residuals are under 0.4 mm).
+    let all = v["residuals"].as_array().unwrap();
+    assert!(
+        all.iter()
+            .filter(|r| r["residual_mm"].as_f64().unwrap() > 3.0)
+            .count()
+            > 1
+    );
     let out = v["outliers"].as_array().unwrap();
-    assert!(!out.is_empty());
+    assert_eq!(out.len(), 1, "{out:?}");
     assert_eq!(
         (out[0]["pose"].as_u64(), out[0]["marker"].as_u64()),
         (Some(1), Some(2))
     );
-    // A 100 mm displacement among 12 points: its residual keeps most of it
-    // (a least-squares fit of N points moves toward an outlier by about 1/N).
-    assert!(out[0]["residual_mm"].as_f64().unwrap() > 50.0);
+    common::assert_point_mm(
+        "outlier",
+        triple(&out[0]["vector_mm"]),
+        [100.0, 0.0, 0.0],
+        1.0,
+    );
+    assert!(v["fre_without_outliers_mm"].as_f64().unwrap() < 0.4);
     let text =
         String::from_utf8(run_ok(&["calibrate", "--observations", bad.to_str().unwrap()]).stdout)
             .unwrap();

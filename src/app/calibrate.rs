@@ -304,6 +304,9 @@ fn study_targets(gland: &Gland, seed: u64, n: usize) -> Vec<nalgebra::Point3<f64
     targets
 }
 
+/// The most outliers looked for (each a refit of every observation).
+pub const MAX_OUTLIERS: usize = 20;
+
 /// The smallest default outlier threshold, mm: with noiseless markers
 /// rounding alone would make outliers of every residual.
 pub const MIN_OUTLIER_MM: f64 = 0.1;
@@ -355,7 +358,9 @@ fn from_file(
             ),
         ),
     };
-    report.mark_outliers(threshold, &basis);
+    let found = crate::calibration::outliers(model, &obs, threshold / 1e3, MAX_OUTLIERS)
+        .map_err(|e| AppError::input(path.display(), e))?;
+    report.set_outliers(&found, threshold, &basis);
     if let Some(max) = req.max_fre_mm
         && report.fre_mm > max
     {

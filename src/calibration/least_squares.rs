@@ -150,6 +150,84 @@ pub fn least_squares(
     })
 }
 
+/// Observations that do not fit the rest: found by refitting without the
+/// worst residual while it exceeds `threshold` (metres), at most `max`
+/// times and while at least half the observations remain. Least squares
+/// spreads one misplaced marker over all the residuals; a refit without it
+/// shows it alone.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outliers {
+    /// Each outlier's index in the observations and its residual against
+    /// the fit without every outlier, worst first.
+    pub found: Vec<(usize, Residual)>,
+    /// The fit without them (none when no outlier was found).
+    pub without: Option<Registration>,
+}
+
+/// Finds the [`Outliers`] of `observations` beyond `threshold`.
+pub fn outliers(
+    model: &RobotModel,
+    observations: &[Observation],
+    threshold: f64,
+    max: usize,
+) -> Result<Outliers, CalibrationError> {
+    let mut kept: Vec<usize> = (0..observations.len()).collect();
+    let mut removed: Vec<usize> = Vec::new();
+    let mut fit = least_squares(model, observations)?;
+    while removed.len() < max && 2 * (kept.len() - 1) >= observations.len() {
+        let Some((k, worst)) = fit
+            .residuals
+            .iter()
+            .enumerate()
+            .map(|(k, r)| (k, r.vector.norm()))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            break;
+        };
+        if worst <= threshold {
+            break;
+        }
+        removed.push(kept.remove(k));
+        let rest: Vec<Observation> = kept.iter().map(|&i| observations[i]).collect();
+        match least_squares(model, &rest) {
+            Ok(f) => fit = f,
+            // Too few or collinear without it: stop with what was found.
+            Err(_) => {
+                kept.insert(k, removed.pop().unwrap_or(k));
+                break;
+            }
+        }
+    }
+    if removed.is_empty() {
+        return Ok(Outliers {
+            found: Vec::new(),
+            without: None,
+        });
+    }
+    let gone: Vec<Observation> = removed.iter().map(|&i| observations[i]).collect();
+    let iso = fit.mri_from_robot.iso;
+    let mut found: Vec<(usize, Residual)> = removed
+        .iter()
+        .zip(robot_points(model, &gone))
+        .map(|(&i, r)| {
+            let o = &observations[i];
+            (
+                i,
+                Residual {
+                    pose: o.pose,
+                    marker: o.marker,
+                    vector: o.mri - iso.transform_point(&r),
+                },
+            )
+        })
+        .collect();
+    found.sort_by(|a, b| b.1.vector.norm().total_cmp(&a.1.vector.norm()));
+    Ok(Outliers {
+        found,
+        without: Some(fit),
+    })
+}
+
 /// The model's position of each observed marker at the observation's pose, robot frame.
 pub fn robot_points(model: &RobotModel, observations: &[Observation]) -> Vec<Point3<f64>> {
     let mut out = Vec::with_capacity(observations.len());

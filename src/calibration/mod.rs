@@ -15,7 +15,7 @@ pub use file::{MAX_OBSERVATIONS, ObservationsError, read_observations, write_obs
 pub use least_squares::robot_points;
 pub use needle::{chord, deflected_tip, max_deflection};
 
-pub use least_squares::{Registration, Residual, least_squares, register};
+pub use least_squares::{Outliers, Registration, Residual, least_squares, outliers, register};
 pub use observe::{Noise, Observation, observe};
 pub use stepwise::stepwise;
 pub use tre::FiducialConfig;

@@ -307,8 +307,11 @@ pub struct ObservationsReport {
     pub outlier_threshold_mm: f64,
     /// Where the threshold came from.
     pub outlier_threshold_from: String,
-    /// The residuals beyond it, largest first.
+    /// The observations that do not fit the rest, each with its residual
+    /// against the fit without them, largest first.
     pub outliers: Vec<ResidualUser>,
+    /// The FRE without the outliers, mm (none without outliers).
+    pub fre_without_outliers_mm: Option<f64>,
     /// The registration file written, when one was asked for.
     pub registration_file: Option<String>,
     /// The recording written, when one was asked for.
@@ -352,23 +355,32 @@ impl ObservationsReport {
             outlier_threshold_mm: f64::INFINITY,
             outlier_threshold_from: String::new(),
             outliers: Vec::new(),
+            fre_without_outliers_mm: None,
             registration_file: None,
             recording: None,
         }
     }
 
-    /// Marks the residuals beyond `threshold_mm` (set by `from`) as outliers.
-    pub fn mark_outliers(&mut self, threshold_mm: f64, from: &str) {
+    /// Sets the outliers `found` beyond `threshold_mm` (set by `from`).
+    pub fn set_outliers(
+        &mut self,
+        found: &crate::calibration::Outliers,
+        threshold_mm: f64,
+        from: &str,
+    ) {
         self.outlier_threshold_mm = threshold_mm;
         self.outlier_threshold_from = from.to_string();
-        self.outliers = self
-            .residuals
+        self.outliers = found
+            .found
             .iter()
-            .filter(|r| r.residual_mm > threshold_mm)
-            .cloned()
+            .map(|(_, r)| ResidualUser {
+                pose: r.pose,
+                marker: r.marker,
+                residual_mm: mm(r.vector.norm()),
+                vector_mm: [mm(r.vector.x), mm(r.vector.y), mm(r.vector.z)],
+            })
             .collect();
-        self.outliers
-            .sort_by(|a, b| b.residual_mm.total_cmp(&a.residual_mm));
+        self.fre_without_outliers_mm = found.without.as_ref().map(|f| mm(f.fre));
     }
 
     /// `; outliers: pose P marker M X mm, ...` or nothing.
@@ -418,7 +430,11 @@ impl ObservationsReport {
         }
         let _ = writeln!(s, "residuals:  pose  marker  mm");
         for r in &self.residuals {
-            let flag = if r.residual_mm > self.outlier_threshold_mm {
+            let flag = if self
+                .outliers
+                .iter()
+                .any(|o| (o.pose, o.marker) == (r.pose, r.marker))
+            {
                 "  outlier"
             } else {
                 ""
@@ -436,16 +452,31 @@ impl ObservationsReport {
                 self.outlier_threshold_mm, self.outlier_threshold_from
             );
         } else {
-            let worst = &self.outliers[0];
             let _ = writeln!(
                 s,
-                "warning: {} beyond {:.3} mm ({}); the largest, pose {} marker {} at {:.3} mm, is the likeliest misplaced marker (least squares spreads one bad marker over the others)",
-                super::count(self.outliers.len(), "residual"),
+                "warning: {} beyond {:.3} mm ({}) against a fit without {}: {}; without {} the FRE is {:.4} mm (the registration above still uses every observation)",
+                super::count(self.outliers.len(), "observation"),
                 self.outlier_threshold_mm,
                 self.outlier_threshold_from,
-                worst.pose,
-                worst.marker,
-                worst.residual_mm
+                if self.outliers.len() == 1 {
+                    "it"
+                } else {
+                    "them"
+                },
+                self.outliers
+                    .iter()
+                    .map(|o| format!(
+                        "pose {} marker {} off by {:.3} mm",
+                        o.pose, o.marker, o.residual_mm
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                if self.outliers.len() == 1 {
+                    "it"
+                } else {
+                    "them"
+                },
+                self.fre_without_outliers_mm.unwrap_or(f64::NAN)
             );
         }
         if let Some(r) = &self.registration_file {

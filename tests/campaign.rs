@@ -148,7 +148,7 @@ fn a_small_campaign_adds_up_and_its_outputs_agree() {
             num(r, "error_total_mm")
         );
     }
-    let force = rec.scalars("plots/tissue/needle_force_n");
+    let force = rec.scalar_series("plots/tissue", 0);
     assert!(!force.is_empty(), "the needle force is plotted");
     let scalars = rec.scalars("plots/error/total_mm");
     assert_eq!(scalars.len(), reached.len());

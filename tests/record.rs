@@ -101,7 +101,7 @@ fn a_recording_holds_the_targets_the_moving_links_the_tip_trail_and_the_plots() 
     let error = rec.scalars(PLOT_TIP_ERROR);
     assert_eq!(error.len(), tip_rows, "one tracking error per logged step");
     assert!(error.windows(2).all(|w| w[0].0 <= w[1].0), "in time order");
-    let inserted = rec.scalars("plots/joints/achieved/insertion_mm");
+    let inserted = rec.scalar_series("plots/joints/achieved", 2);
     let max = inserted.iter().map(|(_, v)| *v).fold(0.0, f64::max);
     let want = report["results"][0]["commanded"]["insertion_mm"]
         .as_f64()
@@ -611,7 +611,7 @@ fn the_recorded_links_sit_where_the_joints_put_them_and_the_robot_where_the_regi
             .unwrap()
     };
     let (carriage, ee, needle) = (link("carriage"), link("end_effector"), link("needle"));
-    let insertion = rec.scalars("plots/joints/achieved/insertion_mm");
+    let insertion = rec.scalar_series("plots/joints/achieved", 2);
     // (target, translation mm, rotation deg, insertion mm): the gland centre
     // (50, 0, 64.142) and (40, -10, 70), IK by hand: rho = |(x, y)|,
     // d = rho / sin 45, translation z - rho, rotation atan2(y, x).

@@ -397,6 +397,7 @@ fn open(
     let provenance = Provenance::new(scenario, model);
     let id = provenance.recording_id(kind, &to_compact(settings)?);
     let mut rec = Recorder::create(path, &id)?;
+    rec.layout(crate::record::Layout::Calibration, &id);
     rec.document(
         record::PROVENANCE,
         &provenance.calibration(kind, settings)?,
@@ -404,5 +405,6 @@ fn open(
     );
     let truth: Transform = scenario.mri_from_robot_true();
     record::calibration::truth(&mut rec, &truth, &scenario.gland());
+    record::calibration::robot(&mut rec, model, &truth);
     Ok(rec)
 }

@@ -154,6 +154,7 @@ pub fn run(
         let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, seed, hz))?;
         let id = base.recording_id("run", &id_inputs);
         let mut rec = Recorder::create(&rrd_path, &id)?;
+        rec.layout(crate::record::Layout::Simulation, &id);
         record::campaign::campaign(
             &mut rec,
             &model,

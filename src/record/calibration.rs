@@ -51,7 +51,8 @@ pub fn observed_markers(rec: &mut Recorder, observations: &[Observation]) {
         &rerun::Points3D::new(points)
             .with_radii([0.7])
             .with_colors([[255, 160, 0, 255]])
-            .with_labels(labels),
+            .with_labels(labels)
+            .with_show_labels(false),
     );
 }
 
@@ -99,6 +100,16 @@ pub fn observations(
                 .with_colors([[255, 60, 60, 255]]),
         );
     }
+}
+
+/// The robot itself at the calibration's home pose (the first of the
+/// course notes' poses), placed by the true registration.
+pub fn robot(rec: &mut Recorder, model: &crate::model::RobotModel, truth: &Transform) {
+    let tree = super::scene::LinkTree::new(&model.urdf);
+    rec.robot_in_world(truth);
+    super::scene::robot_geometry(rec, model, &tree);
+    let home = crate::calibration::s5_poses(model, 0.0)[0];
+    super::scene::robot_at(rec, model, &tree, &home);
 }
 
 /// The Monte Carlo results: TRE per gland target (RMS over trials, as labels

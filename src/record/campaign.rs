@@ -28,6 +28,21 @@ pub fn campaign(
         crate::scenario::CalibrationMethodName::LeastSquares => "least_squares",
     };
     super::calibration::estimated_frame(rec, name, &calibration.estimate);
+    // The robot's belief beside the truth: the gland its registration puts
+    // in its frame, and each target where it aimed.
+    if let Some(g) = &config.gland {
+        let seen = truth.apply(&g.centre);
+        let believed = crate::geometry::Gland {
+            centre: calibration.estimate.inverse().apply(&seen),
+            radius: g.radius,
+        };
+        let aimed: Vec<(usize, Point3<f64>)> = outcomes
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (i, o.believed_robot))
+            .collect();
+        super::scene::belief(rec, &believed, &aimed);
+    }
     if !calibration.observations.is_empty() {
         super::calibration::observed_markers(rec, &calibration.observations);
     }

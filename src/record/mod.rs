@@ -13,17 +13,21 @@
 pub mod calibration;
 pub mod campaign;
 pub mod digest;
+pub mod layout;
 mod read;
 mod scene;
 pub mod session;
 mod sim;
 
 pub use read::{EntityRows, ReadError, Recording, Strip, read};
-pub use scene::target_path;
+pub use scene::{BELIEVED_GLAND, link_poses, outcome_colour, target_path};
 pub use sim::{
-    EVENTS, Live, PLOT_TIP_ERROR, PROVENANCE, PlanEntry, RESULTS, SimProvenance, SimRecorder,
-    SimResults, SimSettings, TIP, target_and_landing,
+    EVENTS, JOINT_SERIES, Live, PLOT_ACHIEVED, PLOT_COMMANDED, PLOT_TIP_ERROR, PLOT_TISSUE,
+    PROVENANCE, PlanEntry, RESULTS, SimProvenance, SimRecorder, SimResults, SimSettings, TIP,
+    TISSUE_SERIES, target_and_landing,
 };
+
+pub use layout::Layout;
 
 use crate::frames::Transform;
 use nalgebra::{Isometry3, Point3};
@@ -130,6 +134,30 @@ impl Recorder {
             path: path.to_path_buf(),
             first_error: None,
         })
+    }
+
+    /// Sends the viewer layout of `layout` with the recording (see [`layout`]).
+    pub fn layout(&mut self, layout: Layout, recording_id: &str) {
+        let msgs = match layout.messages(recording_id) {
+            Ok(m) => m,
+            Err(e) => {
+                self.first_error.get_or_insert(e);
+                return;
+            }
+        };
+        let Some(rerun::log::LogMsg::SetStoreInfo(info)) = msgs.first() else {
+            self.first_error
+                .get_or_insert_with(|| "the layout has no store".into());
+            return;
+        };
+        let cmd = rerun::external::re_log_types::BlueprintActivationCommand {
+            blueprint_id: info.info.store_id.clone(),
+            make_active: true,
+            make_default: true,
+        };
+        if let Some(rec) = self.stream() {
+            rec.send_blueprint(msgs, cmd);
+        }
     }
 
     /// The final path.

@@ -53,6 +53,18 @@ pub struct Recording {
     pub recording_id: Option<String>,
     /// Every chunk, in file order.
     pub chunks: Vec<Chunk>,
+    /// The chunks of the viewer layout sent with it (a blueprint store).
+    pub blueprint: Vec<Chunk>,
+}
+
+impl Recording {
+    /// The entity paths of the layout (`viewport`, `view/<id>`, ...).
+    pub fn blueprint_entities(&self) -> Vec<String> {
+        let mut out: Vec<String> = self.blueprint.iter().map(entity_of).collect();
+        out.sort();
+        out.dedup();
+        out
+    }
 }
 
 /// Decodes every chunk of `path`.
@@ -80,14 +92,21 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
     let reader = std::io::BufReader::new(f);
     let mut messages = DecoderApp::decode_eager(reader).map_err(|e| decode(&e))?;
     let mut chunks = Vec::new();
+    let mut blueprint = Vec::new();
     let mut recording_id = None;
     let mut any = false;
     for msg in messages.by_ref() {
         let msg = msg.map_err(|e| decode(&e))?;
         any = true;
         if let LogMsg::ArrowMsg(store, arrow) = &msg {
+            let chunk = Chunk::from_arrow_msg(arrow).map_err(|e| decode(&e))?;
+            // The viewer layout is a store of its own, not content.
+            if store.kind() == rerun::StoreKind::Blueprint {
+                blueprint.push(chunk);
+                continue;
+            }
             recording_id.get_or_insert_with(|| store.recording_id().to_string());
-            chunks.push(Chunk::from_arrow_msg(arrow).map_err(|e| decode(&e))?);
+            chunks.push(chunk);
         }
     }
     if !any {
@@ -111,6 +130,7 @@ pub fn read(path: &Path) -> Result<Recording, ReadError> {
         file,
         recording_id,
         chunks,
+        blueprint,
     };
     if rec.document(super::digest::DIGEST_ENTITY).as_deref() != Some(digest.as_str()) {
         return Err(ReadError::Damaged {
@@ -190,6 +210,40 @@ impl Recording {
             .collect()
     }
 
+    /// The entities with a chunk whose `timeline` is not in time order
+    /// (what `rerun rrd stats` calls an unsorted timeline).
+    pub fn unsorted(&self, timeline: &'static str) -> Vec<String> {
+        let name = rerun::TimelineName::from_static_str(timeline);
+        let mut out: Vec<String> = self
+            .chunks
+            .iter()
+            .filter(|c| c.timelines().get(&name).is_some_and(|t| !t.is_sorted()))
+            .map(entity_of)
+            .collect();
+        out.dedup();
+        out
+    }
+
+    /// The colours (RGBA) logged at `entity` by any of the shapes the twin
+    /// draws (points, boxes, cylinders, capsules, ellipsoids), last row first.
+    pub fn colours(&self, entity: &str) -> Vec<[u8; 4]> {
+        let components = [
+            rerun::Points3D::descriptor_colors().component,
+            rerun::Boxes3D::descriptor_colors().component,
+            rerun::Cylinders3D::descriptor_colors().component,
+            rerun::Capsules3D::descriptor_colors().component,
+            rerun::Ellipsoids3D::descriptor_colors().component,
+        ];
+        let mut out = Vec::new();
+        for component in components {
+            for (_, v) in self.rows::<rerun::components::Color>(entity, component) {
+                out.extend(v.iter().map(|c| c.to_array()));
+            }
+        }
+        out.reverse();
+        out
+    }
+
     /// The strips of every `LineStrips3D` row at `entity`.
     pub fn strips(&self, entity: &str) -> Vec<(Option<f64>, Vec<Strip>)> {
         let component = rerun::LineStrips3D::descriptor_strips().component;
@@ -212,6 +266,16 @@ impl Recording {
         self.rows::<rerun::components::Scalar>(entity, component)
             .into_iter()
             .filter_map(|(t, v)| v.first().map(|s| (t, s.0.0)))
+            .collect()
+    }
+
+    /// Series `k` of the `Scalars` at `entity` (an entity may log several
+    /// series per row), with its `sim_time`.
+    pub fn scalar_series(&self, entity: &str, k: usize) -> Vec<(Option<f64>, f64)> {
+        let component = rerun::Scalars::descriptor_scalars().component;
+        self.rows::<rerun::components::Scalar>(entity, component)
+            .into_iter()
+            .filter_map(|(t, v)| v.get(k).map(|s| (t, s.0.0)))
             .collect()
     }
 

@@ -3,8 +3,9 @@
 
 use super::{ROBOT, Recorder, mm3, transform_mm};
 use crate::geometry::Gland;
-use crate::model::{RobotModel, urdf_pose};
-use nalgebra::Point3;
+use crate::kinematics::JointValues;
+use crate::model::{JointId, RobotModel, urdf_pose};
+use nalgebra::{Isometry3, Point3, UnitQuaternion};
 use rapier3d_urdf::urdf_rs;
 use std::collections::HashMap;
 
@@ -45,6 +46,63 @@ impl LinkTree {
     }
 }
 
+/// Each link's pose relative to its parent link at joint values `q`
+/// (metres), in the URDF's order of links; the root's is the identity. A
+/// link on a fixed joint has the same pose at every `q`.
+pub fn link_poses(model: &RobotModel, q: &JointValues) -> Vec<(Isometry3<f64>, bool)> {
+    model
+        .urdf
+        .links
+        .iter()
+        .map(|link| {
+            let Some(j) = model.urdf.joints.iter().find(|j| j.child.link == link.name) else {
+                return (Isometry3::identity(), false);
+            };
+            let origin = urdf_pose(&j.origin);
+            let moving = JointId::ALL.iter().find(|id| {
+                let m = model.joint(**id);
+                let kind = if id.is_angular() {
+                    urdf_rs::JointType::Revolute
+                } else {
+                    urdf_rs::JointType::Prismatic
+                };
+                m.origin == origin
+                    && j.joint_type == kind
+                    && (m.axis - nalgebra::Vector3::from(j.axis.xyz.0)).norm() < 1e-12
+            });
+            match moving {
+                None => (origin, false),
+                Some(id) => {
+                    let m = model.joint(*id);
+                    let v = q.get(*id);
+                    let motion = if id.is_angular() {
+                        Isometry3::from_parts(
+                            nalgebra::Translation3::identity(),
+                            UnitQuaternion::from_scaled_axis(m.axis * v),
+                        )
+                    } else {
+                        Isometry3::from_parts(
+                            nalgebra::Translation3::from(m.axis * v),
+                            UnitQuaternion::identity(),
+                        )
+                    };
+                    (origin * motion, true)
+                }
+            }
+        })
+        .collect()
+}
+
+/// Logs every link's pose at `q` as static transforms (a robot that does
+/// not move in the recording: a calibration's home).
+pub fn robot_at(rec: &mut Recorder, model: &RobotModel, tree: &LinkTree, q: &JointValues) {
+    for (link, (pose, _)) in model.urdf.links.iter().zip(link_poses(model, q)) {
+        if let Some(path) = tree.path(&link.name) {
+            rec.log_static(path, &transform_mm(&pose));
+        }
+    }
+}
+
 /// Light grey for the robot, a soft red for the gland, blue for targets.
 const ROBOT_COLOUR: [u8; 4] = [170, 176, 186, 255];
 const GLAND_COLOUR: [u8; 4] = [220, 90, 90, 70];
@@ -62,11 +120,7 @@ pub fn robot_geometry(rec: &mut Recorder, model: &RobotModel, tree: &LinkTree) {
             let colour = v
                 .material
                 .as_ref()
-                .and_then(|m| m.color.as_ref())
-                .map(|c| {
-                    let [r, g, b, a] = c.rgba.0;
-                    [r, g, b, a].map(|x| (x.clamp(0.0, 1.0) * 255.0) as u8)
-                })
+                .and_then(|m| material_colour(&model.urdf, m))
                 .unwrap_or(ROBOT_COLOUR);
             let mm = |x: f64| (x * 1e3) as f32;
             match &v.geometry {
@@ -100,6 +154,33 @@ pub fn robot_geometry(rec: &mut Recorder, model: &RobotModel, tree: &LinkTree) {
     }
 }
 
+/// A visual's colour: its own `<color>`, else that of the robot's material
+/// of the same name (URDF lets a visual name a material defined once at
+/// the top).
+fn material_colour(robot: &urdf_rs::Robot, m: &urdf_rs::Material) -> Option<[u8; 4]> {
+    let colour = m.color.as_ref().or_else(|| {
+        robot
+            .materials
+            .iter()
+            .find(|r| r.name == m.name)
+            .and_then(|r| r.color.as_ref())
+    })?;
+    let [r, g, b, a] = colour.rgba.0;
+    Some([r, g, b, a].map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8))
+}
+
+/// The colour of a target by what became of it, and the word for it.
+pub fn outcome_colour(kind: Option<&str>) -> [u8; 4] {
+    match kind {
+        Some("settled") => [40, 200, 90, 255],
+        Some("held_at_limit") => [240, 180, 40, 255],
+        Some("stalled") => [240, 120, 30, 255],
+        Some("not_settled" | "diverged") => [220, 40, 40, 255],
+        Some("rejected") => [140, 140, 150, 255],
+        _ => TARGET_COLOUR,
+    }
+}
+
 /// Logs the gland (robot frame) as a translucent ellipsoid.
 pub fn gland(rec: &mut Recorder, gland: &Gland) {
     let r = (gland.radius * 1e3) as f32;
@@ -122,7 +203,8 @@ pub fn targets_in_gland(rec: &mut Recorder, targets: &[(usize, Point3<f64>)]) {
             &rerun::Points3D::new([mm3(p)])
                 .with_radii([0.6])
                 .with_colors([[250, 120, 40, 255]])
-                .with_labels([format!("t{} now", index + 1)]),
+                .with_labels([format!("t{} now", index + 1)])
+                .with_show_labels(false),
         );
     }
 }
@@ -132,15 +214,45 @@ pub fn target_path(index: usize) -> String {
     format!("{ROBOT}/targets/t{:03}", index + 1)
 }
 
-/// Logs each target (robot frame) as a labelled point.
-pub fn targets(rec: &mut Recorder, targets: &[(usize, Point3<f64>)]) {
+/// Logs each target (robot frame) as a labelled point coloured by what
+/// became of it (`outcomes[index]`: `settled`, `rejected`, ...; none: blue).
+pub fn targets(rec: &mut Recorder, targets: &[(usize, Point3<f64>)], outcomes: &[Option<&str>]) {
     for (index, p) in targets {
+        let kind = outcomes.get(*index).copied().flatten();
         rec.log_static(
             &target_path(*index),
             &rerun::Points3D::new([mm3(p)])
                 .with_radii([0.8])
-                .with_colors([TARGET_COLOUR])
-                .with_labels([format!("t{}", index + 1)]),
+                .with_colors([outcome_colour(kind)])
+                .with_labels([match kind {
+                    Some(k) => format!("t{} {}", index + 1, k.replace('_', " ")),
+                    None => format!("t{}", index + 1),
+                }]),
         );
     }
 }
+
+/// Where the robot believes the gland and the targets are (robot frame):
+/// a wireframe gland and a small violet point per target.
+pub fn belief(rec: &mut Recorder, gland: &Gland, targets: &[(usize, Point3<f64>)]) {
+    let r = (gland.radius * 1e3) as f32;
+    rec.log_static(
+        BELIEVED_GLAND,
+        &rerun::Ellipsoids3D::from_centers_and_half_sizes([mm3(&gland.centre)], [[r, r, r]])
+            .with_colors([[160, 110, 230, 160]])
+            .with_fill_mode(rerun::FillMode::MajorWireframe),
+    );
+    for (index, p) in targets {
+        rec.log_static(
+            &format!("{ROBOT}/belief/targets/t{:03}", index + 1),
+            &rerun::Points3D::new([mm3(p)])
+                .with_radii([0.5])
+                .with_colors([[160, 110, 230, 255]])
+                .with_labels([format!("t{} believed", index + 1)])
+                .with_show_labels(false),
+        );
+    }
+}
+
+/// The gland where the robot believes it is (campaign recordings).
+pub const BELIEVED_GLAND: &str = "world/robot/belief/gland";

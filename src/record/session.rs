@@ -27,6 +27,7 @@ pub fn write(
     let bytes: Vec<&[u8]> = texts.iter().map(|t| t.as_bytes()).collect();
     let id = super::recording_id("serve", &bytes);
     let mut rec = Recorder::create(path, &id)?;
+    rec.layout(super::Layout::Session, &id);
     // The robot's scene and its motion, one `target` entry per session.
     let mut robot = super::sim::SimRecorder::new(
         &mut rec,

@@ -162,19 +162,31 @@ pub struct SimRecorder<'r> {
     notes: Vec<Vec<String>>,
     trail: Vec<[f32; 3]>,
     tips: Vec<Option<[f64; 3]>>,
+    /// The current target's events (time, text, level), logged in time
+    /// order when it ends: the physics reports some after the measurement
+    /// that ends a target's run.
+    pending: Vec<(f64, String, &'static str)>,
+    /// The targets, drawn at the end in the colour of their outcome.
+    targets: Vec<(usize, Point3<f64>)>,
+    outcomes: Vec<Option<&'static str>>,
     /// Added to every time logged.
     pub offset: f64,
 }
 
-/// Scalar plot entities.
-const PLOT_COMMANDED: &str = "plots/joints/commanded";
-const PLOT_ACHIEVED: &str = "plots/joints/achieved";
+/// The commanded joints: three series, translation (mm), rotation (deg),
+/// insertion (mm).
+pub const PLOT_COMMANDED: &str = "plots/joints/commanded";
+/// The achieved joints, as [`PLOT_COMMANDED`].
+pub const PLOT_ACHIEVED: &str = "plots/joints/achieved";
+/// The names of the joint series, in order.
+pub const JOINT_SERIES: [&str; 3] = ["translation (mm)", "rotation (deg)", "insertion (mm)"];
 /// Distance of the simulated tip from the FK of the step's setpoint, mm.
 pub const PLOT_TIP_ERROR: &str = "plots/tip_error_mm";
-/// The tissue's axial force on the needle, N.
-pub const PLOT_NEEDLE_FORCE: &str = "plots/tissue/needle_force_n";
-/// How far the gland's centre moved from rest, mm.
-pub const PLOT_GLAND_DISPLACEMENT: &str = "plots/tissue/gland_displacement_mm";
+/// The tissue: two series, the axial force on the needle (N) and how far
+/// the gland's centre moved from rest (mm).
+pub const PLOT_TISSUE: &str = "plots/tissue";
+/// The names of the tissue series, in order.
+pub const TISSUE_SERIES: [&str; 2] = ["needle force (N)", "gland displacement (mm)"];
 
 impl<'r> SimRecorder<'r> {
     /// Starts recording onto `rec`: logs the static scene (MRI frame, robot
@@ -198,17 +210,38 @@ impl<'r> SimRecorder<'r> {
         if let Some(g) = &config.gland {
             scene::gland(rec, g);
         }
-        scene::targets(rec, targets);
         if config.tissue.is_some() {
             // Fixed in the gland: its transform carries them where it moves.
             scene::targets_in_gland(rec, targets);
         }
+        // Links fixed to their parent (and the root) are logged once, as
+        // static transforms; only the moving ones are logged per step.
+        let poses = scene::link_poses(model, &JointValues::home(model));
         let paths = model
             .urdf
             .links
             .iter()
-            .map(|l| tree.path(&l.name).map(str::to_string))
+            .zip(&poses)
+            .map(|(l, (pose, moving))| {
+                let path = tree.path(&l.name)?;
+                if *moving {
+                    Some(path.to_string())
+                } else {
+                    rec.log_static(path, &super::transform_mm(pose));
+                    None
+                }
+            })
             .collect();
+        for (entity, names) in [
+            (PLOT_COMMANDED, &JOINT_SERIES[..]),
+            (PLOT_ACHIEVED, &JOINT_SERIES[..]),
+            (PLOT_TISSUE, &TISSUE_SERIES[..]),
+        ] {
+            rec.log_static(
+                entity,
+                &rerun::SeriesLines::new().with_names(names.iter().copied()),
+            );
+        }
         Self {
             rec,
             paths,
@@ -217,6 +250,9 @@ impl<'r> SimRecorder<'r> {
             notes,
             trail: Vec::new(),
             tips: vec![None; entries],
+            pending: Vec::new(),
+            targets: targets.to_vec(),
+            outcomes: vec![None; entries],
             offset: 0.0,
         }
     }
@@ -261,43 +297,37 @@ impl<'r> SimRecorder<'r> {
             .with_positions(samples.iter().map(|s| mm3(&s.tip)))
             .columns_of_unit_batches();
         self.send(TIP, indexes(), tips);
-        let column =
-            |f: &dyn Fn(&StepSample) -> f64| -> Vec<f64> { samples.iter().map(f).collect() };
+        // The joints as one entity of three series each (commanded and
+        // achieved): every entity's row costs its own row id and times, so
+        // three series in one row take a third of the overhead.
+        let joints = |get: &dyn Fn(&StepSample) -> JointValues| -> Vec<f64> {
+            samples
+                .iter()
+                .flat_map(|s| {
+                    let q = get(s);
+                    [
+                        q.translation * 1e3,
+                        q.rotation.to_degrees(),
+                        q.insertion * 1e3,
+                    ]
+                })
+                .collect()
+        };
+        let tip_error: Vec<f64> = samples
+            .iter()
+            .map(|s| (s.tip - self.kin.fk(&s.setpoint)).norm() * 1e3)
+            .collect();
+        let n = samples.len();
         let series = [
-            (
-                format!("{PLOT_COMMANDED}/translation_mm"),
-                column(&|s| s.setpoint.translation * 1e3),
-            ),
-            (
-                format!("{PLOT_COMMANDED}/rotation_deg"),
-                column(&|s| s.setpoint.rotation.to_degrees()),
-            ),
-            (
-                format!("{PLOT_COMMANDED}/insertion_mm"),
-                column(&|s| s.setpoint.insertion * 1e3),
-            ),
-            (
-                format!("{PLOT_ACHIEVED}/translation_mm"),
-                column(&|s| s.achieved.translation * 1e3),
-            ),
-            (
-                format!("{PLOT_ACHIEVED}/rotation_deg"),
-                column(&|s| s.achieved.rotation.to_degrees()),
-            ),
-            (
-                format!("{PLOT_ACHIEVED}/insertion_mm"),
-                column(&|s| s.achieved.insertion * 1e3),
-            ),
-            (
-                PLOT_TIP_ERROR.to_string(),
-                column(&|s| (s.tip - self.kin.fk(&s.setpoint)).norm() * 1e3),
-            ),
+            (PLOT_COMMANDED, joints(&|s| s.setpoint), 3),
+            (PLOT_ACHIEVED, joints(&|s| s.achieved), 3),
+            (PLOT_TIP_ERROR, tip_error, 1),
         ];
-        for (entity, values) in series {
+        for (entity, values, width) in series {
             let columns = rerun::Scalars::update_fields()
                 .with_scalars(values)
-                .columns_of_unit_batches();
-            self.send(&entity, indexes(), columns);
+                .columns(std::iter::repeat_n(width, n));
+            self.send(entity, indexes(), columns);
         }
         let tissue: Vec<&crate::sim::TissueSample> =
             samples.iter().filter_map(|s| s.tissue.as_ref()).collect();
@@ -311,21 +341,11 @@ impl<'r> SimRecorder<'r> {
                 )
                 .columns_of_unit_batches();
             self.send(scene::GLAND, indexes(), columns);
-            for (entity, values) in [
-                (
-                    PLOT_NEEDLE_FORCE,
-                    tissue.iter().map(|t| t.force).collect::<Vec<_>>(),
-                ),
-                (
-                    PLOT_GLAND_DISPLACEMENT,
-                    tissue.iter().map(|t| t.shift_mm).collect(),
-                ),
-            ] {
-                let columns = rerun::Scalars::update_fields()
-                    .with_scalars(values)
-                    .columns_of_unit_batches();
-                self.send(entity, indexes(), columns);
-            }
+            let values: Vec<f64> = tissue.iter().flat_map(|t| [t.force, t.shift_mm]).collect();
+            let columns = rerun::Scalars::update_fields()
+                .with_scalars(values)
+                .columns(std::iter::repeat_n(2, n));
+            self.send(PLOT_TISSUE, indexes(), columns);
         }
         for s in samples {
             if s.phase != Phase::Withdraw {
@@ -348,12 +368,12 @@ impl<'r> SimRecorder<'r> {
 
     /// Logs a contact event at run time `time`.
     pub fn log_event(&mut self, time: f64, kind: EventKind, phase: Phase, tip: &Point3<f64>) {
-        self.rec.set_sim_time(self.offset + time);
         let level = match kind {
             EventKind::EndEffectorTouchesGland | EventKind::RobotTouchesGland => "WARN",
             _ => "INFO",
         };
         self.event(
+            self.offset + time,
             format!(
                 "{} ({}), tip ({:.3}, {:.3}, {:.3}) mm",
                 event_text(kind),
@@ -366,15 +386,26 @@ impl<'r> SimRecorder<'r> {
         );
     }
 
-    fn event(&mut self, text: String, level: &str) {
-        self.rec.log(
-            EVENTS,
-            &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::from(level)),
-        );
+    fn event(&mut self, time: f64, text: String, level: &'static str) {
+        self.pending.push((time, text, level));
+    }
+
+    /// Logs the pending events in time order (ties in the order they came).
+    fn flush_events(&mut self) {
+        let mut events = std::mem::take(&mut self.pending);
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (time, text, level) in events {
+            self.rec.set_sim_time(time);
+            self.rec.log(
+                EVENTS,
+                &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::from(level)),
+            );
+        }
     }
 
     /// Marks the start of plan entry `index` at run time `time`.
     pub fn start_target(&mut self, index: usize, planned: &Planned, time: f64) {
+        self.flush_events();
         self.rec.set_sequence("target", index as i64 + 1);
         self.rec.set_sim_time(self.offset + time);
         self.trail.clear();
@@ -395,15 +426,23 @@ impl<'r> SimRecorder<'r> {
             q.rotation.to_degrees(),
             q.insertion * 1e3
         );
+        let at = self.offset + time;
         if planned.execute {
-            self.event(format!("{what}: start, {setpoint}"), "INFO");
+            self.event(at, format!("{what}: start, {setpoint}"), "INFO");
         } else {
             let why = self
                 .notes
                 .get(index)
                 .map(|n| n.join("; "))
                 .unwrap_or_default();
-            self.event(format!("{what}: rejected before any motion: {why}"), "WARN");
+            self.event(
+                at,
+                format!("{what}: rejected before any motion: {why}"),
+                "WARN",
+            );
+            if let Some(o) = self.outcomes.get_mut(index) {
+                *o = Some("rejected");
+            }
         }
     }
 
@@ -414,6 +453,9 @@ impl<'r> SimRecorder<'r> {
         self.rec.set_sim_time(self.offset + run.time_span.1);
         let path = scene::target_path(index);
         let measured = run.outcome.measured();
+        if let Some(o) = self.outcomes.get_mut(index) {
+            *o = Some(run.outcome.kind());
+        }
         if run.needle_shape.len() > 2 {
             let m = run.gland_motion;
             let t = m.translation.vector * 1e3;
@@ -441,9 +483,10 @@ impl<'r> SimRecorder<'r> {
             self.rec.log(
                 &format!("{path}/landed"),
                 &rerun::Points3D::new([mm3(landed)])
-                    .with_radii([0.8])
-                    .with_colors([[40, 200, 90, 255]])
-                    .with_labels([format!("t{} landed", index + 1)]),
+                    .with_radii([0.5])
+                    .with_colors([[250, 250, 250, 255]])
+                    .with_labels([format!("t{} landed", index + 1)])
+                    .with_show_labels(false),
             );
         }
         let trail = std::mem::take(&mut self.trail);
@@ -458,14 +501,23 @@ impl<'r> SimRecorder<'r> {
             self.offset + run.time_span.1,
             run.tip_deviation() * 1e3
         );
-        self.event(text, if measured { "INFO" } else { "ERROR" });
+        self.event(
+            self.offset + run.time_span.1,
+            text,
+            if measured { "INFO" } else { "ERROR" },
+        );
+        self.flush_events();
+        // What the caller logs next belongs to the measurement.
+        self.rec.set_sim_time(self.offset + run.time_span.1);
         // Each target's data on disk before the next: the stream would
         // otherwise queue in memory as fast as the physics logs it.
         self.rec.flush();
     }
 
     /// Logs the measured tips as a static document and hands the recorder back.
-    pub fn finish(self) -> &'r mut Recorder {
+    pub fn finish(mut self) -> &'r mut Recorder {
+        self.flush_events();
+        scene::targets(self.rec, &self.targets, &self.outcomes);
         let results = SimResults { tips_m: self.tips };
         let text = serde_json::to_string_pretty(&results).unwrap_or_default();
         self.rec.document(RESULTS, &text, "text/plain");

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Rerun's own tools read what needle-twin records: `rerun rrd verify` loads
 # each kind of recording (a simulate run, a calibration study and a campaign)
-# with the viewer's decoder, and `rerun rrd print` shows the content digest
-# as a recording property. rerun-sdk (the CLI and viewer) comes from PyPI at
+# with the viewer's decoder, `rerun rrd print` shows the content digest as a
+# recording property, and `rerun rrd stats` finds the layout and no unsorted
+# timeline. rerun-sdk (the CLI and viewer) comes from PyPI at
 # the version of the rerun crate; a CI that cannot install it fails.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -25,6 +26,12 @@ for f in "$out"/*.rrd; do
   timeout 300 rerun rrd verify "$f"
   timeout 300 rerun rrd print "$f" | grep -q "/__properties/digest" \
     || { echo "error: $f: rerun rrd print shows no /__properties/digest"; exit 1; }
+  # Every chunk in time order, and the layout shipped (a second store).
+  stats=$(timeout 300 rerun rrd stats "$f")
+  grep -q "every timeline on every chunk is sorted" <<< "$stats" \
+    || { echo "error: $f: rerun rrd stats reports an unsorted timeline"; grep -A6 "Unsorted" <<< "$stats"; exit 1; }
+  grep -q "StoreId(Blueprint" <<< "$stats" \
+    || { echo "error: $f: no viewer layout (blueprint store)"; exit 1; }
   "$bin" inspect "$f" > /dev/null
 done
 echo "rerun interop passed"

@@ -1,0 +1,243 @@
+//! The viewer layout (a Rerun blueprint) sent with every recording, so that
+//! it opens readable: the 3D scene large on the left, the joints, the errors
+//! and the tissue as one time-series view each, and the events as a log, on
+//! the right. The 3D view shows the last [`TRAIL_S`] seconds of `sim_time`
+//! up to the time cursor, so the tip's samples draw a trail that grows as
+//! the cursor moves.
+//!
+//! Built by hand from Rerun's blueprint archetypes (what its Rust
+//! `blueprint::Blueprint` logs, with two differences: ids derived from the
+//! recording's, so that the same run lays out the same, and a visible time
+//! range on the 3D view, which that API does not offer).
+
+use super::{APPLICATION_ID, fnv1a};
+use rerun::blueprint::components::{
+    ColumnShare, ContainerKind, IncludedContent, PanelState, QueryExpression, RootContainer,
+    ViewClass,
+};
+use rerun::external::re_sdk_types::blueprint::archetypes::{
+    ContainerBlueprint, PanelBlueprint, TimePanelBlueprint, ViewBlueprint, ViewContents,
+    ViewportBlueprint, VisibleTimeRanges,
+};
+
+/// How far back the 3D view shows timed data: the tip's trail, and each
+/// target's needle and landing for this long after they happen, s.
+pub const TRAIL_S: f64 = 12.0;
+
+/// The layout of one kind of recording.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// `run` and `simulate`: scene, joints, errors and tissue, events.
+    Simulation,
+    /// `calibrate`: scene and the study's series.
+    Calibration,
+    /// `serve`: scene and the session's messages.
+    Session,
+}
+
+/// One view: its class, name, origin and contents.
+struct ViewSpec {
+    class: &'static str,
+    name: &'static str,
+    origin: &'static str,
+    contents: &'static [&'static str],
+}
+
+fn uuid(seed: &str, what: &str) -> [u8; 16] {
+    let a = fnv1a(&[seed.as_bytes(), what.as_bytes()]).to_be_bytes();
+    let b = fnv1a(&[what.as_bytes(), seed.as_bytes()]).to_be_bytes();
+    let mut out = [0u8; 16];
+    out[..8].copy_from_slice(&a);
+    out[8..].copy_from_slice(&b);
+    // A version 4, variant 1 UUID in form.
+    out[6] = (out[6] & 0x0f) | 0x40;
+    out[8] = (out[8] & 0x3f) | 0x80;
+    out
+}
+
+fn hyphenated(b: &[u8; 16]) -> String {
+    let h: Vec<String> = b.iter().map(|x| format!("{x:02x}")).collect();
+    format!(
+        "{}-{}-{}-{}-{}",
+        h[0..4].concat(),
+        h[4..6].concat(),
+        h[6..8].concat(),
+        h[8..10].concat(),
+        h[10..16].concat()
+    )
+}
+
+impl Layout {
+    fn views(self) -> (Vec<ViewSpec>, Vec<ViewSpec>) {
+        let scene = ViewSpec {
+            class: "3D",
+            name: "scene (MRI frame, mm)",
+            origin: "world",
+            contents: &["$origin/**"],
+        };
+        let right = match self {
+            Layout::Simulation => vec![
+                ViewSpec {
+                    class: "TimeSeries",
+                    name: "joints: commanded and achieved",
+                    origin: "plots/joints",
+                    contents: &["$origin/**"],
+                },
+                ViewSpec {
+                    class: "TimeSeries",
+                    name: "errors (mm)",
+                    origin: "plots",
+                    contents: &["/plots/error/**", "/plots/tip_error_mm"],
+                },
+                ViewSpec {
+                    class: "TimeSeries",
+                    name: "tissue",
+                    origin: "plots/tissue",
+                    contents: &["$origin/**"],
+                },
+                ViewSpec {
+                    class: "TextLog",
+                    name: "events",
+                    origin: "events",
+                    contents: &["$origin/**"],
+                },
+            ],
+            Layout::Calibration => vec![ViewSpec {
+                class: "TimeSeries",
+                name: "calibration study",
+                origin: "plots",
+                contents: &["$origin/**"],
+            }],
+            Layout::Session => vec![ViewSpec {
+                class: "TextLog",
+                name: "messages",
+                origin: "session",
+                contents: &["$origin/**"],
+            }],
+        };
+        (vec![scene], right)
+    }
+
+    /// The blueprint's messages for recording `recording_id`.
+    pub fn messages(self, recording_id: &str) -> Result<Vec<rerun::log::LogMsg>, String> {
+        let (bp, storage) = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
+            .recording_id(format!("{recording_id}-layout"))
+            .send_properties(false)
+            .blueprint()
+            .memory()
+            .map_err(|e| e.to_string())?;
+        // What the viewer keys blueprint data on; no wall clock.
+        bp.set_log_time_enabled(false);
+        bp.set_log_tick_enabled(false);
+        bp.set_time_sequence("blueprint", 0);
+        let err = |e: rerun::RecordingStreamError| e.to_string();
+        let (left, right) = self.views();
+        let log_view = |v: &ViewSpec, three_d: bool| -> Result<String, String> {
+            let path = format!("view/{}", hyphenated(&uuid(recording_id, v.name)));
+            bp.log(
+                format!("{path}/ViewContents"),
+                &ViewContents::new(v.contents.iter().map(|q| QueryExpression((*q).into()))),
+            )
+            .map_err(err)?;
+            bp.log(
+                path.as_str(),
+                &ViewBlueprint::new(ViewClass(v.class.into()))
+                    .with_display_name(v.name)
+                    .with_space_origin(v.origin),
+            )
+            .map_err(err)?;
+            if three_d {
+                let back = (TRAIL_S * 1e9) as i64;
+                let range = rerun::datatypes::VisibleTimeRange {
+                    timeline: "sim_time".into(),
+                    range: rerun::datatypes::TimeRange {
+                        start: rerun::datatypes::TimeRangeBoundary::CursorRelative(
+                            rerun::datatypes::TimeInt(-back),
+                        ),
+                        end: rerun::datatypes::TimeRangeBoundary::CursorRelative(
+                            rerun::datatypes::TimeInt(0),
+                        ),
+                    },
+                };
+                bp.log(
+                    format!("{path}/VisibleTimeRanges"),
+                    &VisibleTimeRanges::new([range]),
+                )
+                .map_err(err)?;
+            }
+            Ok(path)
+        };
+        let mut scene = Vec::new();
+        for v in &left {
+            scene.push(log_view(v, true)?);
+        }
+        let mut side = Vec::new();
+        for v in &right {
+            side.push(log_view(v, false)?);
+        }
+        let column = format!("container/{}", hyphenated(&uuid(recording_id, "column")));
+        bp.log(
+            column.as_str(),
+            &ContainerBlueprint::new(ContainerKind::Vertical)
+                .with_contents(side.iter().map(|p| IncludedContent(p.as_str().into()))),
+        )
+        .map_err(err)?;
+        let root_id = uuid(recording_id, "root");
+        let root = format!("container/{}", hyphenated(&root_id));
+        bp.log(
+            root.as_str(),
+            &ContainerBlueprint::new(ContainerKind::Horizontal)
+                .with_contents(
+                    scene
+                        .iter()
+                        .chain([&column])
+                        .map(|p| IncludedContent(p.as_str().into())),
+                )
+                .with_col_shares([ColumnShare(3.0.into()), ColumnShare(2.0.into())]),
+        )
+        .map_err(err)?;
+        bp.log(
+            "viewport",
+            &ViewportBlueprint::new()
+                .with_root_container(RootContainer(rerun::datatypes::Uuid { bytes: root_id }))
+                .with_auto_layout(false)
+                .with_auto_views(false),
+        )
+        .map_err(err)?;
+        // The scene gets the room: the entity tree and selection folded away.
+        bp.log(
+            "blueprint_panel",
+            &PanelBlueprint::new().with_state(PanelState::Collapsed),
+        )
+        .map_err(err)?;
+        bp.log(
+            "selection_panel",
+            &PanelBlueprint::new().with_state(PanelState::Collapsed),
+        )
+        .map_err(err)?;
+        let mut time = TimePanelBlueprint::new().with_state(PanelState::Collapsed);
+        if self == Layout::Simulation {
+            time = time.with_timeline("sim_time");
+        }
+        bp.log("time_panel", &time).map_err(err)?;
+        bp.flush_blocking().map_err(|e| e.to_string())?;
+        Ok(storage.take())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_uuids_derived_from_the_recording() {
+        let a = hyphenated(&uuid("needle-twin-run-1", "root"));
+        assert_eq!(a, hyphenated(&uuid("needle-twin-run-1", "root")));
+        assert_ne!(a, hyphenated(&uuid("needle-twin-run-2", "root")));
+        // 8-4-4-4-12 hex digits, version 4, variant 1.
+        let parts: Vec<usize> = a.split('-').map(str::len).collect();
+        assert_eq!(parts, [8, 4, 4, 4, 12]);
+        assert_eq!(&a[14..15], "4");
+        assert!("89ab".contains(&a[19..20]), "{a}");
+    }
+}

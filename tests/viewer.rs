@@ -1,0 +1,217 @@
+//! Recordings that read at a glance (issue 18): the layout shipped with
+//! each, the URDF's colours, targets coloured by outcome, the belief beside
+//! the truth, a trail that grows with time, links fixed to their parent
+//! logged once, events in time order.
+
+mod common;
+
+use needle_twin::kinematics::JointValues;
+use needle_twin::record::{self, EVENTS, TIP, layout::TRAIL_S, read, target_path};
+use needle_twin::sim::{Phase, Sampler, SimWorld};
+
+fn simulate_recording(dir: &std::path::Path, name: &str) -> record::Recording {
+    let rrd = dir.join(name);
+    common::run_ok(&[
+        "--scenario",
+        "assets/rigid.toml",
+        "simulate",
+        "--target",
+        "50,0,64.142",
+        "--target",
+        "30,-20,-50",
+        "--target",
+        "40,-10,70",
+        "--record",
+        rrd.to_str().unwrap(),
+    ]);
+    read(&rrd).unwrap()
+}
+
+/// `rgba` from the URDF's 0..1 floats, as Rerun stores colours.
+fn rgba(r: f64, g: f64, b: f64) -> [u8; 4] {
+    [r, g, b, 1.0].map(|x| (x * 255.0).round() as u8)
+}
+
+#[test]
+fn a_recording_carries_its_layout_colours_and_a_growing_trail() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = simulate_recording(dir.path(), "a.rrd");
+
+    // The layout: a viewport, its containers and five views (scene, joints,
+    // errors, tissue, events), the 3D one with a visible time range; none of
+    // it mixed into the content.
+    let bp = rec.blueprint_entities();
+    assert!(bp.contains(&"viewport".to_string()), "{bp:?}");
+    let views = bp
+        .iter()
+        .filter(|e| e.starts_with("view/") && e.matches('/').count() == 1)
+        .count();
+    assert_eq!(views, 5, "{bp:?}");
+    assert_eq!(
+        bp.iter()
+            .filter(|e| e.ends_with("/VisibleTimeRanges"))
+            .count(),
+        1
+    );
+    assert!(rec.entities().keys().all(|e| !e.starts_with("view/")));
+    // The same run lays out the same (ids derived from the recording's).
+    let again = simulate_recording(dir.path(), "b.rrd");
+    assert_eq!(again.blueprint_entities(), bp);
+
+    // The URDF's named materials (needle_guide.urdf defines them once at the
+    // top and the visuals name them): the end effector probe_white
+    // (0.9, 0.9, 0.85), the markers marker_yellow (1.0, 0.85, 0.1).
+    let entity = |suffix: &str| {
+        rec.entities()
+            .into_keys()
+            .find(|e| e.ends_with(suffix))
+            .unwrap_or_else(|| panic!("no {suffix}"))
+    };
+    assert_eq!(
+        rec.colours(&entity("/end_effector/visual_0")),
+        [rgba(0.9, 0.9, 0.85)]
+    );
+    assert_eq!(
+        rec.colours(&entity("/marker_1/visual_0")),
+        [rgba(1.0, 0.85, 0.1)]
+    );
+
+    // Targets by outcome: the gland centre and (40, -10, 70) settle (green),
+    // the course notes' case 4 is refused before any motion (grey).
+    let settled = record::outcome_colour(Some("settled"));
+    let rejected = record::outcome_colour(Some("rejected"));
+    assert_ne!(settled, rejected);
+    assert_eq!(rec.colours(&target_path(0))[0], settled);
+    assert_eq!(rec.colours(&target_path(1))[0], rejected);
+    assert_eq!(rec.colours(&target_path(2))[0], settled);
+
+    // The trail: the tip's samples within TRAIL_S before the cursor, as the
+    // 3D view shows them. Its length grows while the needle goes in.
+    let tips: Vec<(f64, [f32; 3])> = rec
+        .points(TIP)
+        .into_iter()
+        .filter_map(|(t, p)| Some((t?, *p.first()?)))
+        .collect();
+    let length_at = |cursor: f64| -> f64 {
+        let shown: Vec<[f32; 3]> = tips
+            .iter()
+            .filter(|(t, _)| *t <= cursor && *t >= cursor - TRAIL_S)
+            .map(|(_, p)| *p)
+            .collect();
+        shown
+            .windows(2)
+            .map(|w| {
+                let d: Vec<f64> = (0..3).map(|k| f64::from(w[1][k] - w[0][k])).collect();
+                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+            })
+            .sum()
+    };
+    let lengths: Vec<f64> = [1.0, 2.0, 4.0, 6.0].iter().map(|t| length_at(*t)).collect();
+    assert!(
+        lengths.windows(2).all(|w| w[1] > w[0]),
+        "trail lengths {lengths:?} mm"
+    );
+    // The first target's insertion alone is 50 / sin 45 = 70.7 mm of travel.
+    assert!(lengths[3] > 70.0, "{lengths:?}");
+
+    // Every chunk in time order, the events included.
+    assert!(!rec.text_log(EVENTS).is_empty());
+    assert_eq!(rec.unsorted("sim_time"), Vec::<String>::new());
+}
+
+#[test]
+fn links_fixed_to_their_parent_are_logged_once_where_the_physics_holds_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = simulate_recording(dir.path(), "c.rrd");
+    let rows = rec.entities();
+    // The root, the needle tip and the four markers: one static transform;
+    // the carriage, end effector and needle: one per logged step.
+    for link in [
+        "base_link",
+        "needle_tip",
+        "marker_1",
+        "marker_2",
+        "marker_3",
+        "marker_4",
+    ] {
+        let (name, r) = rows
+            .iter()
+            .find(|(e, _)| e.ends_with(&format!("/{link}")))
+            .unwrap();
+        assert_eq!((r.static_rows, r.temporal_rows), (1, 0), "{name}");
+    }
+    for link in ["carriage", "end_effector", "needle"] {
+        let (name, r) = rows
+            .iter()
+            .find(|(e, _)| e.ends_with(&format!("/{link}")))
+            .unwrap();
+        assert!(r.temporal_rows > 100, "{name}: {r:?}");
+    }
+    // What is logged once is what the physics holds: each fixed link's pose
+    // relative to its parent in a world moved to some joint values, against
+    // the URDF's, to 1 um and 1e-6 rad.
+    let model = common::model();
+    let scenario =
+        needle_twin::scenario::Scenario::from_file(common::root().join("assets/rigid.toml"))
+            .unwrap();
+    let mut world = SimWorld::new(&model, scenario.sim_config()).unwrap();
+    let q = JointValues::from_user(20.0, 15.0, 40.0);
+    world.set_targets(&q, &JointValues::from_user(0.0, 0.0, 0.0));
+    for _ in 0..3000 {
+        world.step();
+    }
+    let sample = Sampler::new(&model, 1).sample(&world, Phase::Settle, &q);
+    for (k, (pose, moving)) in record::link_poses(&model, &q).iter().enumerate() {
+        let (t, r) = sample.links[k];
+        let name = &model.urdf.links[k].name;
+        let dt = (0..3)
+            .map(|i| (f64::from(t[i]) - pose.translation.vector[i] * 1e3).abs())
+            .fold(0.0, f64::max);
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            f64::from(r[3]),
+            f64::from(r[0]),
+            f64::from(r[1]),
+            f64::from(r[2]),
+        ));
+        let dr = q.angle_to(&pose.rotation);
+        // Moving links settle on their setpoints within the motors' error.
+        let (tol_mm, tol_rad) = if *moving { (0.05, 1e-3) } else { (1e-3, 1e-6) };
+        assert!(dt < tol_mm && dr < tol_rad, "{name}: {dt} mm, {dr} rad");
+    }
+}
+
+#[test]
+fn a_campaign_recording_shows_the_belief_beside_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(
+        // The clinical tissue: punctures and the needle leaving the tissue
+        // come after the measurement that ends each target's run.
+        &common::run_ok(&[
+            "run",
+            "--targets",
+            "2",
+            "--out",
+            dir.path().to_str().unwrap(),
+            "--json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    let rec = read(std::path::Path::new(v["recording"].as_str().unwrap())).unwrap();
+    // The believed gland sits the registration's error away from the true
+    // one: within a few mm, not on it (the default registration is 0.5 mm
+    // and 0.7 deg off).
+    let believed = rec.colours(record::BELIEVED_GLAND);
+    assert_eq!(believed.len(), 1);
+    let aimed = rec.points(&format!("world/robot/belief/targets/t{:03}", 5));
+    let truth = rec.points(&target_path(4));
+    let (a, t) = (aimed[0].1[0], truth[0].1[0]);
+    let d = ((0..3).map(|k| f64::from(a[k] - t[k]).powi(2)).sum::<f64>()).sqrt();
+    assert!(
+        d > 0.1 && d < 3.0,
+        "believed gland centre target {d} mm from the truth"
+    );
+    // Every chunk in time order (the events were not: the physics reports
+    // some after the measurement that ends a target's run).
+    assert_eq!(rec.unsorted("sim_time"), Vec::<String>::new());
+}

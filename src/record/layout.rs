@@ -215,7 +215,11 @@ impl Layout {
             &PanelBlueprint::new().with_state(PanelState::Collapsed),
         )
         .map_err(err)?;
-        let mut time = TimePanelBlueprint::new().with_state(PanelState::Collapsed);
+        // Opened at the end, where every target's outcome shows; the
+        // cursor can go back from there.
+        let mut time = TimePanelBlueprint::new()
+            .with_state(PanelState::Collapsed)
+            .with_play_state(rerun::blueprint::components::PlayState::Following);
         if self == Layout::Simulation {
             time = time.with_timeline("sim_time");
         }

@@ -215,3 +215,49 @@ fn a_campaign_recording_shows_the_belief_beside_the_truth() {
     // some after the measurement that ends a target's run).
     assert_eq!(rec.unsorted("sim_time"), Vec::<String>::new());
 }
+
+#[test]
+fn the_needle_bent_at_its_pivot_is_drawn_as_it_is() {
+    // The rigid world bends the needle 0.25 deg at its pivot: the drawn
+    // needle runs from the pivot to where the tip landed, and is as long as
+    // the straight one (a rotation about the pivot keeps its length).
+    let dir = tempfile::tempdir().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(
+        &common::run_ok(&[
+            "--scenario",
+            "assets/rigid.toml",
+            "run",
+            "--targets",
+            "0",
+            "--out",
+            dir.path().to_str().unwrap(),
+            "--json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    let rec = read(std::path::Path::new(v["recording"].as_str().unwrap())).unwrap();
+    // t5 is the gland centre, the only target inserted.
+    let path = target_path(4);
+    let strips = rec.strips(&format!("{path}/needle"));
+    let needle = &strips.last().unwrap().1[0];
+    let landed = rec.points(&format!("{path}/landed"))[0].1[0];
+    let end = needle[needle.len() - 1];
+    let d = |a: [f32; 3], b: [f32; 3]| {
+        ((0..3).map(|k| f64::from(a[k] - b[k]).powi(2)).sum::<f64>()).sqrt()
+    };
+    assert!(d(end, landed) < 1e-4, "{end:?} vs {landed:?}");
+    // Pivot at (0, 0, t + pivot_z) and the tip at the insertion d along the
+    // needle: d is the setpoint the CSV gives (the believed target's IK; the
+    // drive settles within 0.1 mm of it), plus the tip's offset past the pivot.
+    let model = common::model();
+    let mut csv = csv::Reader::from_path(v["results_csv"].as_str().unwrap()).unwrap();
+    let row: std::collections::HashMap<String, String> = csv.deserialize().nth(4).unwrap().unwrap();
+    let setpoint: f64 = row["insertion_mm"].parse().unwrap();
+    let length = d(needle[0], end);
+    let straight = setpoint + model.tip_offset * 1e3;
+    assert!(
+        (length - straight).abs() < 0.1,
+        "{length} mm against {straight} mm"
+    );
+}

@@ -169,6 +169,8 @@ pub struct SimRecorder<'r> {
     /// The targets, drawn at the end in the colour of their outcome.
     targets: Vec<(usize, Point3<f64>)>,
     outcomes: Vec<Option<&'static str>>,
+    /// Height of the needle's pivot above the carriage, m.
+    pivot_z: f64,
     /// Added to every time logged.
     pub offset: f64,
 }
@@ -253,6 +255,7 @@ impl<'r> SimRecorder<'r> {
             pending: Vec::new(),
             targets: targets.to_vec(),
             outcomes: vec![None; entries],
+            pivot_z: model.pivot_z,
             offset: 0.0,
         }
     }
@@ -470,6 +473,16 @@ impl<'r> SimRecorder<'r> {
             self.rec.log(
                 &format!("{path}/needle"),
                 &rerun::LineStrips3D::new([run.needle_shape.iter().map(mm3).collect::<Vec<_>>()])
+                    .with_radii([0.635])
+                    .with_colors([[190, 190, 205, 255]]),
+            );
+        } else if measured && landed != &run.tip {
+            // Bent at its pivot (the rigid world's deflection): the needle
+            // as it is, a straight line from the pivot to where it landed.
+            let pivot = Point3::new(0.0, 0.0, run.achieved.translation + self.pivot_z);
+            self.rec.log(
+                &format!("{path}/needle"),
+                &rerun::LineStrips3D::new([[mm3(&pivot), mm3(landed)]])
                     .with_radii([0.635])
                     .with_colors([[190, 190, 205, 255]]),
             );

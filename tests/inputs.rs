@@ -246,6 +246,16 @@ fn a_registration_file_or_matrix_that_is_not_rigid_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let reg = dir.path().join("bad.json");
     let reg_s = reg.to_str().unwrap();
+    let ik_with = [
+        "ik",
+        "--frame",
+        "mri",
+        "--registration",
+        reg_s,
+        "0",
+        "0",
+        "0",
+    ];
     for (rows, needle) in [
         (
             "[[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]",
@@ -259,20 +269,7 @@ fn a_registration_file_or_matrix_that_is_not_rigid_is_refused_by_name() {
         ("[[1,0,0,0],[0,1,0,0],[0,0,1,0]]", "expected 4 rows"),
     ] {
         std::fs::write(&reg, format!("{{\"mri_from_robot_mm\": {rows}}}")).unwrap();
-        assert_fails(
-            &[
-                "ik",
-                "--frame",
-                "mri",
-                "--registration",
-                reg_s,
-                "0",
-                "0",
-                "0",
-            ],
-            2,
-            &["bad.json: field mri_from_robot_mm", needle],
-        );
+        assert_fails(&ik_with, 2, &["bad.json: field mri_from_robot_mm", needle]);
         let scenario = dir.path().join("s.toml");
         std::fs::write(
             &scenario,
@@ -300,20 +297,7 @@ fn a_registration_file_or_matrix_that_is_not_rigid_is_refused_by_name() {
         "{\"format\": \"something else\", \"mri_from_robot_mm\": []}",
     )
     .unwrap();
-    assert_fails(
-        &[
-            "ik",
-            "--frame",
-            "mri",
-            "--registration",
-            reg_s,
-            "0",
-            "0",
-            "0",
-        ],
-        2,
-        &["format is 'something else'"],
-    );
+    assert_fails(&ik_with, 2, &["format is 'something else'"]);
     // A robot-frame target does not use a registration: saying so, not ignoring it.
     assert_fails(
         &["ik", "--registration", reg_s, "0", "0", "0"],

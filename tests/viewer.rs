@@ -27,6 +27,15 @@ fn simulate_recording(dir: &std::path::Path, name: &str) -> record::Recording {
     read(&rrd).unwrap()
 }
 
+/// The main job with `args`, writing into `dir`: its JSON summary and its recording.
+fn run_recording(dir: &std::path::Path, args: &[&str]) -> (serde_json::Value, record::Recording) {
+    let mut all = args.to_vec();
+    all.extend(["--out", dir.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&common::run_ok(&all).stdout).unwrap();
+    let rec = read(std::path::Path::new(v["recording"].as_str().unwrap())).unwrap();
+    (v, rec)
+}
+
 /// `rgba` from the URDF's 0..1 floats, as Rerun stores colours.
 fn rgba(r: f64, g: f64, b: f64) -> [u8; 4] {
     [r, g, b, 1.0].map(|x| (x * 255.0).round() as u8)
@@ -183,21 +192,9 @@ fn links_fixed_to_their_parent_are_logged_once_where_the_physics_holds_them() {
 #[test]
 fn a_campaign_recording_shows_the_belief_beside_the_truth() {
     let dir = tempfile::tempdir().unwrap();
-    let v: serde_json::Value = serde_json::from_slice(
-        // The clinical tissue: punctures and the needle leaving the tissue
-        // come after the measurement that ends each target's run.
-        &common::run_ok(&[
-            "run",
-            "--targets",
-            "2",
-            "--out",
-            dir.path().to_str().unwrap(),
-            "--json",
-        ])
-        .stdout,
-    )
-    .unwrap();
-    let rec = read(std::path::Path::new(v["recording"].as_str().unwrap())).unwrap();
+    // The clinical tissue: punctures and the needle leaving the tissue come
+    // after the measurement that ends each target's run.
+    let (_, rec) = run_recording(dir.path(), &["run", "--targets", "2"]);
     // The believed gland sits the registration's error away from the true
     // one: within a few mm, not on it (the default registration is 0.5 mm
     // and 0.7 deg off).
@@ -222,21 +219,10 @@ fn the_needle_bent_at_its_pivot_is_drawn_as_it_is() {
     // needle runs from the pivot to where the tip landed, and is as long as
     // the straight one (a rotation about the pivot keeps its length).
     let dir = tempfile::tempdir().unwrap();
-    let v: serde_json::Value = serde_json::from_slice(
-        &common::run_ok(&[
-            "--scenario",
-            "assets/rigid.toml",
-            "run",
-            "--targets",
-            "0",
-            "--out",
-            dir.path().to_str().unwrap(),
-            "--json",
-        ])
-        .stdout,
-    )
-    .unwrap();
-    let rec = read(std::path::Path::new(v["recording"].as_str().unwrap())).unwrap();
+    let (v, rec) = run_recording(
+        dir.path(),
+        &["--scenario", "assets/rigid.toml", "run", "--targets", "0"],
+    );
     // t5 is the gland centre, the only target inserted.
     let path = target_path(4);
     let strips = rec.strips(&format!("{path}/needle"));

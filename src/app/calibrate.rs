@@ -349,12 +349,20 @@ fn from_file(
     let mut report = ObservationsReport::new(&path.display().to_string(), &reg);
     let (threshold, basis) = match req.outlier_mm {
         Some(t) => (t, "--outlier-mm".to_string()),
-        None => (
-            (3.0 * scenario.markers.noise_mm).max(MIN_OUTLIER_MM),
+        None if 3.0 * scenario.markers.noise_mm >= MIN_OUTLIER_MM => (
+            3.0 * scenario.markers.noise_mm,
             format!(
                 "3 x markers.noise_mm {} mm of {}",
                 scenario.markers.noise_mm,
                 scenario.path.display()
+            ),
+        ),
+        None => (
+            MIN_OUTLIER_MM,
+            format!(
+                "the floor of {MIN_OUTLIER_MM} mm: markers.noise_mm of {} is {} mm",
+                scenario.path.display(),
+                scenario.markers.noise_mm
             ),
         ),
     };

@@ -49,14 +49,36 @@ fn a_targets_csv_takes_comments_blank_lines_labels_and_frames() {
         ),
     )
     .unwrap();
+    let rrd = dir.path().join("labels.rrd");
     let v = json(&[
         "--scenario",
         "assets/rigid.toml",
         "simulate",
         "--targets-csv",
         csv.to_str().unwrap(),
+        "--record",
+        rrd.to_str().unwrap(),
         "--json",
     ]);
+    // The labels name the targets in the recording's texts too.
+    let rec = needle_twin::record::read(&rrd).unwrap();
+    let log: Vec<String> = rec
+        .text_log(needle_twin::record::EVENTS)
+        .into_iter()
+        .map(|(_, t)| t)
+        .collect();
+    for label in ["centre", "seen"] {
+        assert!(
+            log.iter()
+                .any(|l| l.starts_with(&format!("target {label}: "))),
+            "{log:?}"
+        );
+        assert!(
+            log.iter()
+                .any(|l| l.starts_with(&format!("{label}: settled"))),
+            "{log:?}"
+        );
+    }
     let r = &v["results"];
     assert_eq!(r[0]["label"], "centre");
     assert_eq!(r[1]["label"], "seen");

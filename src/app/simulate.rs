@@ -202,13 +202,22 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
                     }
                 })
                 .collect();
+            // A CSV's labels name its targets in the recording's texts.
+            let labels = (0..plan.len())
+                .map(|i| {
+                    given
+                        .get(i)
+                        .and_then(|g| g.0.clone())
+                        .unwrap_or_else(|| format!("t{}", i + 1))
+                })
+                .collect();
             let (runs, t) = record_plan(
                 &mut rec,
                 &model,
                 &scenario.mri_from_robot_true(),
                 config,
                 &plan,
-                notes,
+                (notes, labels),
                 hz,
                 &provenance,
             )?;
@@ -252,7 +261,8 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
 }
 
 /// Runs `plan` in the physics while recording it onto `rec` (see
-/// [`SimRecorder::new`]), after logging its provenance; the recorder logs the
+/// [`SimRecorder::new`]), after logging its provenance, each entry named by
+/// its label (beside the reasons it was refused); the recorder logs the
 /// results when it finishes.
 #[allow(clippy::too_many_arguments)]
 fn record_plan(
@@ -261,7 +271,7 @@ fn record_plan(
     mri_from_robot: &Transform,
     config: SimConfig,
     plan: &[Planned],
-    notes: Vec<Vec<String>>,
+    (notes, labels): (Vec<Vec<String>>, Vec<String>),
     hz: f64,
     provenance: &SimProvenance,
 ) -> Result<(Vec<Option<TargetRun>>, f64), AppError> {
@@ -281,6 +291,7 @@ fn record_plan(
         notes,
         hz,
     );
+    recorder.set_labels(labels);
     let out = simulate_observed(
         model,
         config,

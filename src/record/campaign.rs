@@ -41,7 +41,8 @@ pub fn campaign(
             .enumerate()
             .map(|(i, o)| (i, o.believed_robot))
             .collect();
-        super::scene::belief(rec, &believed, &aimed);
+        let labels: Vec<String> = outcomes.iter().map(|o| o.spec.label.clone()).collect();
+        super::scene::belief(rec, &believed, &aimed, &labels);
     }
     if !calibration.observations.is_empty() {
         super::calibration::observed_markers(rec, &calibration.observations);
@@ -62,6 +63,7 @@ pub fn campaign(
         notes,
         hz,
     );
+    r.set_labels(outcomes.iter().map(|o| o.spec.label.clone()).collect());
     let mut offset = 0.0;
     for (i, o) in outcomes.iter().enumerate() {
         r.offset = offset;

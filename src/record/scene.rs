@@ -195,15 +195,23 @@ pub fn gland(rec: &mut Recorder, gland: &Gland) {
 /// The gland's entity: with tissue, its transform is its displacement from rest.
 pub const GLAND: &str = "world/robot/gland";
 
+/// The label of plan entry `index` among `labels` (`t1`, `t2`, ... past them).
+pub fn label(labels: &[String], index: usize) -> String {
+    labels
+        .get(index)
+        .cloned()
+        .unwrap_or_else(|| format!("t{}", index + 1))
+}
+
 /// Logs each target again as a child of the gland, where the tissue carries it.
-pub fn targets_in_gland(rec: &mut Recorder, targets: &[(usize, Point3<f64>)]) {
+pub fn targets_in_gland(rec: &mut Recorder, targets: &[(usize, Point3<f64>)], labels: &[String]) {
     for (index, p) in targets {
         rec.log_static(
             &format!("{GLAND}/targets/t{:03}", index + 1),
             &rerun::Points3D::new([mm3(p)])
                 .with_radii([0.6])
                 .with_colors([[250, 120, 40, 255]])
-                .with_labels([format!("t{} now", index + 1)])
+                .with_labels([format!("{} now", label(labels, *index))])
                 .with_show_labels(false),
         );
     }
@@ -216,7 +224,12 @@ pub fn target_path(index: usize) -> String {
 
 /// Logs each target (robot frame) as a labelled point coloured by what
 /// became of it (`outcomes[index]`: `settled`, `rejected`, ...; none: blue).
-pub fn targets(rec: &mut Recorder, targets: &[(usize, Point3<f64>)], outcomes: &[Option<&str>]) {
+pub fn targets(
+    rec: &mut Recorder,
+    targets: &[(usize, Point3<f64>)],
+    outcomes: &[Option<&str>],
+    labels: &[String],
+) {
     for (index, p) in targets {
         let kind = outcomes.get(*index).copied().flatten();
         rec.log_static(
@@ -225,8 +238,8 @@ pub fn targets(rec: &mut Recorder, targets: &[(usize, Point3<f64>)], outcomes: &
                 .with_radii([0.8])
                 .with_colors([outcome_colour(kind)])
                 .with_labels([match kind {
-                    Some(k) => format!("t{} {}", index + 1, k.replace('_', " ")),
-                    None => format!("t{}", index + 1),
+                    Some(k) => format!("{} {}", label(labels, *index), k.replace('_', " ")),
+                    None => label(labels, *index),
                 }]),
         );
     }
@@ -234,7 +247,12 @@ pub fn targets(rec: &mut Recorder, targets: &[(usize, Point3<f64>)], outcomes: &
 
 /// Where the robot believes the gland and the targets are (robot frame):
 /// a wireframe gland and a small violet point per target.
-pub fn belief(rec: &mut Recorder, gland: &Gland, targets: &[(usize, Point3<f64>)]) {
+pub fn belief(
+    rec: &mut Recorder,
+    gland: &Gland,
+    targets: &[(usize, Point3<f64>)],
+    labels: &[String],
+) {
     let r = (gland.radius * 1e3) as f32;
     rec.log_static(
         BELIEVED_GLAND,
@@ -248,7 +266,7 @@ pub fn belief(rec: &mut Recorder, gland: &Gland, targets: &[(usize, Point3<f64>)
             &rerun::Points3D::new([mm3(p)])
                 .with_radii([0.5])
                 .with_colors([[160, 110, 230, 255]])
-                .with_labels([format!("t{} believed", index + 1)])
+                .with_labels([format!("{} believed", label(labels, *index))])
                 .with_show_labels(false),
         );
     }

@@ -171,6 +171,10 @@ pub struct SimRecorder<'r> {
     outcomes: Vec<Option<&'static str>>,
     /// Height of the needle's pivot above the carriage, m.
     pivot_z: f64,
+    /// Each plan entry's name in the recording's texts (`t1`, ... unless set).
+    labels: Vec<String>,
+    /// With tissue, the targets are drawn again in the gland.
+    in_gland: bool,
     /// Added to every time logged.
     pub offset: f64,
 }
@@ -212,10 +216,7 @@ impl<'r> SimRecorder<'r> {
         if let Some(g) = &config.gland {
             scene::gland(rec, g);
         }
-        if config.tissue.is_some() {
-            // Fixed in the gland: its transform carries them where it moves.
-            scene::targets_in_gland(rec, targets);
-        }
+        let in_gland = config.tissue.is_some();
         // Links fixed to their parent (and the root) are logged once, as
         // static transforms; only the moving ones are logged per step.
         let poses = scene::link_poses(model, &JointValues::home(model));
@@ -256,7 +257,17 @@ impl<'r> SimRecorder<'r> {
             targets: targets.to_vec(),
             outcomes: vec![None; entries],
             pivot_z: model.pivot_z,
+            labels: (1..=entries).map(|k| format!("t{k}")).collect(),
+            in_gland,
             offset: 0.0,
+        }
+    }
+
+    /// Names the plan entries in the recording's texts (a CSV's labels);
+    /// entity paths keep their numbers.
+    pub fn set_labels(&mut self, labels: Vec<String>) {
+        for (l, given) in self.labels.iter_mut().zip(labels) {
+            *l = given;
         }
     }
 
@@ -415,13 +426,13 @@ impl<'r> SimRecorder<'r> {
         let q = &planned.solution.joints;
         let what = match planned.target {
             Some(t) => format!(
-                "target t{}: ({:.3}, {:.3}, {:.3}) mm",
-                index + 1,
+                "target {}: ({:.3}, {:.3}, {:.3}) mm",
+                scene::label(&self.labels, index),
                 t.x * 1e3,
                 t.y * 1e3,
                 t.z * 1e3
             ),
-            None => format!("setpoint t{}", index + 1),
+            None => format!("setpoint {}", scene::label(&self.labels, index)),
         };
         let setpoint = format!(
             "translation {:.3} mm, rotation {:.3} deg, insertion {:.3} mm",
@@ -498,7 +509,7 @@ impl<'r> SimRecorder<'r> {
                 &rerun::Points3D::new([mm3(landed)])
                     .with_radii([0.5])
                     .with_colors([[250, 250, 250, 255]])
-                    .with_labels([format!("t{} landed", index + 1)])
+                    .with_labels([format!("{} landed", scene::label(&self.labels, index))])
                     .with_show_labels(false),
             );
         }
@@ -508,8 +519,8 @@ impl<'r> SimRecorder<'r> {
             &rerun::LineStrips3D::new([trail]).with_radii([0.15]),
         );
         let text = format!(
-            "t{}: {} at {:.3} s, tip {:.5} mm from the FK of its setpoint",
-            index + 1,
+            "{}: {} at {:.3} s, tip {:.5} mm from the FK of its setpoint",
+            scene::label(&self.labels, index),
             run.outcome.kind(),
             self.offset + run.time_span.1,
             run.tip_deviation() * 1e3
@@ -530,7 +541,11 @@ impl<'r> SimRecorder<'r> {
     /// Logs the measured tips as a static document and hands the recorder back.
     pub fn finish(mut self) -> &'r mut Recorder {
         self.flush_events();
-        scene::targets(self.rec, &self.targets, &self.outcomes);
+        scene::targets(self.rec, &self.targets, &self.outcomes, &self.labels);
+        if self.in_gland {
+            // Fixed in the gland: its transform carries them where it moves.
+            scene::targets_in_gland(self.rec, &self.targets, &self.labels);
+        }
         let results = SimResults { tips_m: self.tips };
         let text = serde_json::to_string_pretty(&results).unwrap_or_default();
         self.rec.document(RESULTS, &text, "text/plain");

@@ -405,7 +405,15 @@ fn open(
     let provenance = Provenance::new(scenario, model);
     let id = provenance.recording_id(kind, &to_compact(settings)?);
     let mut rec = Recorder::create(path, &id)?;
-    rec.layout(crate::record::Layout::Calibration, &id);
+    rec.layout(
+        crate::record::Layout::Calibration,
+        &id,
+        Some(
+            scenario
+                .mri_from_robot_true()
+                .apply(&scenario.gland().centre),
+        ),
+    );
     rec.document(
         record::PROVENANCE,
         &provenance.calibration(kind, settings)?,

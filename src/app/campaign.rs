@@ -154,7 +154,15 @@ pub fn run(
         let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, seed, hz))?;
         let id = base.recording_id("run", &id_inputs);
         let mut rec = Recorder::create(&rrd_path, &id)?;
-        rec.layout(crate::record::Layout::Simulation, &id);
+        rec.layout(
+            crate::record::Layout::Simulation,
+            &id,
+            Some(
+                scenario
+                    .mri_from_robot_true()
+                    .apply(&scenario.gland().centre),
+            ),
+        );
         record::campaign::campaign(
             &mut rec,
             &model,

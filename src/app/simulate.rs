@@ -190,7 +190,15 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
             let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, provenance.seed, hz))?;
             let id = base.recording_id("simulate", &id_inputs);
             let mut rec = Recorder::create(path, &id)?;
-            rec.layout(crate::record::Layout::Simulation, &id);
+            rec.layout(
+                crate::record::Layout::Simulation,
+                &id,
+                Some(
+                    scenario
+                        .mri_from_robot_true()
+                        .apply(&scenario.gland().centre),
+                ),
+            );
             let notes = assessed
                 .iter()
                 .zip(&plan)

@@ -16,13 +16,17 @@ use rerun::blueprint::components::{
     ViewClass,
 };
 use rerun::external::re_sdk_types::blueprint::archetypes::{
-    ContainerBlueprint, PanelBlueprint, TimePanelBlueprint, ViewBlueprint, ViewContents,
-    ViewportBlueprint, VisibleTimeRanges,
+    ContainerBlueprint, EyeControls3D, PanelBlueprint, TimePanelBlueprint, ViewBlueprint,
+    ViewContents, ViewportBlueprint, VisibleTimeRanges,
 };
 
 /// How far back the 3D view shows timed data: the tip's trail, and each
 /// target's needle and landing for this long after they happen, s.
 pub const TRAIL_S: f64 = 12.0;
+
+/// Where the 3D view's camera sits relative to what it looks at, MRI frame
+/// (RAS), mm: right, in front and above.
+const EYE_MM: [f32; 3] = [230.0, 170.0, 110.0];
 
 /// The layout of one kind of recording.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -118,8 +122,14 @@ impl Layout {
         (vec![scene], right)
     }
 
-    /// The blueprint's messages for recording `recording_id`.
-    pub fn messages(self, recording_id: &str) -> Result<Vec<rerun::log::LogMsg>, String> {
+    /// The blueprint's messages for recording `recording_id`; the 3D view's
+    /// camera looks at `focus` (MRI frame, mm: the gland) from the patient's
+    /// right, front and above, near enough to see the needle in it.
+    pub fn messages(
+        self,
+        recording_id: &str,
+        focus: Option<[f32; 3]>,
+    ) -> Result<Vec<rerun::log::LogMsg>, String> {
         let (bp, storage) = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
             .recording_id(format!("{recording_id}-layout"))
             .send_properties(false)
@@ -164,6 +174,16 @@ impl Layout {
                     &VisibleTimeRanges::new([range]),
                 )
                 .map_err(err)?;
+                if let Some([x, y, z]) = focus {
+                    bp.log(
+                        format!("{path}/EyeControls3D"),
+                        &EyeControls3D::new()
+                            .with_look_target([x, y, z])
+                            .with_position([x + EYE_MM[0], y + EYE_MM[1], z + EYE_MM[2]])
+                            .with_eye_up([0.0, 0.0, 1.0]),
+                    )
+                    .map_err(err)?;
+                }
             }
             Ok(path)
         };

@@ -136,9 +136,10 @@ impl Recorder {
         })
     }
 
-    /// Sends the viewer layout of `layout` with the recording (see [`layout`]).
-    pub fn layout(&mut self, layout: Layout, recording_id: &str) {
-        let msgs = match layout.messages(recording_id) {
+    /// Sends the viewer layout of `layout` with the recording (see
+    /// [`layout`]), its camera on `focus` (MRI frame, m: the gland).
+    pub fn layout(&mut self, layout: Layout, recording_id: &str, focus: Option<Point3<f64>>) {
+        let msgs = match layout.messages(recording_id, focus.as_ref().map(mm3)) {
             Ok(m) => m,
             Err(e) => {
                 self.first_error.get_or_insert(e);

@@ -27,7 +27,8 @@ pub fn write(
     let bytes: Vec<&[u8]> = texts.iter().map(|t| t.as_bytes()).collect();
     let id = super::recording_id("serve", &bytes);
     let mut rec = Recorder::create(path, &id)?;
-    rec.layout(super::Layout::Session, &id);
+    let gland = config.gland.map(|g| mri_from_robot_true.apply(&g.centre));
+    rec.layout(super::Layout::Session, &id, gland);
     // The robot's scene and its motion, one `target` entry per session.
     let mut robot = super::sim::SimRecorder::new(
         &mut rec,

@@ -117,6 +117,17 @@ impl Transform {
     /// mirror). What passes is snapped to the nearest rotation. The error
     /// says what is wrong, in words.
     pub fn from_matrix_mm(to: Frame, from: Frame, rows: &[[f64; 4]; 4]) -> Result<Self, String> {
+        Self::from_matrix_mm_within(to, from, rows, RIGID_TOLERANCE)
+    }
+
+    /// [`Transform::from_matrix_mm`] with the rotation orthonormal to
+    /// `tolerance` instead (an OpenIGTLink matrix travels as f32).
+    pub fn from_matrix_mm_within(
+        to: Frame,
+        from: Frame,
+        rows: &[[f64; 4]; 4],
+        tolerance: f64,
+    ) -> Result<Self, String> {
         if let Some((r, c)) = (0..4)
             .flat_map(|r| (0..4).map(move |c| (r, c)))
             .find(|&(r, c)| !rows[r][c].is_finite())
@@ -135,9 +146,9 @@ impl Transform {
         }
         let r = Matrix3::from_fn(|i, j| rows[i][j]);
         let off = (r.transpose() * r - Matrix3::identity()).abs().max();
-        if off > RIGID_TOLERANCE {
+        if off > tolerance {
             return Err(format!(
-                "the rotation part is not orthonormal: R^T R differs from the identity by {off:.2e} (at most {RIGID_TOLERANCE:e}); scaling or shear is not a rigid transform"
+                "the rotation part is not orthonormal: R^T R differs from the identity by {off:.2e} (at most {tolerance:e}); scaling or shear is not a rigid transform"
             ));
         }
         if r.determinant() < 0.0 {

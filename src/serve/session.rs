@@ -7,7 +7,7 @@ use crate::kinematics::JointValues;
 use crate::model::{JointId, RobotModel};
 use crate::scenario::Scenario;
 use crate::sim::{ControlConfig, Controller, Outcome, Phase, SimWorld};
-use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Point3, Vector3};
 use std::io::Write;
 use std::net::TcpStream;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -180,30 +180,18 @@ fn id_of<'m>(device: &'m str, prefix: &str) -> Option<&'m str> {
         .and_then(|rest| rest.strip_prefix('_'))
 }
 
-/// A rigid transform from a sent matrix (mm), or why not.
+/// The calibration a TRANSFORM carries, checked as rigid: the twin's one
+/// check of a 4x4 ([`crate::frames::Transform::from_matrix_mm`]), with the
+/// wire's f32 rounding allowed (orthonormal to about 1e-7; 1e-4 allows a
+/// rounded matrix).
 fn rigid(rows: &[[f64; 4]; 3]) -> Result<crate::frames::Transform, String> {
-    if !rows.iter().flatten().all(|v| v.is_finite()) {
-        return Err("the matrix has non-finite entries".into());
-    }
-    let r = Matrix3::from_fn(|i, j| rows[i][j]);
-    let off = (r.transpose() * r - Matrix3::identity()).abs().max();
-    // f32 on the wire: orthonormal to about 1e-7; 1e-4 allows a rounded matrix.
-    if off > 1e-4 {
-        return Err(format!(
-            "the rotation is not orthonormal (R^T R differs from I by {off:.2e})"
-        ));
-    }
-    let det = r.determinant();
-    if (det - 1.0).abs() > 1e-4 {
-        return Err(format!("the rotation's determinant is {det:.6}, not +1"));
-    }
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r));
-    Ok(crate::frames::Transform::from_parts(
+    let [a, b, c] = *rows;
+    crate::frames::Transform::from_matrix_mm_within(
         crate::frames::Frame::Mri,
         crate::frames::Frame::Robot,
-        Vector3::new(rows[0][3], rows[1][3], rows[2][3]) / 1e3,
-        q,
-    ))
+        &[a, b, c, [0.0, 0.0, 0.0, 1.0]],
+        1e-4,
+    )
 }
 
 impl Protocol<'_> {

@@ -18,7 +18,7 @@ use crate::calibration::deflected_tip;
 use crate::calibration::{Observation, least_squares, observe, s5_poses, stepwise};
 use crate::collision::{Assessment, Scene};
 use crate::frames::Transform;
-use crate::geometry::{Gland, point_m, rng_stream, sample_in_gland};
+use crate::geometry::{point_m, rng_stream, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::scenario::{CalibrationMethodName, DeflectionModelName, GivenFrame, Scenario};
@@ -445,13 +445,13 @@ pub fn execute(
     let robot_from_mri_est = estimate.inverse();
     let robot_from_mri_true = truth.inverse();
     let gland_true = scenario.gland();
-    let gland_mri = truth.apply(&gland_true.centre);
+    let gland_mri = scenario.gland_mri();
     // The planner sees the gland in the image, so in its believed robot frame.
-    let believed_gland = Gland {
-        centre: robot_from_mri_est.apply(&gland_mri),
-        radius: gland_true.radius,
-    };
-    let scene = Scene::new(model, believed_gland, scenario.rectal_wall_gap());
+    let scene = Scene::new(
+        model,
+        scenario.believed_gland(&estimate),
+        scenario.rectal_wall_gap(),
+    );
     let controller = Controller::new(model, *control);
     let pivot_z = model.pivot_z;
     targets

@@ -408,11 +408,7 @@ fn open(
     rec.layout(
         crate::record::Layout::Calibration,
         &id,
-        Some(
-            scenario
-                .mri_from_robot_true()
-                .apply(&scenario.gland().centre),
-        ),
+        Some(scenario.gland_mri()),
     );
     rec.document(
         record::PROVENANCE,

@@ -157,11 +157,7 @@ pub fn run(
         rec.layout(
             crate::record::Layout::Simulation,
             &id,
-            Some(
-                scenario
-                    .mri_from_robot_true()
-                    .apply(&scenario.gland().centre),
-            ),
+            Some(scenario.gland_mri()),
         );
         record::campaign::campaign(
             &mut rec,

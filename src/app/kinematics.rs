@@ -2,7 +2,7 @@
 
 use super::{AppError, Inputs, argument, finite, registration};
 use crate::collision::Scene;
-use crate::geometry::{Gland, mm, point_m};
+use crate::geometry::{mm, point_m};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
 use crate::report::{CheckReport, FkReport, IkReport, RomReport};
@@ -89,12 +89,7 @@ pub fn ik(inputs: &Inputs, req: &IkRequest) -> Result<IkReport, AppError> {
         GivenFrame::Robot => (given, None),
         GivenFrame::Mri => (believed.inverse().apply(&given), Some(given)),
     };
-    // The gland where the robot believes it: seen in the image, carried by its registration.
-    let gland = scenario.gland();
-    let gland = Gland {
-        centre: believed.inverse().apply(&truth.apply(&gland.centre)),
-        ..gland
-    };
+    let gland = scenario.believed_gland(&believed);
     let beyond = (robot_p - gland.centre).norm() - gland.radius;
     let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
     let a = scene.assess_target(&scene.rest(), &robot_p);

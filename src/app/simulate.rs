@@ -151,11 +151,11 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     let control = ControlConfig::default();
     // The planner sees the gland where the robot believes it (the same as
     // the truth without --registration).
-    let believed_gland = crate::geometry::Gland {
-        centre: believed.inverse().apply(&truth.apply(&gland.centre)),
-        ..gland
-    };
-    let scene = Scene::new(&model, believed_gland, scenario.rectal_wall_gap());
+    let scene = Scene::new(
+        &model,
+        scenario.believed_gland(&believed),
+        scenario.rectal_wall_gap(),
+    );
     let kin = Kinematics::new(&model);
     let raw: Vec<JointValues> = req
         .joints
@@ -193,11 +193,7 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
             rec.layout(
                 crate::record::Layout::Simulation,
                 &id,
-                Some(
-                    scenario
-                        .mri_from_robot_true()
-                        .apply(&scenario.gland().centre),
-                ),
+                Some(scenario.gland_mri()),
             );
             let notes = assessed
                 .iter()

@@ -636,6 +636,21 @@ impl Scenario {
         }
     }
 
+    /// The gland's centre as the scanner sees it (MRI frame), metres.
+    pub fn gland_mri(&self) -> nalgebra::Point3<f64> {
+        self.mri_from_robot_true().apply(&self.gland().centre)
+    }
+
+    /// The gland where a robot with the registration `belief` places it in
+    /// its own frame: seen in the image, carried back by its belief (the
+    /// true gland when the belief is the truth).
+    pub fn believed_gland(&self, belief: &Transform) -> Gland {
+        Gland {
+            centre: belief.inverse().apply(&self.gland_mri()),
+            radius: m(self.gland.radius_mm),
+        }
+    }
+
     /// The rectal wall gap, metres.
     pub fn rectal_wall_gap(&self) -> f64 {
         m(self.gland.rectal_wall_gap_mm)

@@ -200,9 +200,9 @@ fn a_campaign_recording_shows_the_belief_beside_the_truth() {
     // and 0.7 deg off).
     let believed = rec.colours(record::BELIEVED_GLAND);
     assert_eq!(believed.len(), 1);
-    let aimed = rec.points(&format!("world/robot/belief/targets/t{:03}", 5));
+    let aimed = rec.points(record::BELIEVED_TARGETS);
     let truth = rec.points(&target_path(4));
-    let (a, t) = (aimed[0].1[0], truth[0].1[0]);
+    let (a, t) = (aimed[0].1[4], truth[0].1[0]);
     let d = ((0..3).map(|k| f64::from(a[k] - t[k]).powi(2)).sum::<f64>()).sqrt();
     assert!(
         d > 0.1 && d < 3.0,

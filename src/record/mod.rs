@@ -20,7 +20,7 @@ pub mod session;
 mod sim;
 
 pub use read::{EntityRows, ReadError, Recording, Strip, read};
-pub use scene::{BELIEVED_GLAND, link_poses, outcome_colour, target_path};
+pub use scene::{BELIEVED_GLAND, BELIEVED_TARGETS, link_poses, outcome_colour, target_path};
 pub use sim::{
     EVENTS, JOINT_SERIES, Live, PLOT_ACHIEVED, PLOT_COMMANDED, PLOT_TIP_ERROR, PLOT_TISSUE,
     PROVENANCE, PlanEntry, RESULTS, SimProvenance, SimRecorder, SimResults, SimSettings, TIP,

@@ -205,16 +205,19 @@ pub fn label(labels: &[String], index: usize) -> String {
 
 /// Logs each target again as a child of the gland, where the tissue carries it.
 pub fn targets_in_gland(rec: &mut Recorder, targets: &[(usize, Point3<f64>)], labels: &[String]) {
-    for (index, p) in targets {
-        rec.log_static(
-            &format!("{GLAND}/targets/t{:03}", index + 1),
-            &rerun::Points3D::new([mm3(p)])
-                .with_radii([0.6])
-                .with_colors([[250, 120, 40, 255]])
-                .with_labels([format!("{} now", label(labels, *index))])
-                .with_show_labels(false),
-        );
-    }
+    // One entity for all (as the belief's): the gland's transform carries each.
+    rec.log_static(
+        &format!("{GLAND}/targets"),
+        &rerun::Points3D::new(targets.iter().map(|(_, p)| mm3(p)))
+            .with_radii([0.6])
+            .with_colors([[250, 120, 40, 255]])
+            .with_labels(
+                targets
+                    .iter()
+                    .map(|(index, _)| format!("{} now", label(labels, *index))),
+            )
+            .with_show_labels(false),
+    );
 }
 
 /// The entity of target `index` (0-based): `world/robot/targets/t001`...
@@ -260,17 +263,24 @@ pub fn belief(
             .with_colors([[160, 110, 230, 160]])
             .with_fill_mode(rerun::FillMode::MajorWireframe),
     );
-    for (index, p) in targets {
-        rec.log_static(
-            &format!("{ROBOT}/belief/targets/t{:03}", index + 1),
-            &rerun::Points3D::new([mm3(p)])
-                .with_radii([0.5])
-                .with_colors([[160, 110, 230, 255]])
-                .with_labels([format!("{} believed", label(labels, *index))])
-                .with_show_labels(false),
-        );
-    }
+    // One entity for all of them: an entity's chunk costs kilobytes of
+    // schema, a point twelve bytes.
+    rec.log_static(
+        BELIEVED_TARGETS,
+        &rerun::Points3D::new(targets.iter().map(|(_, p)| mm3(p)))
+            .with_radii([0.5])
+            .with_colors([[160, 110, 230, 255]])
+            .with_labels(
+                targets
+                    .iter()
+                    .map(|(index, _)| format!("{} believed", label(labels, *index))),
+            )
+            .with_show_labels(false),
+    );
 }
+
+/// Where the robot aimed at each target, one point per target in plan order.
+pub const BELIEVED_TARGETS: &str = "world/robot/belief/targets";
 
 /// The gland where the robot believes it is (campaign recordings).
 pub const BELIEVED_GLAND: &str = "world/robot/belief/gland";

@@ -262,11 +262,7 @@ impl Recording {
 
     /// Every `Scalars` value at `entity`, with its `sim_time`, in time order.
     pub fn scalars(&self, entity: &str) -> Vec<(Option<f64>, f64)> {
-        let component = rerun::Scalars::descriptor_scalars().component;
-        self.rows::<rerun::components::Scalar>(entity, component)
-            .into_iter()
-            .filter_map(|(t, v)| v.first().map(|s| (t, s.0.0)))
-            .collect()
+        self.scalar_series(entity, 0)
     }
 
     /// Series `k` of the `Scalars` at `entity` (an entity may log several

@@ -205,16 +205,32 @@ pub fn label(labels: &[String], index: usize) -> String {
 
 /// Logs each target again as a child of the gland, where the tissue carries it.
 pub fn targets_in_gland(rec: &mut Recorder, targets: &[(usize, Point3<f64>)], labels: &[String]) {
-    // One entity for all (as the belief's): the gland's transform carries each.
+    // The gland's transform carries each.
+    let entity = format!("{GLAND}/targets");
+    let look = ("now", 0.6, [250, 120, 40, 255]);
+    target_cloud(rec, &entity, targets, labels, look);
+}
+
+/// Logs `targets` as one entity of points (an entity's chunk costs
+/// kilobytes of schema, a point twelve bytes), each labelled with its
+/// target's label and `word` (labels hidden: there are many), at `radius`
+/// (mm) in `colour`.
+fn target_cloud(
+    rec: &mut Recorder,
+    entity: &str,
+    targets: &[(usize, Point3<f64>)],
+    labels: &[String],
+    (word, radius, colour): (&str, f32, [u8; 4]),
+) {
     rec.log_static(
-        &format!("{GLAND}/targets"),
+        entity,
         &rerun::Points3D::new(targets.iter().map(|(_, p)| mm3(p)))
-            .with_radii([0.6])
-            .with_colors([[250, 120, 40, 255]])
+            .with_radii([radius])
+            .with_colors([colour])
             .with_labels(
                 targets
                     .iter()
-                    .map(|(index, _)| format!("{} now", label(labels, *index))),
+                    .map(|(index, _)| format!("{} {word}", label(labels, *index))),
             )
             .with_show_labels(false),
     );
@@ -263,20 +279,8 @@ pub fn belief(
             .with_colors([[160, 110, 230, 160]])
             .with_fill_mode(rerun::FillMode::MajorWireframe),
     );
-    // One entity for all of them: an entity's chunk costs kilobytes of
-    // schema, a point twelve bytes.
-    rec.log_static(
-        BELIEVED_TARGETS,
-        &rerun::Points3D::new(targets.iter().map(|(_, p)| mm3(p)))
-            .with_radii([0.5])
-            .with_colors([[160, 110, 230, 255]])
-            .with_labels(
-                targets
-                    .iter()
-                    .map(|(index, _)| format!("{} believed", label(labels, *index))),
-            )
-            .with_show_labels(false),
-    );
+    let look = ("believed", 0.5, [160, 110, 230, 255]);
+    target_cloud(rec, BELIEVED_TARGETS, targets, labels, look);
 }
 
 /// Where the robot aimed at each target, one point per target in plan order.

@@ -264,8 +264,12 @@ fn bad_input_exits_2_naming_it_and_writes_nothing() {
         ),
         // A step of 1e-300 ms would never finish.
         (
-            base.replace("dt_ms = 1.0", "dt_ms = 1e-300"),
+            base.replace("dt_ms = 2.0", "dt_ms = 1e-300"),
             "physics.dt_ms",
+        ),
+        (
+            base.replace("solver_iterations = 1", "solver_iterations = 0"),
+            "physics.solver_iterations",
         ),
         (
             base.replace(

@@ -802,6 +802,14 @@ fn argument_errors_name_the_flag_and_with_json_are_one_object_on_stdout() {
             vec!["simulate", "--random", "1", "--record-hz", "-3"],
             "argument --record-hz",
         ),
+        (
+            vec!["simulate", "--random", "1", "--solver-iterations", "0"],
+            "argument --solver-iterations",
+        ),
+        (
+            vec!["simulate", "--random", "1", "--solver-iterations", "65"],
+            "argument --solver-iterations",
+        ),
     ] {
         common::assert_fails(&args, 2, &[culprit]);
     }

@@ -509,8 +509,10 @@ fn replay_says_no_when_the_recorded_tips_or_the_recorded_physics_do_not_match() 
     // The recorded physics changed. Half the time step: the same targets
     // settle, a few nanometres elsewhere. A motor 100 times softer sags by
     // g / k, about 1 mm, past the 0.1 mm the integral action may correct:
-    // it holds still with the integral at its limit, and the tips land up
-    // to g / k - 0.1 mm (0.88 mm at most) off the recorded ones.
+    // it holds still with the integral at its limit, and the tips land
+    // about g / k - 0.1 mm (0.88 mm) off the recorded ones, below the whole
+    // g / k = 0.98 mm (0.90 mm measured at 2 ms and one solver iteration:
+    // the softer rotation settles within its band 0.03 deg further off).
     // The controller without integral action sags by g / k (8.5 um) and
     // never meets the 0.1 um settling band: the replay uses the recorded
     // controller, so no tip either.
@@ -538,7 +540,7 @@ fn replay_says_no_when_the_recorded_tips_or_the_recorded_physics_do_not_match() 
         let d = v["max_difference_mm"].as_f64().unwrap();
         assert_eq!(d > 0.0, moved > 0, "{name}: {v}");
         if name == "softer" {
-            assert!((0.5..0.9).contains(&d), "{name}: {d} mm");
+            assert!((0.5..0.98).contains(&d), "{name}: {d} mm");
         }
     }
 

@@ -336,18 +336,21 @@ fn the_needle_entering_and_leaving_the_gland_is_reported_as_timed_events() {
     let (enter, leave) = (run.events[0], run.events[1]);
     assert!(enter.time < run.time_span.1 && leave.time > run.time_span.1);
     // The needle runs through the gland centre, so its axis meets the sphere
-    // 30 mm before the target. Rapier detects contacts at the start of a step
-    // and the tip is read at its end, so the event comes within two steps of
-    // needle travel (20 mm/s for 1 ms each) past that point.
+    // 30 mm before the target. Rapier finds contacts from the poses a step
+    // starts with, and the event carries the tip of that start, so it lies
+    // within one step of needle travel (20 mm/s for the step's 2 ms) of that
+    // point, on either side (a tip read at the step's end came up to two
+    // steps past it).
     let centre = scenario().gland().centre;
     let dir = (centre - Point3::new(0.0, 0.0, run.commanded.translation + m.pivot_z)).normalize();
     let entry = centre - dir * 0.030;
-    let two_steps = 2.0 * m.insertion.limits.velocity * 1e-3;
+    let dt = SimConfig::with_gravity(scenario().gravity_robot()).dt;
+    let one_step = m.insertion.limits.velocity * dt;
     for (what, e) in [("entry", enter), ("exit", leave)] {
         let along = (e.tip - entry).dot(&dir);
         let across = ((e.tip - entry) - dir * along).norm();
         assert!(
-            along.abs() <= two_steps + 1e-6 && across < 1e-5,
+            along.abs() <= one_step + 1e-6 && across < 1e-5,
             "{what}: tip {:.4} mm along and {:.4} mm across the needle from the entry point",
             along * 1e3,
             across * 1e3

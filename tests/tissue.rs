@@ -306,7 +306,10 @@ fn an_insertion_punctures_each_layer_once_in_order() {
     let n = Vector3::new(1.0, 0.0, 1.0).normalize();
     let pivot = Point3::new(0.0, 0.0, target.translation);
     let along = (wall.tip - pivot).dot(&n) * 1e3;
-    assert_close("wall puncture depth mm", along, EE_EXIT_MM + 2.0, 0.05);
+    // The event carries the tip of the step that found the puncture: within
+    // a step's travel (0.04 mm at 20 mm/s and 2 ms; a tip read at the step's
+    // end lay 0.092 mm past it).
+    assert_close("wall puncture depth mm", along, EE_EXIT_MM + 2.0, 0.04);
 }
 
 #[test]

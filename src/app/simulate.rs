@@ -54,6 +54,9 @@ pub struct SimulateRequest {
     /// Physics time step, ms.
     #[arg(long, value_name = "MS", allow_negative_numbers = true)]
     pub dt_ms: Option<f64>,
+    /// Rapier's solver iterations per step (default: the scenario's, 1).
+    #[arg(long, value_name = "N")]
+    pub solver_iterations: Option<usize>,
     /// Record the run to this Rerun file (.rrd).
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
@@ -147,6 +150,16 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
             ));
         }
         config.dt = dt / 1e3;
+    }
+    if let Some(n) = req.solver_iterations {
+        let most = crate::sim::MAX_SOLVER_ITERATIONS;
+        if !(1..=most).contains(&n) {
+            return Err(argument(
+                "--solver-iterations",
+                format!("must be from 1 to {most}, got {n}"),
+            ));
+        }
+        config.solver_iterations = n;
     }
     let control = ControlConfig::default();
     // The planner sees the gland where the robot believes it (the same as

@@ -136,6 +136,8 @@ pub struct SimSummary {
 pub struct SimReport {
     /// Physics settings: time step, ms.
     pub dt_ms: f64,
+    /// Rapier's solver iterations per step.
+    pub solver_iterations: usize,
     /// Motor stiffness, 1/s^2.
     pub stiffness_per_s2: f64,
     /// Gravity in the robot frame, m/s^2.
@@ -165,6 +167,7 @@ impl SimReport {
         let g = config.gravity_robot;
         Self {
             dt_ms: config.dt * 1e3,
+            solver_iterations: config.solver_iterations,
             stiffness_per_s2: config.stiffness,
             gravity_robot_m_per_s2: [g.x, g.y, g.z],
             summary: SimSummary {

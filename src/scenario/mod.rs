@@ -369,6 +369,8 @@ pub struct PhysicsSection {
     pub stiffness_per_s2: f64,
     /// Rapier's length unit, m.
     pub length_unit_m: f64,
+    /// Rapier's solver iterations per step (each a substep of dt / n).
+    pub solver_iterations: usize,
     /// Gravity in the MRI frame, m/s^2 (patient supine: (0, -9.81, 0)).
     #[serde(deserialize_with = "three")]
     pub gravity_mri_m_per_s2: [f64; 3],
@@ -383,6 +385,7 @@ impl Default for PhysicsSection {
             dt_ms: d.dt * 1e3,
             stiffness_per_s2: d.stiffness,
             length_unit_m: d.length_unit,
+            solver_iterations: d.solver_iterations,
             gravity_mri_m_per_s2: [0.0, -9.81, 0.0],
         }
     }
@@ -574,6 +577,13 @@ impl Scenario {
                 format!("must be positive, got {}", ph.length_unit_m),
             ));
         }
+        let most = crate::sim::MAX_SOLVER_ITERATIONS;
+        if !(1..=most).contains(&ph.solver_iterations) {
+            return Err(bad(
+                "physics.solver_iterations",
+                format!("must be from 1 to {most}, got {}", ph.solver_iterations),
+            ));
+        }
         finite("physics.gravity_mri_m_per_s2", &ph.gravity_mri_m_per_s2)?;
         // The physics is f32: an acceleration of 1e308 overflows inside it.
         // 1000 m/s^2 (about 100 g) is far beyond any scanner room.
@@ -673,6 +683,7 @@ impl Scenario {
             .with_stiffness(ph.stiffness_per_s2);
         c.dt = ph.dt_ms / 1e3;
         c.length_unit = ph.length_unit_m;
+        c.solver_iterations = ph.solver_iterations;
         c.tissue = self.tissue();
         c
     }

@@ -3,6 +3,10 @@
 use crate::geometry::Gland;
 use nalgebra::Vector3;
 
+/// The most solver iterations (substeps) a step may take: 64 already costs
+/// 64 times one iteration's multibody work and buys nothing measurable here.
+pub const MAX_SOLVER_ITERATIONS: usize = 64;
+
 /// Settings of the physics world.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimConfig {
@@ -36,18 +40,23 @@ impl SimConfig {
     /// call a carriage moving at its full 20 mm/s at rest.
     /// Stiffness and damping: see the README's table, measured by
     /// `cargo run --release --example motor_gains`.
-    /// Solver: Rapier's default 4 iterations. The joints are reduced
-    /// coordinates (exact by construction) and the world has no contacts, so
-    /// more iterations buy nothing measurable: the tip lands within 0.0001 mm
-    /// of the FK of its setpoints with 4.
+    /// Time step 2 ms and one solver iteration (Rapier's default is 4, each a
+    /// substep of dt/4 that redoes the multibody's kinematics and mass
+    /// matrix). The joints are reduced coordinates, exact by construction,
+    /// and the motors are implicit, so neither buys accuracy here: against
+    /// 1 ms and 4 iterations, the default run's 101 landed tips, errors and
+    /// gland motions move by at most 0.008 mm and its forces by 0.006 N,
+    /// at 3.4 times the speed (BENCHMARKS.md, "Step and iterations").
+    /// A settle detector's window is counted in steps, so settle times
+    /// grow with dt (20 steps: 40 ms at the least).
     pub fn with_gravity(gravity_robot: Vector3<f64>) -> Self {
         Self {
-            dt: 1e-3,
+            dt: 2e-3,
             gravity_robot,
             stiffness: 1e6,
             damping: 2e3,
             length_unit: 0.01,
-            solver_iterations: 4,
+            solver_iterations: 1,
             gland: None,
             tissue: None,
         }
@@ -100,8 +109,11 @@ impl SimConfig {
         )?;
         setting(
             "solver_iterations",
-            config.solver_iterations >= 1,
-            "must be at least 1".into(),
+            (1..=MAX_SOLVER_ITERATIONS).contains(&config.solver_iterations),
+            format!(
+                "must be from 1 to {MAX_SOLVER_ITERATIONS}, got {}",
+                config.solver_iterations
+            ),
         )?;
         if let Some(t) = &config.tissue {
             // The scenario checks the wall against the gap; here only that it can run.

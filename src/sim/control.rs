@@ -237,13 +237,13 @@ pub struct TargetRun {
 /// A contact event of the physics, timed and placed in the motion sequence.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimEvent {
-    /// Simulated time, s.
+    /// Simulated time, s: the start of the step that found it.
     pub time: f64,
     /// What happened.
     pub kind: EventKind,
     /// The phase it happened in.
     pub phase: Phase,
-    /// The simulated needle tip then, robot frame, metres.
+    /// The simulated needle tip then (at that step's start), robot frame, metres.
     pub tip: Point3<f64>,
 }
 
@@ -301,12 +301,13 @@ impl Drive {
         world.set_targets(&target, velocity);
         world.step();
         self.peak_force = self.peak_force.max(world.tissue_force());
+        // Each event at the start of the step that found it.
         for &kind in world.step_events() {
             self.events.push(SimEvent {
-                time: world.time(),
+                time: world.steps().saturating_sub(1) as f64 * world.config().dt,
                 kind,
                 phase,
-                tip: world.tip(),
+                tip: world.step_start_tip(),
             });
         }
     }

@@ -64,6 +64,9 @@ pub struct Sampler {
     links: Vec<String>,
     parents: Vec<Option<usize>>,
     every: u64,
+    /// Where each of `links` comes in [`SimWorld::link_poses`], found at
+    /// the first sample (every world of a model lists its links alike).
+    order: std::sync::OnceLock<Vec<Option<usize>>>,
 }
 
 impl Sampler {
@@ -88,6 +91,7 @@ impl Sampler {
             links,
             parents,
             every: every.max(1),
+            order: std::sync::OnceLock::new(),
         }
     }
 
@@ -107,17 +111,23 @@ impl Sampler {
 
     /// The sample of the world now.
     pub fn sample(&self, world: &SimWorld, phase: Phase, setpoint: &JointValues) -> StepSample {
-        let poses: HashMap<&str, Isometry3<f64>> = world.link_poses().collect();
-        let links = self
-            .links
+        let named: Vec<(&str, Isometry3<f64>)> = world.link_poses().collect();
+        let order = self.order.get_or_init(|| {
+            self.links
+                .iter()
+                .map(|l| named.iter().position(|(n, _)| n == l))
+                .collect()
+        });
+        let poses: Vec<Option<Isometry3<f64>>> = order
+            .iter()
+            .map(|at| at.and_then(|i| named.get(i)).map(|(_, p)| *p))
+            .collect();
+        let links = poses
             .iter()
             .zip(&self.parents)
-            .map(|(l, parent)| {
-                let pose = poses
-                    .get(l.as_str())
-                    .copied()
-                    .unwrap_or_else(Isometry3::identity);
-                let relative = match parent.and_then(|p| poses.get(self.links[p].as_str())) {
+            .map(|(pose, parent)| {
+                let pose = pose.unwrap_or_else(Isometry3::identity);
+                let relative = match parent.and_then(|p| poses[p]) {
                     Some(pp) => pp.inverse() * pose,
                     None => pose,
                 };

@@ -107,12 +107,15 @@ pub struct SimWorld {
     needle: RigidBodyHandle,
     end_effector: Option<RigidBodyHandle>,
     frames: Vec<FixedFrame>,
+    /// Each frame's parent body, looked up once (None: a parent that is itself a frame).
+    frame_parents: Vec<Option<RigidBodyHandle>>,
     needle_from_tip: Isometry3<f64>,
     config: SimConfig,
     steps: u64,
     gland: Option<GlandColliders>,
     log: EventLog,
     step_events: Vec<EventKind>,
+    step_start_tip: Point3<f64>,
     tissue: Option<TissueSim>,
     ee_radius: f64,
 }
@@ -177,6 +180,12 @@ impl SimWorld {
             dt: config.dt as f32,
             length_unit: config.length_unit as f32,
             num_solver_iterations: config.solver_iterations,
+            // No CCD: nothing here moves far enough in a step to tunnel (the
+            // needle 0.04 mm a 2 ms step at its 20 mm/s, against its own
+            // 1.27 mm and the 30 mm end effector), yet Rapier's automatic
+            // CCD tested every body's motion each step: 13 % of the default
+            // run, whose results are bit-identical without it.
+            max_ccd_substeps: 0,
             ..IntegrationParameters::default()
         };
         let handles = robot.insert_using_multibody_joints(
@@ -241,12 +250,17 @@ impl SimWorld {
             }),
             _ => None,
         };
+        let frame_parents = frames
+            .iter()
+            .map(|f| links.iter().find(|(n, _)| *n == f.parent).map(|(_, h)| *h))
+            .collect();
         let mut sim = Self {
             world,
             joints,
             links,
             needle,
             end_effector,
+            frame_parents,
             frames,
             needle_from_tip: model.needle_from_tip,
             config,
@@ -254,6 +268,7 @@ impl SimWorld {
             gland,
             log: EventLog::default(),
             step_events: Vec::new(),
+            step_start_tip: Point3::origin(),
             tissue,
             ee_radius: model.end_effector.radius,
         };
@@ -305,6 +320,12 @@ impl SimWorld {
     /// Advances the world by one time step.
     pub fn step(&mut self) {
         self.step_events.clear();
+        // Rapier finds this step's contacts, and the tissue its punctures,
+        // from the poses the step starts with: that is where they happened
+        // (the tissue sets the bent tip it computes anyway).
+        if self.gland.is_some() && self.tissue.is_none() {
+            self.step_start_tip = self.straight_tip();
+        }
         self.apply_tissue();
         match self.gland {
             None => self.world.step(),
@@ -324,6 +345,13 @@ impl SimWorld {
     /// The contacts the physics reported in the last step.
     pub fn step_events(&self) -> &[EventKind] {
         &self.step_events
+    }
+
+    /// Where the needle tip was when the last step's events were found: at
+    /// the step's start, one step of motion before [`SimWorld::tip`]
+    /// (robot frame, metres; the origin in a world without a gland).
+    pub fn step_start_tip(&self) -> Point3<f64> {
+        self.step_start_tip
     }
 
     fn classify(&self, gland: &GlandColliders, e: CollisionEvent) -> Option<EventKind> {
@@ -420,13 +448,16 @@ impl SimWorld {
             .links
             .iter()
             .map(|(n, h)| (n.as_str(), to_iso(self.world.bodies[*h].position())));
-        let frames = self.frames.iter().filter_map(|f| {
-            let (_, parent) = self.links.iter().find(|(n, _)| *n == f.parent)?;
-            Some((
-                f.name.as_str(),
-                to_iso(self.world.bodies[*parent].position()) * f.parent_from_frame,
-            ))
-        });
+        let frames = self
+            .frames
+            .iter()
+            .zip(&self.frame_parents)
+            .filter_map(|(f, parent)| {
+                Some((
+                    f.name.as_str(),
+                    to_iso(self.world.bodies[(*parent)?].position()) * f.parent_from_frame,
+                ))
+            });
         bodies.chain(frames)
     }
 

@@ -105,8 +105,8 @@ pub struct TissueModel {
     /// Slip before friction and cutting reach their full value, m (the Dahl
     /// bristle's length): the tissue follows the needle until it slips by
     /// about this. It also sets the contact stiffnesses (`F / z0`), which the
-    /// 1 ms step integrates explicitly: below about 0.2 mm they would stiffen
-    /// the needle past what the step can follow.
+    /// step integrates explicitly: too short, and they stiffen the needle
+    /// past what the step can follow (docs/tissue.md, Numerics).
     pub presliding: f64,
     /// Viscosity of the tissue where it deforms elastically ahead of the
     /// tip (a Kelvin-Voigt element beside each surface spring and the tip

@@ -118,6 +118,7 @@ impl SimWorld {
         let line = self.needle_line();
         let path = self.tissue_path(&line, &model);
         let tip = self.bent_tip_of(&line, &bend);
+        self.step_start_tip = tip;
         let needle = self.needle;
         let Some(t) = self.tissue.as_mut() else {
             return;

@@ -131,6 +131,31 @@ fn physics(c: &mut Criterion) {
     let mut world = SimWorld::new(&m, rigid).unwrap();
     world.set_targets(&q, &JointValues::default());
     g.bench_function("step_awake_robot", |b| b.iter(|| world.step()));
+    // The needle out of the gland: the robot alone, no gland colliders.
+    let mut alone = SimWorld::new(
+        &m,
+        SimConfig {
+            gland: None,
+            ..rigid
+        },
+    )
+    .unwrap();
+    alone.set_targets(&q, &JointValues::default());
+    g.bench_function("step_robot_alone", |b| b.iter(|| alone.step()));
+    // Rapier's own floor at the same settings: a fixed base and three
+    // motorised links (prismatic, revolute, prismatic) as one multibody,
+    // no colliders, nothing of the twin around it.
+    let mut bare = bare_rapier_chain(&rigid);
+    for _ in 0..1000 {
+        bare.step();
+    }
+    let tip = bare
+        .bodies
+        .iter()
+        .map(|(_, b)| b.translation().z)
+        .sum::<f32>();
+    assert!(tip > 0.07, "the bare chain follows its motors: {tip} m");
+    g.bench_function("step_bare_rapier_3_dof", |b| b.iter(|| bare.step()));
     let controller = Controller::new(&m, ControlConfig::default());
     // The same step with the needle in all three layers and the gland held
     // by it: the tissue's forces, the gland body and its suspension.
@@ -154,6 +179,52 @@ fn physics(c: &mut Criterion) {
         b.iter(|| SimWorld::new(&m, config).unwrap())
     });
     g.finish();
+}
+
+/// A plain Rapier world with the twin's step settings: a fixed base and a
+/// 3-DoF multibody chain of 10 g to 200 g links, each joint motorised as the
+/// twin's drive is (no colliders, no events, no controller).
+fn bare_rapier_chain(config: &SimConfig) -> rapier3d::pipeline::PhysicsWorld {
+    use rapier3d::dynamics::{
+        IntegrationParameters, MultibodyJointHandle, PrismaticJointBuilder, RevoluteJointBuilder,
+        RigidBodyBuilder,
+    };
+    use rapier3d::math::Vector;
+    let mut world = rapier3d::pipeline::PhysicsWorld::new();
+    world.gravity = Vector::new(-9.476, 0.0, -2.539);
+    world.integration_parameters = IntegrationParameters {
+        dt: config.dt as f32,
+        length_unit: config.length_unit as f32,
+        num_solver_iterations: config.solver_iterations,
+        max_ccd_substeps: 0,
+        ..IntegrationParameters::default()
+    };
+    let (k, c) = (config.stiffness as f32, config.damping as f32);
+    let base = world.insert_body(RigidBodyBuilder::fixed());
+    let mut parent = base;
+    let links: [(f32, bool, f32); 3] = [(0.1, false, 0.014), (0.2, true, 0.0), (0.01, false, 0.07)];
+    for (mass, angular, target) in links {
+        let body = world.insert_body(
+            RigidBodyBuilder::dynamic()
+                .can_sleep(false)
+                .additional_mass_properties(
+                    rapier3d::parry::mass_properties::MassProperties::from_cuboid(
+                        mass / 1e-5,
+                        Vector::new(0.01, 0.01, 0.01),
+                    ),
+                ),
+        );
+        let handle: Option<MultibodyJointHandle> = if angular {
+            let j = RevoluteJointBuilder::new(Vector::Z).motor_position(target, k, c);
+            world.multibody_joints.insert(parent, body, j, true)
+        } else {
+            let j = PrismaticJointBuilder::new(Vector::Z).motor_position(target, k, c);
+            world.multibody_joints.insert(parent, body, j, true)
+        };
+        assert!(handle.is_some(), "the chain is a tree");
+        parent = body;
+    }
+    world
 }
 
 fn recording(c: &mut Criterion) {

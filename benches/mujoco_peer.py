@@ -3,14 +3,17 @@
 
 Steps urdf/needle_guide.urdf in MuJoCo (pip install mujoco; its native
 `rollout` loop, no Python per step): every body kept (fusestatic off), three
-position actuators on the joints, dt 1 ms, gravity as the default scenario
-has it in the robot frame. Prints microseconds per step for the robot at
-rest and for a gland-centre insertion of the twin's length (8128 steps:
-retract, align, insert, settle, the setpoints ramped at the URDF's joint
-velocities), and how far the joints end from their setpoints.
+position actuators on the joints, the twin's default step (2 ms; --dt-ms
+sets another), gravity as the default scenario has it in the robot frame.
+Prints microseconds per step for the robot at rest and for a gland-centre
+insertion of the twin's simulated length (8.144 s: retract, align, insert,
+settle, the setpoints ramped at the URDF's joint velocities), and how far
+the joints end from their setpoints.
 
-Run: python3 benches/mujoco_peer.py   (compare: cargo bench --bench hot_paths -- physics)
+Run: python3 benches/mujoco_peer.py [--dt-ms 2]
+(compare: cargo bench --bench hot_paths -- physics)
 """
+import argparse
 import time
 
 import mujoco
@@ -18,7 +21,7 @@ import numpy as np
 from mujoco import rollout
 
 URDF = "urdf/needle_guide.urdf"
-DT = 1e-3
+DT = 2e-3  # set from --dt-ms in main()
 # The default scenario's gravity in the robot frame, m/s^2: g_mri carried by
 # the true registration (README, Conventions).
 GRAVITY = [-9.476, 0.0, -2.539]
@@ -26,7 +29,10 @@ GRAVITY = [-9.476, 0.0, -2.539]
 # the course notes' IK of (50, 0, 64.142) mm.
 TARGET = np.array([0.014142, 0.0, 0.070711])
 VELOCITY = np.array([0.020, np.radians(30.0), 0.020])  # the URDF's limits
-STEPS = 8128  # the twin's insertion of the gland centre (BENCHMARKS.md)
+# The twin's insertion of the gland centre, simulated seconds (`needle-twin
+# simulate --target 50,0,64.142 --json`, summary.simulated_s).
+INSERTION_S = 8.144
+STEPS = 4072  # INSERTION_S / DT, set in main()
 
 
 def model():
@@ -85,6 +91,11 @@ def timed(m, d, state, ctrl, repeats=5):
 
 
 def main():
+    global DT, STEPS
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dt-ms", type=float, default=2.0, help="time step, ms (the twin's default: 2)")
+    DT = parser.parse_args().dt_ms / 1e3
+    STEPS = round(INSERTION_S / DT)
     m = model()
     d = mujoco.MjData(m)
     home = np.array([0.015, 0.0, 0.0])

@@ -75,12 +75,15 @@ pub struct ControlConfig {
     /// Time to reach full speed, seconds (sets the acceleration from the URDF velocity).
     pub accel_time: f64,
     /// Settled when the tip moves slower than this, m/s, measured over
-    /// [`ControlConfig::settle_window`] steps.
+    /// [`ControlConfig::settle_window_s`].
     pub settle_tip_speed: f64,
-    /// Steps the tip speed is measured over: one f32 rounding of a tip 64 mm
-    /// out (7.5e-9 m) over one 1 ms step would read as 7.5e-6 m/s, above the
-    /// threshold; over 20 steps it reads 3.7e-7 m/s.
-    pub settle_window: usize,
+    /// Time the tip speed is measured over, s (whole steps, at least one):
+    /// one f32 rounding of a tip 64 mm out (7.5e-9 m) over one 1 ms step
+    /// would read as 7.5e-6 m/s, above the threshold; over 20 ms it reads
+    /// 3.7e-7 m/s. In time, not steps, so that a settle time does not grow
+    /// with the step.
+    #[serde(default = "default_settle_window_s")]
+    pub settle_window_s: f64,
     /// ... and every prismatic joint is this close to its setpoint, m.
     pub settle_error_linear: f64,
     /// ... and the revolute joint this close, rad.
@@ -97,13 +100,17 @@ pub struct ControlConfig {
     pub integral_limit: f64,
 }
 
+fn default_settle_window_s() -> f64 {
+    0.02
+}
+
 impl Default for ControlConfig {
     fn default() -> Self {
         Self {
             accel_time: 0.1,
             // 0.001 mm/s and 0.1 um: far below the 0.01 mm the twin reports.
             settle_tip_speed: 1e-6,
-            settle_window: 20,
+            settle_window_s: default_settle_window_s(),
             settle_error_linear: 1e-7,
             // 1e-6 rad is 0.11 um of tip motion at the deepest 113 mm reach
             settle_error_angular: 1e-6,
@@ -497,7 +504,7 @@ impl<'a> Controller<'a> {
         let start = world.steps();
         let dt = world.config().dt;
         let waited = |w: &SimWorld| (w.steps() - start) as f64 * dt;
-        let window = self.config.settle_window.max(1);
+        let window = ((self.config.settle_window_s / dt).round() as usize).max(1);
         let mut recent: std::collections::VecDeque<Point3<f64>> =
             std::collections::VecDeque::with_capacity(window + 1);
         recent.push_back(world.tip());

@@ -225,6 +225,22 @@ pub fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
 }
 
 /// Writes `rows` as a CSV to a partial file for `path`, complete, not yet renamed.
+/// `bytes` written to a partial file for `path`, to be committed with the rest.
+pub fn stage_bytes(path: &Path, bytes: &[u8]) -> Result<Staged, WriteError> {
+    let partial = partial_path(path);
+    match std::fs::write(&partial, bytes) {
+        Ok(()) => Ok(Staged::new(partial, path.to_path_buf())),
+        Err(cause) => {
+            discard_partial(&partial);
+            Err(WriteError::Unwritable {
+                file: path.display().to_string(),
+                cause,
+            })
+        }
+    }
+}
+
+/// Rows written as CSV to a partial file for `path`.
 pub fn stage_csv<T: serde::Serialize>(
     path: &Path,
     rows: impl IntoIterator<Item = T>,

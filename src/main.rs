@@ -3,8 +3,8 @@
 
 use clap::{Parser, Subcommand};
 use needle_twin::app::{
-    self, AppError, CalibrateRequest, CalibrateResult, FkRequest, IkRequest, Inputs, ReachRequest,
-    RunRequest, ServeRequest, SimulateRequest,
+    self, AppError, CalibrateRequest, CalibrateResult, FkRequest, IkRequest, Inputs, MergeRequest,
+    ReachRequest, RunRequest, ServeRequest, SimulateRequest, SweepRequest,
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -54,6 +54,10 @@ enum Command {
     Simulate(SimulateRequest),
     /// Stand in for the robot: serve navigation software (3D Slicer) over OpenIGTLink with the ProstateBRP robot protocol, moving the physics.
     Serve(Box<ServeRequest>),
+    /// A design study: axes over scenario fields, each point the main job without a recording; tables as Parquet.
+    Sweep(SweepRequest),
+    /// Join the shards of a study (`sweep --shard I/N`) into the tables the unsharded study writes.
+    Merge(MergeRequest),
     /// Summarise a recording: entities, timelines, final tip error per target.
     Inspect {
         /// The recording.
@@ -160,6 +164,12 @@ fn run(cli: Cli) -> Outcome {
         }
         Command::Simulate(req) => emit(json, &app::simulate(&inputs, &req)?, |r| r.render()),
         Command::Serve(req) => emit(json, &app::serve(&inputs, &req)?, |r| r.render()),
+        Command::Sweep(req) => emit(
+            json,
+            &app::sweep(&inputs, &req, &progress_bar(json, "points"))?,
+            |r| r.render(),
+        ),
+        Command::Merge(req) => emit(json, &app::merge(&req)?, |r| r.render()),
         Command::Inspect { file } => emit(json, &app::inspect(&file)?, |r| r.render()),
         Command::Replay { file } => replay(json, &file),
         Command::Check { file } => emit(json, &app::check(&file)?, |r| r.render()),

@@ -86,23 +86,7 @@ pub fn run(
             "no targets: set targets.random, targets.notes_cases or targets.csv_mri",
         ));
     }
-    let calibration = match &req.registration {
-        None => campaign::calibrate(&model, &scenario, seed)
-            .map_err(|e| AppError::input(scenario.path.display(), e))?,
-        Some(path) => {
-            let b = super::registration::read(path)?;
-            campaign::Calibration {
-                method: match b.method.as_str() {
-                    "stepwise" => crate::scenario::CalibrationMethodName::Stepwise,
-                    _ => crate::scenario::CalibrationMethodName::LeastSquares,
-                },
-                estimate: b.mri_from_robot,
-                fre: b.fre_mm.map(|f| f / 1e3),
-                observations: Vec::new(),
-                file: Some(b.file),
-            }
-        }
-    };
+    let calibration = calibration_for(&model, &scenario, seed, req.registration.as_deref())?;
     let config = scenario.sim_config();
     let control = ControlConfig::default();
     if record && targets.len() > limits::RECORDED_TARGETS {
@@ -117,27 +101,16 @@ pub fn run(
     }
     let sampler = record.then(|| Sampler::new(&model, Sampler::every_for(hz, config.dt)));
     bar.set_length(targets.len() as u64);
-    let outcomes = campaign::execute(
+    let (outcomes, rows, simulated_s) = execute(
         &model,
         &scenario,
         &calibration,
         &targets,
-        &config,
-        &control,
         seed,
         sampler.as_ref(),
         &|| bar.inc(1),
     )?;
     bar.finish_and_clear();
-    let simulated_s: f64 = outcomes
-        .iter()
-        .filter_map(|o| o.run.as_ref().map(|r| r.ended_at))
-        .sum();
-    let rows: Vec<TargetRow> = outcomes
-        .iter()
-        .enumerate()
-        .map(|(i, o)| TargetRow::new(i + 1, o))
-        .collect();
 
     // Outputs, now that everything ran.
     std::fs::create_dir_all(&dir).map_err(|e| AppError::Output {
@@ -187,4 +160,65 @@ pub fn run(
     summary.results_csv = Some(csv_path.display().to_string());
     summary.recording = recording;
     Ok(summary)
+}
+
+/// The calibration the robot works with: from the scenario's simulated
+/// markers, or a registration file's.
+pub(crate) fn calibration_for(
+    model: &crate::model::RobotModel,
+    scenario: &crate::scenario::Scenario,
+    seed: u64,
+    registration: Option<&std::path::Path>,
+) -> Result<campaign::Calibration, AppError> {
+    Ok(match registration {
+        None => campaign::calibrate(model, scenario, seed)
+            .map_err(|e| AppError::input(scenario.path.display(), e))?,
+        Some(path) => {
+            let b = super::registration::read(path)?;
+            campaign::Calibration {
+                method: match b.method.as_str() {
+                    "stepwise" => crate::scenario::CalibrationMethodName::Stepwise,
+                    _ => crate::scenario::CalibrationMethodName::LeastSquares,
+                },
+                estimate: b.mri_from_robot,
+                fre: b.fre_mm.map(|f| f / 1e3),
+                observations: Vec::new(),
+                file: Some(b.file),
+            }
+        }
+    })
+}
+
+/// Runs `targets` through the chain with the scenario's physics: each
+/// target's outcome, its results row and the seconds simulated in all.
+pub(crate) fn execute(
+    model: &crate::model::RobotModel,
+    scenario: &crate::scenario::Scenario,
+    calibration: &campaign::Calibration,
+    targets: &[campaign::TargetSpec],
+    seed: u64,
+    sampler: Option<&Sampler>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<(Vec<TargetOutcome>, Vec<TargetRow>, f64), AppError> {
+    let outcomes = campaign::execute(
+        model,
+        scenario,
+        calibration,
+        targets,
+        &scenario.sim_config(),
+        &ControlConfig::default(),
+        seed,
+        sampler,
+        tick,
+    )?;
+    let simulated_s: f64 = outcomes
+        .iter()
+        .filter_map(|o| o.run.as_ref().map(|r| r.ended_at))
+        .sum();
+    let rows = outcomes
+        .iter()
+        .enumerate()
+        .map(|(i, o)| TargetRow::new(i + 1, o))
+        .collect();
+    Ok((outcomes, rows, simulated_s))
 }

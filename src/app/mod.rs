@@ -14,6 +14,7 @@ pub mod registration;
 mod replay;
 mod serve;
 mod simulate;
+mod sweep;
 
 pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, run};
@@ -25,3 +26,4 @@ pub use reach::{ReachRequest, reach};
 pub use replay::{inspect, replay};
 pub use serve::{ServeReport, ServeRequest, parse_faults, serve};
 pub use simulate::{SimulateRequest, simulate};
+pub use sweep::{MergeRequest, SweepRequest, merge, sweep};

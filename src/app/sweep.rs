@@ -1,0 +1,946 @@
+//! `sweep` and `merge`: a design study. A base scenario, axes over any of
+//! its fields (lists or ranges), a grid or a seeded random design; every
+//! point runs the main job without a recording and adds one row per target
+//! to a results table and one summary row per point, written as Apache
+//! Parquet (CSV beside on request). `--shard I/N` runs the I-th of N
+//! deterministic slices of the points; `merge` joins the shards into the
+//! very file the unsharded study writes.
+
+use super::{AppError, Inputs, argument};
+use crate::report::TargetRow;
+use crate::scenario::Scenario;
+use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
+use arrow_schema::{DataType, Field, Schema};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The most points one study may hold (a grid's product of axis lengths).
+pub const MAX_POINTS: usize = 1_000_000;
+
+/// What `sweep` is asked.
+#[derive(Clone, Debug, clap::Args)]
+pub struct SweepRequest {
+    /// The study file (TOML: a base scenario, axes, a design).
+    pub study: PathBuf,
+    /// Run only the I-th of N deterministic slices of the points (1-based): `--shard 2/8`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Folder for the tables (default `studies`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write CSV copies of the tables beside the Parquet files.
+    #[arg(long)]
+    pub csv: bool,
+}
+
+/// What `merge` is asked.
+#[derive(Clone, Debug, clap::Args)]
+pub struct MergeRequest {
+    /// The shards' target tables (`*.targets.parquet`); their point tables are read beside them.
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// Folder for the merged tables (default: the first shard's).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// `[design]` kinds.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum DesignKind {
+    /// Every combination of the axes' values, the last axis fastest.
+    #[default]
+    Grid,
+    /// `points` draws, each axis uniform over its list or range.
+    Random,
+}
+
+/// An axis as written: a list of values, or a range.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+enum AxisSpec {
+    List(Vec<toml::Value>),
+    Range { from: f64, to: f64, steps: usize },
+}
+
+/// The study file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StudyFile {
+    /// The base scenario, relative to the study file.
+    scenario: PathBuf,
+    #[serde(default)]
+    design: DesignKind,
+    /// Points of a random design.
+    points: Option<usize>,
+    /// Seed of a random design and of the trials (default: the scenario's).
+    seed: Option<u64>,
+    /// Random gland targets per point (default: the scenario's).
+    targets: Option<usize>,
+    /// Runs per point, with seeds seed, seed + 1, ...
+    #[serde(default = "one")]
+    trials: usize,
+    /// Scenario fields fixed for every point (dotted names to values).
+    #[serde(default)]
+    set: BTreeMap<String, toml::Value>,
+    /// Scenario field (dotted, e.g. "markers.noise_mm") to its values.
+    axes: BTreeMap<String, toml::Value>,
+}
+
+fn one() -> usize {
+    1
+}
+
+/// One axis, checked: its scenario field and its values.
+#[derive(Clone, Debug)]
+struct Axis {
+    field: String,
+    values: Vec<toml::Value>,
+    /// A range: random designs draw from [from, to].
+    range: Option<(f64, f64)>,
+    /// Its column's type: every value a number (f64), a bool or a string.
+    kind: ColumnKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ColumnKind {
+    Number,
+    Bool,
+    Text,
+}
+
+/// A study, read and checked.
+#[derive(Clone, Debug)]
+pub struct Study {
+    path: PathBuf,
+    text: String,
+    base: Scenario,
+    base_table: toml::Table,
+    axes: Vec<Axis>,
+    points: Vec<Vec<toml::Value>>,
+    seed: u64,
+    targets: Option<usize>,
+    trials: usize,
+}
+
+/// Summary of one point and trial.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PointRow {
+    /// Targets in the point's plan.
+    pub targets: u64,
+    /// Targets inserted (in the gland and reachable).
+    pub inserted: u64,
+    /// Targets whose tip was measured.
+    pub reached: u64,
+    /// Mean |tip - target| over the reached, mm.
+    pub error_total_mean_mm: Option<f64>,
+    /// Its 95th percentile, mm.
+    pub error_total_p95_mm: Option<f64>,
+    /// Its largest, mm.
+    pub error_total_max_mm: Option<f64>,
+    /// Mean registration part, mm.
+    pub error_registration_mean_mm: Option<f64>,
+    /// Mean control part, mm.
+    pub error_control_mean_mm: Option<f64>,
+    /// Mean deflection part, mm.
+    pub error_deflection_mean_mm: Option<f64>,
+    /// Mean gland-motion part, mm.
+    pub error_gland_motion_mean_mm: Option<f64>,
+    /// Seconds simulated.
+    pub simulated_s: f64,
+}
+
+/// What `sweep` did.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepReport {
+    /// The study file.
+    pub study: String,
+    /// The shard run, `I/N` (none: all points).
+    pub shard: Option<String>,
+    /// Points in the study.
+    pub points: usize,
+    /// Points this run computed.
+    pub computed: usize,
+    /// Trials per point.
+    pub trials: usize,
+    /// The tables written.
+    pub files: Vec<String>,
+    /// Per computed point and trial: its axis values (as text) and summary.
+    pub summary: Vec<(u64, u64, Vec<String>, PointRow)>,
+    /// Wall seconds.
+    pub wall_s: f64,
+}
+
+impl SweepReport {
+    /// The text report.
+    pub fn render(&self) -> String {
+        let mut out = format!(
+            "needle-twin sweep: {} ({} points x {} trials{})\n",
+            self.study,
+            self.points,
+            self.trials,
+            self.shard
+                .as_ref()
+                .map(|s| format!(", shard {s}: {} points", self.computed))
+                .unwrap_or_default()
+        );
+        out.push_str("point trial  axes                                   reached  mean_mm   p95_mm   max_mm\n");
+        for (p, t, axes, r) in &self.summary {
+            let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+            out.push_str(&format!(
+                "{p:>5} {t:>5}  {:<38} {:>7}  {:>7}  {:>7}  {:>7}\n",
+                axes.join(" "),
+                r.reached,
+                f(r.error_total_mean_mm),
+                f(r.error_total_p95_mm),
+                f(r.error_total_max_mm)
+            ));
+        }
+        for f in &self.files {
+            out.push_str(&format!("table: {f}\n"));
+        }
+        out.push_str(&format!("{:.1} s wall\n", self.wall_s));
+        out
+    }
+}
+
+/// What `merge` did.
+#[derive(Clone, Debug, Serialize)]
+pub struct MergeReport {
+    /// Shards joined.
+    pub shards: usize,
+    /// Rows of the merged target table.
+    pub rows: usize,
+    /// The tables written.
+    pub files: Vec<String>,
+}
+
+impl MergeReport {
+    /// The text report.
+    pub fn render(&self) -> String {
+        let mut out = format!("merged {} shards: {} target rows\n", self.shards, self.rows);
+        for f in &self.files {
+            out.push_str(&format!("table: {f}\n"));
+        }
+        out
+    }
+}
+
+/// The line of `[axes]`' key `name` in `text`, if it can be found.
+fn axis_line(text: &str, name: &str) -> Option<usize> {
+    let root = toml::de::DeTable::parse(text).ok()?;
+    let axes = root.get_ref().get("axes")?;
+    let (key, _) = axes.get_ref().as_table()?.get_key_value(name)?;
+    let start = key.span().start;
+    Some(text[..start.min(text.len())].matches('\n').count() + 1)
+}
+
+/// `value` at the dotted `field` of `table`, creating tables on the way.
+fn set_field(table: &mut toml::Table, field: &str, value: toml::Value) -> Result<(), String> {
+    let mut keys: Vec<&str> = field.split('.').collect();
+    let last = keys
+        .pop()
+        .filter(|k| !k.is_empty())
+        .ok_or("an empty field name")?;
+    let mut node = table;
+    for k in keys {
+        let entry = node
+            .entry(k.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        node = match entry {
+            toml::Value::Table(t) => t,
+            _ => return Err(format!("'{k}' is a value, not a section")),
+        };
+    }
+    node.insert(last.to_string(), value);
+    Ok(())
+}
+
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+impl Study {
+    /// Reads and checks a study: every axis applied to the base scenario
+    /// once with each of its values, so that a bad field or value fails
+    /// here, naming the axis and its line, before any point runs.
+    pub fn read(path: &Path, inputs: &Inputs) -> Result<Self, AppError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| AppError::input(&file, format!("cannot be read: {e}")))?;
+        let study: StudyFile =
+            toml::from_str(&text).map_err(|e| AppError::input(&file, e.to_string().trim_end()))?;
+        let at = |name: &str| {
+            axis_line(&text, name)
+                .map(|l| format!("line {l}: "))
+                .unwrap_or_default()
+        };
+        let bad_axis = |name: &str, problem: String| {
+            AppError::input(&file, format!("{}axis '{name}': {problem}", at(name)))
+        };
+        let folder = path.parent().unwrap_or(Path::new("."));
+        let base_path = folder.join(&study.scenario);
+        let base = Inputs {
+            scenario: Some(base_path.clone()),
+            urdf: inputs.urdf.clone(),
+        }
+        .scenario()?;
+        let mut base_table: toml::Table = toml::from_str(&base.text)
+            .map_err(|e| AppError::input(base_path.display(), e.to_string().trim_end()))?;
+        for (name, v) in &study.set {
+            set_field(&mut base_table, name, v.clone())
+                .map_err(|e| AppError::input(&file, format!("[set] '{name}': {e}")))?;
+        }
+        scenario_of(&base_table, &base)
+            .map_err(|e| AppError::input(&file, format!("[set]: {e}")))?;
+        if study.axes.is_empty() {
+            return Err(AppError::input(
+                &file,
+                "[axes]: no axis; a study needs at least one",
+            ));
+        }
+        if study.trials == 0 {
+            return Err(AppError::input(&file, "field 'trials': must be at least 1"));
+        }
+        let mut axes = Vec::new();
+        for (name, spec) in &study.axes {
+            let spec: AxisSpec = spec.clone().try_into().map_err(|_| {
+                bad_axis(
+                    name,
+                    "must be a list of values or { from = A, to = B, steps = N }".into(),
+                )
+            })?;
+            let (values, range) = match spec {
+                AxisSpec::List(v) => (v, None),
+                AxisSpec::Range { from, to, steps } => {
+                    if !(from.is_finite() && to.is_finite()) || steps == 0 {
+                        return Err(bad_axis(
+                            name,
+                            format!(
+                                "a range needs finite ends and steps >= 1, got {from} to {to} in {steps}"
+                            ),
+                        ));
+                    }
+                    let v = (0..steps)
+                        .map(|i| {
+                            let f = if steps == 1 {
+                                0.0
+                            } else {
+                                i as f64 / (steps - 1) as f64
+                            };
+                            toml::Value::Float(from + (to - from) * f)
+                        })
+                        .collect();
+                    (v, Some((from, to)))
+                }
+            };
+            if values.is_empty() {
+                return Err(bad_axis(name, "has no values".into()));
+            }
+            let kind = if values.iter().all(|v| v.is_integer() || v.is_float()) {
+                ColumnKind::Number
+            } else if values.iter().all(toml::Value::is_bool) {
+                ColumnKind::Bool
+            } else if values.iter().all(toml::Value::is_str) {
+                ColumnKind::Text
+            } else {
+                return Err(bad_axis(name, "mixes values of different types".into()));
+            };
+            for v in &values {
+                let mut t = base_table.clone();
+                set_field(&mut t, name, v.clone()).map_err(|e| bad_axis(name, e))?;
+                scenario_of(&t, &base).map_err(|e| {
+                    bad_axis(
+                        name,
+                        format!(
+                            "= {}: {}",
+                            value_text(v),
+                            e.trim_start_matches(&format!("{}: ", base.path.display()))
+                        ),
+                    )
+                })?;
+            }
+            axes.push(Axis {
+                field: name.clone(),
+                values,
+                range,
+                kind,
+            });
+        }
+        let seed = study.seed.unwrap_or(base.seed);
+        let points = match study.design {
+            DesignKind::Grid => {
+                if study.points.is_some() {
+                    return Err(AppError::input(
+                        &file,
+                        "field 'points': only a random design takes it (a grid has every combination)",
+                    ));
+                }
+                let n: usize = axes
+                    .iter()
+                    .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+                    .filter(|n| *n <= MAX_POINTS)
+                    .ok_or_else(|| {
+                        AppError::input(
+                            &file,
+                            format!("the grid has more than {MAX_POINTS} points"),
+                        )
+                    })?;
+                (0..n)
+                    .map(|mut i| {
+                        let mut p = vec![toml::Value::Boolean(false); axes.len()];
+                        for (k, a) in axes.iter().enumerate().rev() {
+                            p[k] = a.values[i % a.values.len()].clone();
+                            i /= a.values.len();
+                        }
+                        p
+                    })
+                    .collect()
+            }
+            DesignKind::Random => {
+                let n = study
+                    .points
+                    .filter(|n| (1..=MAX_POINTS).contains(n))
+                    .ok_or_else(|| {
+                        AppError::input(
+                            &file,
+                            format!(
+                                "field 'points': a random design needs 1 to {MAX_POINTS} points"
+                            ),
+                        )
+                    })?;
+                use rand::{RngExt, SeedableRng};
+                let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+                (0..n)
+                    .map(|_| {
+                        axes.iter()
+                            .map(|a| match a.range {
+                                Some((from, to)) => {
+                                    toml::Value::Float(from + (to - from) * rng.random::<f64>())
+                                }
+                                None => a.values[rng.random_range(0..a.values.len())].clone(),
+                            })
+                            .collect()
+                    })
+                    .collect()
+            }
+        };
+        Ok(Self {
+            path: path.to_path_buf(),
+            text,
+            base,
+            base_table,
+            axes,
+            points,
+            seed,
+            targets: study.targets,
+            trials: study.trials,
+        })
+    }
+
+    /// The scenario of point `i`.
+    fn scenario(&self, i: usize) -> Result<Scenario, AppError> {
+        let mut t = self.base_table.clone();
+        for (a, v) in self.axes.iter().zip(&self.points[i]) {
+            set_field(&mut t, &a.field, v.clone())
+                .map_err(|e| AppError::input(self.path.display(), e))?;
+        }
+        scenario_of(&t, &self.base).map_err(|e| AppError::input(self.path.display(), e))
+    }
+
+    /// What identifies the study in its tables: its file, the base scenario
+    /// and the program, as JSON.
+    fn provenance(&self) -> String {
+        serde_json::json!({
+            "program": super::program(),
+            "study": self.text,
+            "scenario_file": self.base.path.display().to_string(),
+            "scenario": self.base.text,
+            "points": self.points.len(),
+            "trials": self.trials,
+            "seed": self.seed,
+        })
+        .to_string()
+    }
+}
+
+/// The scenario `table` says, read as if from the base scenario's file.
+fn scenario_of(table: &toml::Table, base: &Scenario) -> Result<Scenario, String> {
+    let text = toml::to_string(table).map_err(|e| e.to_string())?;
+    let mut s = Scenario::from_toml_str(&text, &base.path.display().to_string())
+        .map_err(|e| e.to_string())?;
+    s.path = base.path.clone();
+    Ok(s)
+}
+
+/// `I/N` to (I, N), 1 <= I <= N.
+fn parse_shard(s: &str) -> Result<(usize, usize), AppError> {
+    let bad = || {
+        argument(
+            "--shard",
+            format!("must be I/N with 1 <= I <= N, got {s:?}"),
+        )
+    };
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if i == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The rows of one point and trial.
+struct PointRun {
+    point: u64,
+    trial: u64,
+    seed: u64,
+    rows: Vec<TargetRow>,
+    summary: PointRow,
+}
+
+fn summarise(rows: &[TargetRow], simulated_s: f64) -> PointRow {
+    let reached: Vec<&TargetRow> = rows.iter().filter(|r| r.error_total_mm.is_some()).collect();
+    let mean = |f: fn(&TargetRow) -> Option<f64>| {
+        let v: Vec<f64> = reached.iter().filter_map(|r| f(r)).collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let mut total: Vec<f64> = reached.iter().filter_map(|r| r.error_total_mm).collect();
+    total.sort_by(f64::total_cmp);
+    let p95 = (!total.is_empty()).then(|| {
+        let k = ((0.95 * total.len() as f64).ceil() as usize).clamp(1, total.len());
+        total[k - 1]
+    });
+    PointRow {
+        targets: rows.len() as u64,
+        inserted: rows.iter().filter(|r| r.inserted).count() as u64,
+        reached: reached.len() as u64,
+        error_total_mean_mm: mean(|r| r.error_total_mm),
+        error_total_p95_mm: p95,
+        error_total_max_mm: total.last().copied(),
+        error_registration_mean_mm: mean(|r| r.error_registration_mm),
+        error_control_mean_mm: mean(|r| r.error_control_mm),
+        error_deflection_mean_mm: mean(|r| r.error_deflection_mm),
+        error_gland_motion_mean_mm: mean(|r| r.error_gland_motion_mm),
+        simulated_s,
+    }
+}
+
+/// Runs `sweep`.
+pub fn sweep(
+    inputs: &Inputs,
+    req: &SweepRequest,
+    bar: &indicatif::ProgressBar,
+) -> Result<SweepReport, AppError> {
+    let started = std::time::Instant::now();
+    let shard = req.shard.as_deref().map(parse_shard).transpose()?;
+    let study = Study::read(&req.study, inputs)?;
+    let stem = req
+        .study
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "study".into());
+    let name = match shard {
+        Some((i, n)) => format!("{stem}.shard-{i}-of-{n}"),
+        None => stem,
+    };
+    let dir = req.out.clone().unwrap_or_else(|| PathBuf::from("studies"));
+    let paths = table_paths(&dir, &name, req.csv);
+    for p in &paths {
+        crate::files::check_writable(p)?;
+    }
+    let mine: Vec<usize> = (0..study.points.len())
+        .filter(|p| shard.is_none_or(|(i, n)| p % n == i - 1))
+        .collect();
+    bar.set_length((mine.len() * study.trials) as u64);
+    let mut runs = Vec::new();
+    for &p in &mine {
+        let scenario = study.scenario(p)?;
+        let model = inputs.model_for(&scenario)?;
+        for trial in 0..study.trials {
+            let seed = study.seed.wrapping_add(trial as u64);
+            let targets = crate::campaign::targets(&model, &scenario, study.targets, seed)?;
+            let calibration = super::campaign::calibration_for(&model, &scenario, seed, None)?;
+            let (_, rows, simulated_s) = super::campaign::execute(
+                &model,
+                &scenario,
+                &calibration,
+                &targets,
+                seed,
+                None,
+                &|| {},
+            )?;
+            runs.push(PointRun {
+                point: p as u64,
+                trial: trial as u64,
+                seed,
+                summary: summarise(&rows, simulated_s),
+                rows,
+            });
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    let mut meta = vec![("needle-twin.study".to_string(), study.provenance())];
+    if let Some((i, n)) = shard {
+        meta.push(("needle-twin.shard".to_string(), format!("{i}/{n}")));
+    }
+    let (targets, points) = tables(&study, &runs)?;
+    let files = write_tables(&paths, &targets, &points, &meta)?;
+    let summary = runs
+        .iter()
+        .map(|r| {
+            let axes = study
+                .axes
+                .iter()
+                .zip(&study.points[r.point as usize])
+                .map(|(a, v)| format!("{}={}", a.field, value_text(v)))
+                .collect();
+            (r.point, r.trial, axes, r.summary.clone())
+        })
+        .collect();
+    Ok(SweepReport {
+        study: req.study.display().to_string(),
+        shard: req.shard.clone(),
+        points: study.points.len(),
+        computed: mine.len(),
+        trials: study.trials,
+        files,
+        summary,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The files of a table pair: targets and points, Parquet then CSV.
+fn table_paths(dir: &Path, name: &str, csv: bool) -> Vec<PathBuf> {
+    let mut v = vec![
+        dir.join(format!("{name}.targets.parquet")),
+        dir.join(format!("{name}.points.parquet")),
+    ];
+    if csv {
+        v.push(dir.join(format!("{name}.targets.csv")));
+        v.push(dir.join(format!("{name}.points.csv")));
+    }
+    v
+}
+
+/// The leading columns of both tables: point, trial, seed, each axis.
+fn key_columns(study: &Study, keys: &[(u64, u64, u64)]) -> Vec<(Field, ArrayRef)> {
+    let mut cols: Vec<(Field, ArrayRef)> = vec![
+        (
+            Field::new("point", DataType::UInt64, false),
+            Arc::new(UInt64Array::from_iter_values(keys.iter().map(|k| k.0))),
+        ),
+        (
+            Field::new("trial", DataType::UInt64, false),
+            Arc::new(UInt64Array::from_iter_values(keys.iter().map(|k| k.1))),
+        ),
+        (
+            Field::new("seed", DataType::UInt64, false),
+            Arc::new(UInt64Array::from_iter_values(keys.iter().map(|k| k.2))),
+        ),
+    ];
+    for (k, a) in study.axes.iter().enumerate() {
+        let vals = keys.iter().map(|key| &study.points[key.0 as usize][k]);
+        let (dt, arr): (DataType, ArrayRef) = match a.kind {
+            ColumnKind::Number => (
+                DataType::Float64,
+                Arc::new(Float64Array::from_iter_values(vals.map(|v| {
+                    v.as_float()
+                        .or(v.as_integer().map(|i| i as f64))
+                        .unwrap_or(f64::NAN)
+                }))),
+            ),
+            ColumnKind::Bool => (
+                DataType::Boolean,
+                Arc::new(BooleanArray::from(
+                    vals.map(|v| v.as_bool()).collect::<Vec<_>>(),
+                )),
+            ),
+            ColumnKind::Text => (
+                DataType::Utf8,
+                Arc::new(StringArray::from_iter(vals.map(|v| v.as_str()))),
+            ),
+        };
+        cols.push((Field::new(&a.field, dt, false), arr));
+    }
+    cols
+}
+
+/// Key columns followed by the serialised rows' columns.
+fn batch_of<T: Serialize + for<'de> Deserialize<'de>>(
+    keys: Vec<(Field, ArrayRef)>,
+    rows: &[T],
+) -> Result<RecordBatch, AppError> {
+    use serde_arrow::schema::{SchemaLike, TracingOptions};
+    let fault = |e: String| AppError::Internal(format!("study table: {e}"));
+    let fields = Vec::<arrow_schema::FieldRef>::from_type::<T>(TracingOptions::default())
+        .map_err(|e| fault(e.to_string()))?;
+    let body = serde_arrow::to_record_batch(&fields, &rows).map_err(|e| fault(e.to_string()))?;
+    let (mut f, mut c): (Vec<Field>, Vec<ArrayRef>) = keys.into_iter().unzip();
+    for (field, col) in body.schema().fields().iter().zip(body.columns()) {
+        f.push(field.as_ref().clone());
+        c.push(col.clone());
+    }
+    RecordBatch::try_new(Arc::new(Schema::new(f)), c).map_err(|e| fault(e.to_string()))
+}
+
+/// The target table (one row per target of each point and trial) and the
+/// point table (one row per point and trial), in point, trial, index order.
+fn tables(study: &Study, runs: &[PointRun]) -> Result<(RecordBatch, RecordBatch), AppError> {
+    let mut keys = Vec::new();
+    let mut rows = Vec::new();
+    for r in runs {
+        for row in &r.rows {
+            keys.push((r.point, r.trial, r.seed));
+            rows.push(row.clone());
+        }
+    }
+    let targets = batch_of(key_columns(study, &keys), &rows)?;
+    let pkeys: Vec<(u64, u64, u64)> = runs.iter().map(|r| (r.point, r.trial, r.seed)).collect();
+    let prows: Vec<PointRow> = runs.iter().map(|r| r.summary.clone()).collect();
+    let points = batch_of(key_columns(study, &pkeys), &prows)?;
+    Ok((targets, points))
+}
+
+/// Writes the tables (Parquet with `meta` as key-value metadata, one row
+/// group, Snappy; then CSV when asked), each staged and renamed together.
+fn write_tables(
+    paths: &[PathBuf],
+    targets: &RecordBatch,
+    points: &RecordBatch,
+    meta: &[(String, String)],
+) -> Result<Vec<String>, AppError> {
+    use parquet::arrow::ArrowWriter;
+    use parquet::file::metadata::KeyValue;
+    use parquet::file::properties::WriterProperties;
+    let io = |p: &Path, e: String| AppError::Output {
+        file: p.display().to_string(),
+        problem: e,
+    };
+    let mut staged = Vec::new();
+    for (k, path) in paths.iter().enumerate() {
+        let batch = if k % 2 == 0 { targets } else { points };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| io(dir, format!("cannot create the folder: {e}")))?;
+        }
+        let mut bytes = Vec::new();
+        if k < 2 {
+            let props = WriterProperties::builder()
+                .set_compression(parquet::basic::Compression::SNAPPY)
+                .set_max_row_group_row_count(Some(batch.num_rows().max(1)))
+                .set_key_value_metadata(Some(
+                    meta.iter()
+                        .map(|(k, v)| KeyValue::new(k.clone(), v.clone()))
+                        .collect(),
+                ))
+                .build();
+            let mut w = ArrowWriter::try_new(&mut bytes, batch.schema(), Some(props))
+                .map_err(|e| io(path, e.to_string()))?;
+            w.write(batch).map_err(|e| io(path, e.to_string()))?;
+            w.close().map_err(|e| io(path, e.to_string()))?;
+        } else {
+            bytes = csv_of(batch).map_err(|e| io(path, e))?;
+        }
+        staged.push(crate::files::stage_bytes(path, &bytes)?);
+    }
+    crate::files::commit_all(staged)?;
+    Ok(paths.iter().map(|p| p.display().to_string()).collect())
+}
+
+/// Reads a Parquet table: its one batch and its key-value metadata.
+fn read_table(path: &Path) -> Result<(RecordBatch, Vec<(String, String)>), AppError> {
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let bad = |e: String| AppError::input(path.display(), e);
+    let file = std::fs::File::open(path).map_err(|e| bad(format!("cannot be read: {e}")))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| bad(format!("not a Parquet table: {e}")))?;
+    let meta: Vec<(String, String)> = builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|kv| {
+            kv.iter()
+                .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+                .collect()
+        })
+        .unwrap_or_default();
+    // The reader puts the file's key-value metadata into the schema: without
+    // it, the batch is what was written.
+    let schema = Arc::new(Schema::new(builder.schema().fields().clone()));
+    let reader = builder.build().map_err(|e| bad(e.to_string()))?;
+    let batches: Vec<RecordBatch> = reader
+        .map(|b| b.and_then(|b| b.with_schema(schema.clone())))
+        .collect::<Result<_, _>>()
+        .map_err(|e| bad(e.to_string()))?;
+    let batch =
+        arrow_select::concat::concat_batches(&schema, &batches).map_err(|e| bad(e.to_string()))?;
+    Ok((batch, meta))
+}
+
+/// `batch`'s rows ordered by its point, trial (and index, in the target table) columns.
+fn sorted(batch: &RecordBatch, file: &Path) -> Result<RecordBatch, AppError> {
+    let bad = |e: String| AppError::input(file.display(), e);
+    let col = |name: &str| -> Option<Vec<u64>> {
+        let c = batch.column_by_name(name)?;
+        c.as_any()
+            .downcast_ref::<UInt64Array>()
+            .map(|a| a.values().to_vec())
+    };
+    let point = col("point").ok_or_else(|| bad("no 'point' column".into()))?;
+    let trial = col("trial").ok_or_else(|| bad("no 'trial' column".into()))?;
+    let index = col("index").unwrap_or_else(|| vec![0; batch.num_rows()]);
+    let mut order: Vec<u32> = (0..batch.num_rows() as u32).collect();
+    order.sort_by_key(|&i| (point[i as usize], trial[i as usize], index[i as usize]));
+    let take = arrow_array::UInt32Array::from(order);
+    arrow_select::take::take_record_batch(batch, &take).map_err(|e| bad(e.to_string()))
+}
+
+/// Runs `merge`: the shards' tables joined, in point order, into the tables
+/// the unsharded study writes.
+pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
+    let mut study: Option<String> = None;
+    let mut seen = BTreeMap::new();
+    let mut parts: [Vec<RecordBatch>; 2] = [Vec::new(), Vec::new()];
+    let mut total = None;
+    let mut stem = String::new();
+    for path in &req.shards {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let prefix = name.strip_suffix(".targets.parquet").ok_or_else(|| {
+            AppError::input(
+                path.display(),
+                "a shard's target table is named NAME.shard-I-of-N.targets.parquet",
+            )
+        })?;
+        let points_path = path.with_file_name(format!("{prefix}.points.parquet"));
+        for (k, p) in [path.clone(), points_path].iter().enumerate() {
+            let (batch, meta) = read_table(p)?;
+            let get = |key: &str| meta.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+            let this = get("needle-twin.study")
+                .ok_or_else(|| AppError::input(p.display(), "not a needle-twin study table"))?;
+            let shard = get("needle-twin.shard").ok_or_else(|| {
+                AppError::input(p.display(), "not a shard (no shard in its metadata)")
+            })?;
+            match &study {
+                None => study = Some(this),
+                Some(s) if *s != this => {
+                    return Err(AppError::input(
+                        p.display(),
+                        "comes from another study (or another base scenario or program) than the first shard",
+                    ));
+                }
+                _ => {}
+            }
+            let (i, n) = parse_shard(&shard).map_err(|_| {
+                AppError::input(p.display(), format!("shard {shard:?} in its metadata"))
+            })?;
+            if *total.get_or_insert(n) != n {
+                return Err(AppError::input(
+                    p.display(),
+                    format!(
+                        "shard {i}/{n} of a study split in {} shards",
+                        total.unwrap_or(n)
+                    ),
+                ));
+            }
+            if k == 0 {
+                if seen.insert(i, path.clone()).is_some() {
+                    return Err(AppError::input(
+                        path.display(),
+                        format!("shard {i}/{n} given twice"),
+                    ));
+                }
+                stem = prefix
+                    .rsplit_once(".shard-")
+                    .map(|(s, _)| s.to_string())
+                    .unwrap_or_else(|| prefix.to_string());
+            }
+            parts[k].push(batch);
+        }
+    }
+    let n = total.unwrap_or(0);
+    let missing: Vec<String> = (1..=n)
+        .filter(|i| !seen.contains_key(i))
+        .map(|i| format!("{i}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        return Err(argument(
+            "SHARDS",
+            format!("missing shard {}", missing.join(", ")),
+        ));
+    }
+    let first = &req.shards[0];
+    let dir = req
+        .out
+        .clone()
+        .unwrap_or_else(|| first.parent().map(Path::to_path_buf).unwrap_or_default());
+    let paths = table_paths(&dir, &stem, false);
+    for p in &paths {
+        crate::files::check_writable(p)?;
+    }
+    let mut merged = Vec::new();
+    for batches in &parts {
+        let schema = batches[0].schema();
+        let all = arrow_select::concat::concat_batches(&schema, batches).map_err(|e| {
+            AppError::input(first.display(), format!("the shards' columns differ: {e}"))
+        })?;
+        merged.push(sorted(&all, first)?);
+    }
+    let meta = vec![("needle-twin.study".to_string(), study.unwrap_or_default())];
+    let files = write_tables(&paths, &merged[0], &merged[1], &meta)?;
+    Ok(MergeReport {
+        shards: n,
+        rows: merged[0].num_rows(),
+        files,
+    })
+}
+
+/// A table as CSV: a header of its column names, then each value as Rust
+/// prints it (the shortest text that reads back to the same f64), empty for
+/// a missing one.
+fn csv_of(batch: &RecordBatch) -> Result<Vec<u8>, String> {
+    use arrow_array::Array;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let schema = batch.schema();
+    w.write_record(schema.fields().iter().map(|f| f.name().as_str()))
+        .map_err(|e| e.to_string())?;
+    for row in 0..batch.num_rows() {
+        let cells: Vec<String> = batch
+            .columns()
+            .iter()
+            .map(|c| {
+                if c.is_null(row) {
+                    return String::new();
+                }
+                let any = c.as_any();
+                if let Some(a) = any.downcast_ref::<Float64Array>() {
+                    // As the csv crate writes an f64 (the main job's CSV).
+                    ryu::Buffer::new().format(a.value(row)).to_string()
+                } else if let Some(a) = any.downcast_ref::<UInt64Array>() {
+                    a.value(row).to_string()
+                } else if let Some(a) = any.downcast_ref::<BooleanArray>() {
+                    a.value(row).to_string()
+                } else if let Some(a) = any.downcast_ref::<StringArray>() {
+                    a.value(row).to_string()
+                } else if let Some(a) = any.downcast_ref::<arrow_array::LargeStringArray>() {
+                    a.value(row).to_string()
+                } else {
+                    format!("{:?}", c.data_type())
+                }
+            })
+            .collect();
+        w.write_record(&cells).map_err(|e| e.to_string())?;
+    }
+    w.into_inner().map_err(|e| e.to_string())
+}

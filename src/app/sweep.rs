@@ -453,13 +453,13 @@ impl Study {
         scenario_of(&t, &self.base).map_err(|e| AppError::input(self.path.display(), e))
     }
 
-    /// What identifies the study in its tables: its file, the base scenario
-    /// and the program, as JSON.
+    /// What identifies the study in its tables: its text, the base
+    /// scenario's and the program, as JSON (not their paths, so that shards
+    /// started with different spellings of one path still merge).
     fn provenance(&self) -> String {
         serde_json::json!({
             "program": super::program(),
             "study": self.text,
-            "scenario_file": self.base.path.display().to_string(),
             "scenario": self.base.text,
             "points": self.points.len(),
             "trials": self.trials,

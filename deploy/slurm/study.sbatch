@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# One shard of a needle-twin study per array task (deploy/README.md):
+#   sbatch --array=1-N deploy/slurm/study.sbatch STUDY.toml OUT_DIR
+# Task I of N runs `sweep --shard I/N`; deploy/slurm/submit.sh adds the merge.
+#SBATCH --job-name=needle-twin-shard
+#SBATCH --cpus-per-task=2
+#SBATCH --output=needle-twin-shard-%A_%a.log
+set -euo pipefail
+study=${1:?usage: sbatch --array=1-N study.sbatch STUDY.toml OUT_DIR}
+out=${2:?usage: sbatch --array=1-N study.sbatch STUDY.toml OUT_DIR}
+bin=${NEEDLE_TWIN:-needle-twin}
+# rayon uses the CPUs Slurm gave the task, not the node's.
+export RAYON_NUM_THREADS=${SLURM_CPUS_PER_TASK:-1}
+exec "$bin" sweep "$study" --shard "${SLURM_ARRAY_TASK_ID}/${SLURM_ARRAY_TASK_COUNT}" --out "$out"

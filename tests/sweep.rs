@@ -70,6 +70,18 @@ fn a_point_of_the_study_is_the_main_job_with_that_value_and_the_registration_err
     // registration error; the second order is of relative size noise /
     // marker spread, at most 2 / 30 here (1.98 measured: 5 % allowed). An
     // axis that did not reach the scenario would give 1.
+    // The picture: one panel for the one axis, the mean line drawn in red
+    // over its three values, the dots in blue.
+    let png = image::open(out.join("study.png")).unwrap().to_rgb8();
+    assert_eq!(png.dimensions(), needle_twin::app::PLOT_PANEL);
+    let count = |c: [u8; 3]| png.pixels().filter(|p| p.0 == c).count();
+    assert!(
+        count([214, 39, 40]) > 200,
+        "red line pixels: {}",
+        count([214, 39, 40])
+    );
+    let white = count([255, 255, 255]);
+    assert!(white > png.pixels().len() / 2 && white < png.pixels().len() - 2000);
     let reg: Vec<f64> = points
         .iter()
         .map(|r| r["error_registration_mean_mm"].parse().unwrap())
@@ -122,7 +134,7 @@ fn three_shards_run_apart_and_merged_are_the_unsharded_table_bit_for_bit() {
         "--out",
         merged.to_str().unwrap(),
     ]);
-    for table in ["study.targets.parquet", "study.points.parquet"] {
+    for table in ["study.targets.parquet", "study.points.parquet", "study.png"] {
         let a = std::fs::read(whole.join(table)).unwrap();
         let b = std::fs::read(merged.join(table)).unwrap();
         assert!(a.len() > 1000, "{table}: {} bytes", a.len());

@@ -26,4 +26,4 @@ pub use reach::{ReachRequest, reach};
 pub use replay::{inspect, replay};
 pub use serve::{ServeReport, ServeRequest, parse_faults, serve};
 pub use simulate::{SimulateRequest, simulate};
-pub use sweep::{MergeRequest, SweepRequest, merge, sweep};
+pub use sweep::{MergeRequest, PLOT_PANEL, SweepRequest, merge, plot, sweep};

@@ -4,7 +4,8 @@
 //! to a results table and one summary row per point, written as Apache
 //! Parquet (CSV beside on request). `--shard I/N` runs the I-th of N
 //! deterministic slices of the points; `merge` joins the shards into the
-//! very file the unsharded study writes.
+//! very file the unsharded study writes. Both draw the study's plot (PNG):
+//! the mean error against each axis.
 
 use super::{AppError, Inputs, argument};
 use crate::report::TargetRow;
@@ -553,7 +554,9 @@ pub fn sweep(
     };
     let dir = req.out.clone().unwrap_or_else(|| PathBuf::from("studies"));
     let paths = table_paths(&dir, &name, req.csv);
-    for p in &paths {
+    // A shard holds part of the picture: the merge draws it.
+    let picture = shard.is_none().then(|| dir.join(format!("{name}.png")));
+    for p in paths.iter().chain(&picture) {
         crate::files::check_writable(p)?;
     }
     let mine: Vec<usize> = (0..study.points.len())
@@ -593,7 +596,7 @@ pub fn sweep(
         meta.push(("needle-twin.shard".to_string(), format!("{i}/{n}")));
     }
     let (targets, points) = tables(&study, &runs)?;
-    let files = write_tables(&paths, &targets, &points, &meta)?;
+    let files = write_tables(&paths, &targets, &points, &meta, picture.as_deref())?;
     let summary = runs
         .iter()
         .map(|r| {
@@ -717,6 +720,7 @@ fn write_tables(
     targets: &RecordBatch,
     points: &RecordBatch,
     meta: &[(String, String)],
+    picture: Option<&Path>,
 ) -> Result<Vec<String>, AppError> {
     use parquet::arrow::ArrowWriter;
     use parquet::file::metadata::KeyValue;
@@ -752,8 +756,14 @@ fn write_tables(
         }
         staged.push(crate::files::stage_bytes(path, &bytes)?);
     }
+    let mut files: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    if let Some(path) = picture {
+        let png = plot(points).map_err(|e| io(path, format!("cannot draw the plot: {e}")))?;
+        staged.push(crate::files::stage_bytes(path, &png)?);
+        files.push(path.display().to_string());
+    }
     crate::files::commit_all(staged)?;
-    Ok(paths.iter().map(|p| p.display().to_string()).collect())
+    Ok(files)
 }
 
 /// Reads a Parquet table: its one batch and its key-value metadata.
@@ -886,7 +896,8 @@ pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
         .clone()
         .unwrap_or_else(|| first.parent().map(Path::to_path_buf).unwrap_or_default());
     let paths = table_paths(&dir, &stem, false);
-    for p in &paths {
+    let picture = dir.join(format!("{stem}.png"));
+    for p in paths.iter().chain([&picture]) {
         crate::files::check_writable(p)?;
     }
     let mut merged = Vec::new();
@@ -898,7 +909,7 @@ pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
         merged.push(sorted(&all, first)?);
     }
     let meta = vec![("needle-twin.study".to_string(), study.unwrap_or_default())];
-    let files = write_tables(&paths, &merged[0], &merged[1], &meta)?;
+    let files = write_tables(&paths, &merged[0], &merged[1], &meta, Some(&picture))?;
     Ok(MergeReport {
         shards: n,
         rows: merged[0].num_rows(),
@@ -943,4 +954,156 @@ fn csv_of(batch: &RecordBatch) -> Result<Vec<u8>, String> {
         w.write_record(&cells).map_err(|e| e.to_string())?;
     }
     w.into_inner().map_err(|e| e.to_string())
+}
+
+/// The font the plot's text is drawn in (DejaVu Sans Mono, its licence in
+/// assets/fonts/), built in so that a plot is the same on every machine.
+const PLOT_FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSansMono.ttf");
+
+/// Pixels of one panel of the study plot.
+pub const PLOT_PANEL: (u32, u32) = (520, 420);
+
+/// The study's picture as PNG bytes: one panel per axis, the mean
+/// |tip - target| of every point and trial (dots) against the axis' value,
+/// and the mean over the points at each value (line). Drawn from the point
+/// table, so a merged study draws what its unsharded run draws.
+pub fn plot(points: &RecordBatch) -> Result<Vec<u8>, String> {
+    use plotters::prelude::*;
+    static FONT: std::sync::Once = std::sync::Once::new();
+    FONT.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, PLOT_FONT);
+    });
+    let schema = points.schema();
+    let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+    let end = names
+        .iter()
+        .position(|n| *n == "targets")
+        .ok_or("the point table has no 'targets' column")?;
+    let axes: Vec<usize> = (3..end).collect();
+    let y = points
+        .column_by_name("error_total_mean_mm")
+        .and_then(|c| c.as_any().downcast_ref::<Float64Array>())
+        .ok_or("the point table has no 'error_total_mean_mm' column")?;
+    let (w, h) = PLOT_PANEL;
+    let width = w * axes.len().max(1) as u32;
+    let mut buf = vec![255u8; (width * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (width, h)).into_drawing_area();
+        let panels = root.split_evenly((1, axes.len().max(1)));
+        for (panel, &col) in panels.iter().zip(&axes) {
+            let c = points.column(col);
+            // Numbers at their value; bools and text at their rank, labelled.
+            let (xs, labels): (Vec<Option<f64>>, Vec<String>) = {
+                use arrow_array::Array;
+                let any = c.as_any();
+                if let Some(a) = any.downcast_ref::<Float64Array>() {
+                    ((0..a.len()).map(|i| Some(a.value(i))).collect(), Vec::new())
+                } else {
+                    let text: Vec<String> = (0..c.len())
+                        .map(|i| {
+                            if let Some(b) = any.downcast_ref::<BooleanArray>() {
+                                b.value(i).to_string()
+                            } else if let Some(s) = any.downcast_ref::<StringArray>() {
+                                s.value(i).to_string()
+                            } else {
+                                String::new()
+                            }
+                        })
+                        .collect();
+                    let mut kinds: Vec<String> = text.clone();
+                    kinds.sort();
+                    kinds.dedup();
+                    (
+                        text.iter()
+                            .map(|t| kinds.iter().position(|k| k == t).map(|p| p as f64))
+                            .collect(),
+                        kinds,
+                    )
+                }
+            };
+            use arrow_array::Array;
+            let dots: Vec<(f64, f64)> = xs
+                .iter()
+                .enumerate()
+                .filter_map(|(i, x)| {
+                    Some((x.as_ref().copied()?, (!y.is_null(i)).then(|| y.value(i))?))
+                })
+                .collect();
+            let mut by_x: BTreeMap<u64, (f64, f64, usize)> = BTreeMap::new();
+            for (x, v) in &dots {
+                let e = by_x.entry(x.to_bits()).or_insert((*x, 0.0, 0));
+                e.1 += v;
+                e.2 += 1;
+            }
+            let mut line: Vec<(f64, f64)> =
+                by_x.values().map(|(x, s, n)| (*x, s / *n as f64)).collect();
+            line.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let span = |v: &mut dyn Iterator<Item = f64>| {
+                let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
+                    (l.min(x), h.max(x))
+                });
+                if !lo.is_finite() {
+                    (0.0, 1.0)
+                } else if hi - lo < 1e-12 {
+                    (lo - 0.5, hi + 0.5)
+                } else {
+                    let pad = (hi - lo) * 0.08;
+                    (lo - pad, hi + pad)
+                }
+            };
+            let (x0, x1) = span(&mut dots.iter().map(|d| d.0));
+            let (y0, y1) = span(&mut dots.iter().map(|d| d.1));
+            let y0 = y0.min(0.0);
+            let mut chart = ChartBuilder::on(panel)
+                .caption(names[col], ("sans-serif", 17))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(56)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| e.to_string())?;
+            let label_of = |x: &f64| {
+                if labels.is_empty() {
+                    format!("{x:.3}")
+                        .trim_end_matches('0')
+                        .trim_end_matches('.')
+                        .to_string()
+                } else {
+                    let k = x.round();
+                    if (x - k).abs() < 1e-9 && k >= 0.0 {
+                        labels.get(k as usize).cloned().unwrap_or_default()
+                    } else {
+                        String::new()
+                    }
+                }
+            };
+            chart
+                .configure_mesh()
+                .light_line_style(WHITE.mix(0.0))
+                .y_desc("mean |tip - target|, mm")
+                .x_label_formatter(&label_of)
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            let blue = RGBColor(31, 119, 180);
+            chart
+                .draw_series(
+                    dots.iter()
+                        .map(|p| Circle::new(*p, 4, blue.mix(0.6).filled())),
+                )
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(LineSeries::new(
+                    line.iter().copied(),
+                    RGBColor(214, 39, 40).stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let img =
+        image::RgbImage::from_raw(width, h, buf).ok_or("the plot's buffer has the wrong size")?;
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png)
+        .map_err(|e| e.to_string())?;
+    Ok(png.into_inner())
 }

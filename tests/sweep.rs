@@ -200,4 +200,27 @@ fn bad_study_files_exit_2_naming_the_axis_and_its_line_and_write_nothing() {
     }
     let study = write_study(dir.path(), "\"markers.noise_mm\" = [1.0]");
     assert_fails(&["sweep", &study, "--shard", "4/3"], 2, &["--shard", "I/N"]);
+    assert_fails(
+        &["--scenario", "assets/rigid.toml", "sweep", &study],
+        2,
+        &["--scenario", "names its base scenario"],
+    );
+    // Counts past their limits, before anything runs.
+    let text = std::fs::read_to_string(&study).unwrap();
+    std::fs::write(
+        &study,
+        text.replace("targets = 3", "targets = 18446744073709551615"),
+    )
+    .unwrap();
+    assert_fails(&["sweep", &study], 2, &["field 'targets': at most"]);
+    std::fs::write(
+        &study,
+        text.replace("targets = 3", "targets = 3\ntrials = 2000000"),
+    )
+    .unwrap();
+    assert_fails(
+        &["sweep", &study],
+        2,
+        &["2000000 trials: at most 1000000 runs"],
+    );
 }

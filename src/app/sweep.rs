@@ -308,6 +308,15 @@ impl Study {
         if study.trials == 0 {
             return Err(AppError::input(&file, "field 'trials': must be at least 1"));
         }
+        if let Some(n) = study.targets.filter(|n| *n > super::limits::TARGETS) {
+            return Err(AppError::input(
+                &file,
+                format!(
+                    "field 'targets': at most {}, got {n}",
+                    super::limits::TARGETS
+                ),
+            ));
+        }
         let mut axes = Vec::new();
         for (name, spec) in &study.axes {
             let spec: AxisSpec = spec.clone().try_into().map_err(|_| {
@@ -374,7 +383,7 @@ impl Study {
             });
         }
         let seed = study.seed.unwrap_or(base.seed);
-        let points = match study.design {
+        let points: Vec<Vec<toml::Value>> = match study.design {
             DesignKind::Grid => {
                 if study.points.is_some() {
                     return Err(AppError::input(
@@ -431,6 +440,16 @@ impl Study {
                     .collect()
             }
         };
+        if points.len().saturating_mul(study.trials) > MAX_POINTS {
+            return Err(AppError::input(
+                &file,
+                format!(
+                    "{} points x {} trials: at most {MAX_POINTS} runs in one study",
+                    points.len(),
+                    study.trials
+                ),
+            ));
+        }
         Ok(Self {
             path: path.to_path_buf(),
             text,
@@ -541,6 +560,12 @@ pub fn sweep(
     bar: &indicatif::ProgressBar,
 ) -> Result<SweepReport, AppError> {
     let started = std::time::Instant::now();
+    if inputs.scenario.is_some() {
+        return Err(argument(
+            "--scenario",
+            "a study names its base scenario (its field 'scenario'); --scenario does not apply to sweep",
+        ));
+    }
     let shard = req.shard.as_deref().map(parse_shard).transpose()?;
     let study = Study::read(&req.study, inputs)?;
     let stem = req

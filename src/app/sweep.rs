@@ -8,7 +8,7 @@
 //! the mean error against each axis.
 
 use super::{AppError, Inputs, argument};
-use crate::report::TargetRow;
+use crate::report::{Stats, TargetRow};
 use crate::scenario::Scenario;
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
@@ -229,15 +229,6 @@ impl MergeReport {
     }
 }
 
-/// The line of `[axes]`' key `name` in `text`, if it can be found.
-fn axis_line(text: &str, name: &str) -> Option<usize> {
-    let root = toml::de::DeTable::parse(text).ok()?;
-    let axes = root.get_ref().get("axes")?;
-    let (key, _) = axes.get_ref().as_table()?.get_key_value(name)?;
-    let start = key.span().start;
-    Some(text[..start.min(text.len())].matches('\n').count() + 1)
-}
-
 /// `value` at the dotted `field` of `table`, creating tables on the way.
 fn set_field(table: &mut toml::Table, field: &str, value: toml::Value) -> Result<(), String> {
     let mut keys: Vec<&str> = field.split('.').collect();
@@ -277,7 +268,7 @@ impl Study {
         let study: StudyFile =
             toml::from_str(&text).map_err(|e| AppError::input(&file, e.to_string().trim_end()))?;
         let at = |name: &str| {
-            axis_line(&text, name)
+            crate::scenario::key_line(&text, &["axes", name])
                 .map(|l| format!("line {l}: "))
                 .unwrap_or_default()
         };
@@ -528,23 +519,18 @@ struct PointRun {
 
 fn summarise(rows: &[TargetRow], simulated_s: f64) -> PointRow {
     let reached: Vec<&TargetRow> = rows.iter().filter(|r| r.error_total_mm.is_some()).collect();
-    let mean = |f: fn(&TargetRow) -> Option<f64>| {
-        let v: Vec<f64> = reached.iter().filter_map(|r| f(r)).collect();
-        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    let stats = |f: fn(&TargetRow) -> Option<f64>| {
+        Stats::of(&reached.iter().filter_map(|r| f(r)).collect::<Vec<f64>>())
     };
-    let mut total: Vec<f64> = reached.iter().filter_map(|r| r.error_total_mm).collect();
-    total.sort_by(f64::total_cmp);
-    let p95 = (!total.is_empty()).then(|| {
-        let k = ((0.95 * total.len() as f64).ceil() as usize).clamp(1, total.len());
-        total[k - 1]
-    });
+    let mean = |f| stats(f).map(|s| s.mean);
+    let total = stats(|r| r.error_total_mm);
     PointRow {
         targets: rows.len() as u64,
         inserted: rows.iter().filter(|r| r.inserted).count() as u64,
         reached: reached.len() as u64,
-        error_total_mean_mm: mean(|r| r.error_total_mm),
-        error_total_p95_mm: p95,
-        error_total_max_mm: total.last().copied(),
+        error_total_mean_mm: total.map(|s| s.mean),
+        error_total_p95_mm: total.map(|s| s.p95),
+        error_total_max_mm: total.map(|s| s.max),
         error_registration_mean_mm: mean(|r| r.error_registration_mm),
         error_control_mean_mm: mean(|r| r.error_control_mm),
         error_deflection_mean_mm: mean(|r| r.error_deflection_mm),

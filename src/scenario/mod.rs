@@ -53,11 +53,18 @@ pub enum ScenarioError {
 
 /// The 1-based line of the dotted `field` in TOML `text`, if it is there.
 pub fn field_line(text: &str, field: &str) -> Option<usize> {
+    key_line(text, &field.split('.').collect::<Vec<_>>())
+}
+
+/// The 1-based line of the value at the key path `keys` in TOML `text`
+/// (each key whole: `["axes", "markers.noise_mm"]` is the quoted key
+/// under `[axes]`), if it can be found.
+pub fn key_line(text: &str, keys: &[&str]) -> Option<usize> {
     let root = toml::de::DeTable::parse(text).ok()?;
-    let mut keys = field.split('.');
-    let mut node = root.get_ref().get(keys.next()?)?;
-    for key in keys {
-        node = node.get_ref().get(key)?;
+    let (first, rest) = keys.split_first()?;
+    let mut node = root.get_ref().get(*first)?;
+    for key in rest {
+        node = node.get_ref().get(*key)?;
     }
     let start = node.span().start;
     Some(text[..start.min(text.len())].matches('\n').count() + 1)

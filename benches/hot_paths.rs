@@ -186,19 +186,12 @@ fn physics(c: &mut Criterion) {
 /// twin's drive is (no colliders, no events, no controller).
 fn bare_rapier_chain(config: &SimConfig) -> rapier3d::pipeline::PhysicsWorld {
     use rapier3d::dynamics::{
-        IntegrationParameters, MultibodyJointHandle, PrismaticJointBuilder, RevoluteJointBuilder,
-        RigidBodyBuilder,
+        MultibodyJointHandle, PrismaticJointBuilder, RevoluteJointBuilder, RigidBodyBuilder,
     };
     use rapier3d::math::Vector;
     let mut world = rapier3d::pipeline::PhysicsWorld::new();
     world.gravity = Vector::new(-9.476, 0.0, -2.539);
-    world.integration_parameters = IntegrationParameters {
-        dt: config.dt as f32,
-        length_unit: config.length_unit as f32,
-        num_solver_iterations: config.solver_iterations,
-        max_ccd_substeps: 0,
-        ..IntegrationParameters::default()
-    };
+    world.integration_parameters = config.integration_parameters();
     let (k, c) = (config.stiffness as f32, config.damping as f32);
     let base = world.insert_body(RigidBodyBuilder::fixed());
     let mut parent = base;

@@ -10,9 +10,7 @@ use crate::kinematics::JointValues;
 use crate::model::{JointId, RobotModel};
 use crate::tissue::{Bend, Interaction, LayerKind, NeedleTissue, TissueModel};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
-use rapier3d::dynamics::{
-    IntegrationParameters, JointAxis, MultibodyJointHandle, RigidBodyBuilder, RigidBodyHandle,
-};
+use rapier3d::dynamics::{JointAxis, MultibodyJointHandle, RigidBodyBuilder, RigidBodyHandle};
 use rapier3d::geometry::{
     ColliderBuilder, ColliderHandle, CollisionEvent, Group, InteractionGroups, InteractionTestMode,
 };
@@ -176,18 +174,7 @@ impl SimWorld {
 
         let mut world = PhysicsWorld::new();
         world.gravity = to_vec3(&config.gravity_robot);
-        world.integration_parameters = IntegrationParameters {
-            dt: config.dt as f32,
-            length_unit: config.length_unit as f32,
-            num_solver_iterations: config.solver_iterations,
-            // No CCD: nothing here moves far enough in a step to tunnel (the
-            // needle 0.04 mm a 2 ms step at its 20 mm/s, against its own
-            // 1.27 mm and the 30 mm end effector), yet Rapier's automatic
-            // CCD tested every body's motion each step: 13 % of the default
-            // run, whose results are bit-identical without it.
-            max_ccd_substeps: 0,
-            ..IntegrationParameters::default()
-        };
+        world.integration_parameters = config.integration_parameters();
         let handles = robot.insert_using_multibody_joints(
             &mut world.bodies,
             &mut world.colliders,

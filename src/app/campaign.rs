@@ -101,15 +101,18 @@ pub fn run(
     }
     let sampler = record.then(|| Sampler::new(&model, Sampler::every_for(hz, config.dt)));
     bar.set_length(targets.len() as u64);
-    let (outcomes, rows, simulated_s) = execute(
+    let outcomes = campaign::execute(
         &model,
         &scenario,
         &calibration,
         &targets,
+        &config,
+        &control,
         seed,
         sampler.as_ref(),
         &|| bar.inc(1),
     )?;
+    let (rows, simulated_s) = rows_of(&outcomes);
     bar.finish_and_clear();
 
     // Outputs, now that everything ran.
@@ -189,28 +192,8 @@ pub(crate) fn calibration_for(
     })
 }
 
-/// Runs `targets` through the chain with the scenario's physics: each
-/// target's outcome, its results row and the seconds simulated in all.
-pub(crate) fn execute(
-    model: &crate::model::RobotModel,
-    scenario: &crate::scenario::Scenario,
-    calibration: &campaign::Calibration,
-    targets: &[campaign::TargetSpec],
-    seed: u64,
-    sampler: Option<&Sampler>,
-    tick: &(dyn Fn() + Sync),
-) -> Result<(Vec<TargetOutcome>, Vec<TargetRow>, f64), AppError> {
-    let outcomes = campaign::execute(
-        model,
-        scenario,
-        calibration,
-        targets,
-        &scenario.sim_config(),
-        &ControlConfig::default(),
-        seed,
-        sampler,
-        tick,
-    )?;
+/// The results rows of a run's outcomes, and the seconds simulated in all.
+pub(crate) fn rows_of(outcomes: &[TargetOutcome]) -> (Vec<TargetRow>, f64) {
     let simulated_s: f64 = outcomes
         .iter()
         .filter_map(|o| o.run.as_ref().map(|r| r.ended_at))
@@ -220,5 +203,5 @@ pub(crate) fn execute(
         .enumerate()
         .map(|(i, o)| TargetRow::new(i + 1, o))
         .collect();
-    Ok((outcomes, rows, simulated_s))
+    (rows, simulated_s)
 }

@@ -578,19 +578,23 @@ pub fn sweep(
     for &p in &mine {
         let scenario = study.scenario(p)?;
         let model = inputs.model_for(&scenario)?;
+        let (config, control) = (scenario.sim_config(), crate::sim::ControlConfig::default());
         for trial in 0..study.trials {
             let seed = study.seed.wrapping_add(trial as u64);
             let targets = crate::campaign::targets(&model, &scenario, study.targets, seed)?;
             let calibration = super::campaign::calibration_for(&model, &scenario, seed, None)?;
-            let (_, rows, simulated_s) = super::campaign::execute(
+            let outcomes = crate::campaign::execute(
                 &model,
                 &scenario,
                 &calibration,
                 &targets,
+                &config,
+                &control,
                 seed,
                 None,
                 &|| {},
             )?;
+            let (rows, simulated_s) = super::campaign::rows_of(&outcomes);
             runs.push(PointRun {
                 point: p as u64,
                 trial: trial as u64,

@@ -34,7 +34,8 @@ fn every_message_type_round_trips_and_has_the_reference_layout() {
         let bytes = m.encode();
         // Header: version 1, type and device NUL-padded, body size, CRC of the body.
         assert_eq!(&bytes[0..2], &[0, 1]);
-        let type_name = m.body.type_name().as_bytes();
+        let type_name = m.body.type_name();
+        let type_name = type_name.as_bytes();
         assert_eq!(&bytes[2..2 + type_name.len()], type_name);
         assert!(bytes[2 + type_name.len()..14].iter().all(|b| *b == 0));
         let size = u64::from_be_bytes(bytes[42..50].try_into().unwrap());
@@ -93,6 +94,71 @@ fn a_version_2_message_is_read_past_its_extended_header_and_metadata() {
 }
 
 #[test]
+fn queries_are_header_only_and_a_transform_is_asked_as_get_trans() {
+    // The reference library's GetTransformMessage and GetStatusMessage:
+    // types GET_TRANS and GET_STATUS (12 bytes of type), an empty body.
+    for (asked, wire) in [
+        ("TRANSFORM", "GET_TRANS"),
+        ("STATUS", "GET_STATUS"),
+        ("IMAGE", "GET_IMAGE"),
+    ] {
+        let bytes = Message::get(asked, "CURRENT_POSITION").encode();
+        assert_eq!(bytes.len(), HEADER_SIZE);
+        let mut t = [0u8; 12];
+        t[..wire.len()].copy_from_slice(wire.as_bytes());
+        assert_eq!(&bytes[2..14], &t);
+        assert_eq!(&bytes[42..50], &[0; 8], "body size");
+        let mut d = Decoder::default();
+        d.push(&bytes);
+        assert_eq!(
+            d.next_message(),
+            Some(Ok(Message::get(asked, "CURRENT_POSITION")))
+        );
+    }
+}
+
+#[test]
+fn a_version_2_message_has_the_reference_layout_and_round_trips() {
+    use needle_twin::igtl::Version;
+    let m = Message::string("ACK_0001", "START_UP").with_version(
+        Version::V2 { message_id: 7 },
+        vec![
+            ("MRMLNodeName".into(), "Text".into()),
+            ("Status".into(), "OK".into()),
+        ],
+    );
+    let bytes = m.encode();
+    assert_eq!(&bytes[0..2], &[0, 2]);
+    let body = &bytes[HEADER_SIZE..];
+    // Extended header: 12, metadata header 2 + 8 x 2 = 18, metadata 12 + 4 + 6 + 2 = 24, id 7.
+    assert_eq!(&body[0..12], &[0, 12, 0, 18, 0, 0, 0, 24, 0, 0, 0, 7]);
+    // Content: the version 1 body.
+    let content = Message::string("ACK_0001", "START_UP").encode()[HEADER_SIZE..].to_vec();
+    assert_eq!(&body[12..12 + content.len()], &content[..]);
+    let meta = &body[12 + content.len()..];
+    // Count 2; key 12 bytes, US-ASCII (3), value 4 bytes; key 6, 3, value 2.
+    assert_eq!(
+        &meta[..18],
+        &[0, 2, 0, 12, 0, 3, 0, 0, 0, 4, 0, 6, 0, 3, 0, 0, 0, 2]
+    );
+    assert_eq!(&meta[18..], b"MRMLNodeNameTextStatusOK");
+    assert_eq!(
+        u64::from_be_bytes(bytes[50..58].try_into().unwrap()),
+        crc64(body),
+        "the CRC covers the whole body"
+    );
+    let mut d = Decoder::default();
+    d.push(&bytes);
+    assert_eq!(d.next_message(), Some(Ok(m)));
+    // No metadata: still the 2-byte count, as the reference library reads it.
+    let bare = Message::string("X", "y")
+        .with_version(Version::V2 { message_id: 0 }, Vec::new())
+        .encode();
+    assert_eq!(&bare[HEADER_SIZE + 2..HEADER_SIZE + 8], &[0, 2, 0, 0, 0, 0]);
+    assert_eq!(&bare[bare.len() - 2..], &[0, 0]);
+}
+
+#[test]
 fn a_wrong_crc_or_an_unknown_type_drops_one_message_and_a_huge_body_loses_the_framing() {
     let mut bad = Message::string("CMD_1", "STOP").encode();
     let last = bad.len() - 1;
@@ -138,12 +204,36 @@ impl Drop for Server {
 
 /// Starts `serve` on a free port with `args`, waiting for it to listen.
 fn server(args: &[&str]) -> Server {
+    spawn_server(args, Stdio::null())
+}
+
+/// As [`server`], with `--json`: the session logs come on its stdout when
+/// its sessions are done (read with [`report`]).
+fn server_with_report(args: &[&str]) -> Server {
+    let mut all = vec!["--json"];
+    all.extend_from_slice(args);
+    spawn_server(&all, Stdio::piped())
+}
+
+/// The JSON report of a server started by [`server_with_report`], once it ends.
+fn report(mut srv: Server) -> serde_json::Value {
+    let mut out = String::new();
+    srv.child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"))
+}
+
+fn spawn_server(args: &[&str], stdout: Stdio) -> Server {
     let mut child = Command::new(env!("CARGO_BIN_EXE_needle-twin"))
         .args(["serve", "--port", "0", "--bind", "127.0.0.1"])
         .args(args)
         .current_dir(common::root())
         .stderr(Stdio::piped())
-        .stdout(Stdio::null())
+        .stdout(stdout)
         .spawn()
         .unwrap();
     let mut err = BufReader::new(child.stderr.take().unwrap());
@@ -225,13 +315,30 @@ impl Client {
     }
 }
 
-/// The descriptions without CURRENT_POSITION (which interleaves at its own pace).
+/// Every message's description (a TRANSFORM's without its translation), in
+/// order: what a strict client reads.
 fn names(ms: &[Message]) -> Vec<String> {
     ms.iter()
         .map(|m| m.describe())
-        .filter(|d| !d.starts_with("TRANSFORM CURRENT_POSITION"))
         .map(|d| d.split(" t = ").next().unwrap_or_default().to_string())
         .collect()
+}
+
+/// The descriptions without CURRENT_POSITION: for a move, while which it
+/// streams at its own pace.
+fn without_positions(ms: &[Message]) -> Vec<String> {
+    names(ms)
+        .into_iter()
+        .filter(|d| d != "TRANSFORM CURRENT_POSITION")
+        .collect()
+}
+
+/// Asserts that nothing more comes within `wait`.
+#[track_caller]
+fn assert_silent(c: &mut Client, wait: Duration, after: &str) {
+    if let Some(m) = c.next(wait) {
+        panic!("after {after}, the robot sent {} unasked", m.describe());
+    }
 }
 
 const T: Duration = Duration::from_secs(20);
@@ -314,6 +421,8 @@ fn the_normal_sequence_answers_in_order_and_the_robot_reaches_its_target() {
             "STATUS START_UP code 1 START_UP: homed"
         ]
     );
+    // Homing is silent: no position streamed during START_UP, none after it.
+    assert_silent(&mut c, Duration::from_millis(300), "START_UP");
     c.command("0005", "PLANNING");
     let got = c.until("STATUS CURRENT_STATUS", T);
     assert_eq!(
@@ -340,8 +449,16 @@ fn the_normal_sequence_answers_in_order_and_the_robot_reaches_its_target() {
     c.command("0004", "MOVE_TO_TARGET");
     let mut got = c.until("STATUS MOVE_TO_TARGET", Duration::from_secs(60));
     got.extend(c.until("TRANSFORM CURRENT_POSITION", T));
+    // Strictly: the ACK and CURRENT_STATUS back to back, positions only after them.
     assert_eq!(
-        names(&got),
+        names(&got[..2]),
+        [
+            "STRING ACK_0004 \"MOVE_TO_TARGET\"",
+            "STATUS CURRENT_STATUS code 1 MOVE_TO_TARGET",
+        ]
+    );
+    assert_eq!(
+        without_positions(&got),
         [
             "STRING ACK_0004 \"MOVE_TO_TARGET\"",
             "STATUS CURRENT_STATUS code 1 MOVE_TO_TARGET",
@@ -429,8 +546,14 @@ fn each_error_case_answers_with_its_status_code() {
         [
             "STRING ACK_0011 \"MOVE_TO_TARGET\"",
             "STATUS CURRENT_STATUS code 1 MOVE_TO_TARGET",
-            "STATUS MOVE_TO_TARGET code 13 MOVE_TO_TARGET: no target accepted"
+            "STATUS MOVE_TO_TARGET code 13 MOVE_TO_TARGET: no target accepted",
+            "TRANSFORM CURRENT_POSITION"
         ]
+    );
+    assert_silent(
+        &mut c,
+        Duration::from_millis(200),
+        "a refused MOVE_TO_TARGET",
     );
     // An unreachable target: 10, with the reason.
     calibrate(&mut c);
@@ -475,25 +598,22 @@ fn stop_and_emergency_during_a_move_are_acknowledged_at_once_and_halt_it() {
             latency < Duration::from_millis(100),
             "{stop} acknowledged after {latency:?}"
         );
+        // Before the ACK only positions of the halted move; after it, its
+        // CURRENT_STATUS and STATUS back to back, and nothing more of the move.
         assert!(
-            !names(&got)
-                .iter()
-                .any(|n| n.contains("MOVE_TO_TARGET code 1"))
+            without_positions(&got) == [format!("STRING ACK_{id} \"{stop}\"")],
+            "{:?}",
+            names(&got)
         );
         let got = c.until(&format!("STATUS {stop}"), T);
         assert_eq!(
-            names(&got).last().unwrap(),
-            &format!("STATUS {stop} code 1 {stop}")
+            names(&got),
+            [
+                format!("STATUS CURRENT_STATUS code 1 {stop}"),
+                format!("STATUS {stop} code 1 {stop}")
+            ]
         );
-        // The move ends without success, with one last position.
-        let after = c.until("TRANSFORM CURRENT_POSITION", T);
-        assert!(
-            !names(&after)
-                .iter()
-                .any(|n| n.contains("MOVE_TO_TARGET code 1")),
-            "{:?}",
-            names(&after)
-        );
+        assert_silent(&mut c, Duration::from_millis(300), stop);
         // And the target is gone.
         c.command("0022", "MOVE_TO_TARGET");
         let got = c.until("TRANSFORM CURRENT_POSITION", T);
@@ -507,29 +627,154 @@ fn stop_and_emergency_during_a_move_are_acknowledged_at_once_and_halt_it() {
     }
 }
 
+/// The physics' joints and simulated time at each entry of a session log.
+fn joints_and_time(entries: &[serde_json::Value]) -> Vec<([f64; 3], f64)> {
+    entries
+        .iter()
+        .map(|e| {
+            let j = &e["joints"];
+            (
+                [0, 1, 2].map(|i| j[i].as_f64().unwrap()),
+                e["sim_s"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The entries of the first session of a `serve --json` report from the
+/// first whose text starts with `from` to the last that does `to`.
+fn entries_between(v: &serde_json::Value, from: &str, to: &str) -> Vec<serde_json::Value> {
+    let all = v["sessions"][0]["entries"].as_array().unwrap();
+    let text = labelled;
+    let a = all.iter().position(|e| text(e).starts_with(from)).unwrap();
+    let b = all.iter().rposition(|e| text(e).starts_with(to)).unwrap();
+    all[a..=b].to_vec()
+}
+
+/// An entry of a session log as the transcript writes it: `<- `, `-> ` or `-- `, then its text.
+fn labelled(e: &serde_json::Value) -> String {
+    let arrow = match e["direction"].as_str() {
+        Some("in") => "<- ",
+        Some("out") => "-> ",
+        _ => "-- ",
+    };
+    format!("{arrow}{}", e["text"].as_str().unwrap_or_default())
+}
+
+/// Asserts the physics stood still over `entries`: joints to 1e-9, no step.
+#[track_caller]
+fn assert_still(entries: &[serde_json::Value]) {
+    let got = joints_and_time(entries);
+    let (q0, t0) = got[0];
+    for (q, t) in &got {
+        for i in 0..3 {
+            common::assert_close("joint while refusing", q[i], q0[i], 1e-9);
+        }
+        assert_eq!(
+            *t, t0,
+            "the physics stepped while the robot refused to move"
+        );
+    }
+}
+
+/// TARGETING, a target and MOVE_TO_TARGET, all refused with 13 and `why`.
+fn assert_refuses_to_target_and_move(c: &mut Client, why: &str) {
+    let got = target(c, [50.0, 0.0, 64.142]);
+    let n = names(&got);
+    assert!(
+        n[2].starts_with("STATUS TARGETING code 13 TARGETING: ") && n[2].contains(why),
+        "{n:?}"
+    );
+    assert!(
+        n[4].starts_with("STATUS TARGET code 13 TARGET: ") && n[4].contains(why),
+        "{n:?}"
+    );
+    assert_eq!(n.len(), 5, "{n:?}");
+    c.command("0030", "MOVE_TO_TARGET");
+    let got = c.until("TRANSFORM CURRENT_POSITION", T);
+    let n = names(&got);
+    assert_eq!(n.len(), 4, "{n:?}");
+    assert!(
+        n[2].starts_with("STATUS MOVE_TO_TARGET code 13 MOVE_TO_TARGET: ") && n[2].contains(why),
+        "{n:?}"
+    );
+    assert_silent(c, Duration::from_millis(300), "a refused MOVE_TO_TARGET");
+}
+
 #[test]
-fn injected_faults_answer_not_ready_and_hardware_failure_naming_the_joint() {
-    let srv = server(&[
+fn after_a_start_up_fault_the_robot_refuses_to_target_or_move_until_a_start_up_succeeds() {
+    let srv = server_with_report(&[
         "--scenario",
         "assets/rigid.toml",
         "--speed",
         "20",
         "--fault",
         "startup",
+        "--sessions",
+        "1",
+    ]);
+    let mut c = Client::connect(srv.port);
+    calibrate(&mut c);
+    c.command("0001", "START_UP");
+    let got = c.until("STATUS START_UP", T);
+    last_starting(
+        &got,
+        "STATUS START_UP code 13 START_UP: injected start-up fault",
+    );
+    assert_refuses_to_target_and_move(&mut c, "start-up fault");
+    // A START_UP that succeeds clears it.
+    c.command("0040", "START_UP");
+    let got = c.until("STATUS START_UP", T);
+    last_starting(&got, "STATUS START_UP code 1");
+    let got = target(&mut c, [50.0, 0.0, 64.142]);
+    last_starting(&got, "TRANSFORM TARGET");
+    drop(c);
+    let v = report(srv);
+    assert_still(&entries_between(
+        &v,
+        "-> STATUS START_UP code 13",
+        "<- STRING CMD_0040",
+    ));
+}
+
+#[test]
+fn after_a_hardware_failure_the_robot_names_the_joint_and_refuses_until_a_start_up_succeeds() {
+    let srv = server_with_report(&[
+        "--scenario",
+        "assets/rigid.toml",
+        "--speed",
+        "20",
         "--fault",
         "insertion@1.0",
         "--sessions",
         "1",
     ]);
     let mut c = Client::connect(srv.port);
-    c.command("0001", "START_UP");
-    let got = c.until("STATUS START_UP", T);
-    last_starting(&got, "STATUS START_UP code 13");
     calibrate(&mut c);
     target(&mut c, [50.0, 0.0, 64.142]);
     c.command("0004", "MOVE_TO_TARGET");
     let got = c.until("STATUS MOVE_TO_TARGET", T);
-    last_starting(&got, "STATUS MOVE_TO_TARGET code 18 insertion");
+    let last = last_starting(
+        &got,
+        "STATUS MOVE_TO_TARGET code 18 insertion: hardware failure: insertion motor not responding",
+    );
+    assert!(last.contains("simulated"), "{last}");
+    // One last position, then nothing.
+    let got = c.until("TRANSFORM CURRENT_POSITION", T);
+    assert_eq!(names(&got), ["TRANSFORM CURRENT_POSITION"]);
+    assert_refuses_to_target_and_move(&mut c, "hardware failure");
+    c.command("0040", "START_UP");
+    let got = c.until("STATUS START_UP", T);
+    last_starting(&got, "STATUS START_UP code 1");
+    let got = target(&mut c, [50.0, 0.0, 64.142]);
+    last_starting(&got, "TRANSFORM TARGET");
+    drop(c);
+    let v = report(srv);
+    // From the fault's last position to the START_UP, the physics stood still.
+    let text = labelled;
+    let mut span = entries_between(&v, "-> STATUS MOVE_TO_TARGET code 18", "<- STRING CMD_0040");
+    span.retain(|e| !text(e).starts_with("-> STATUS MOVE_TO_TARGET code 18"));
+    assert_still(&span);
 }
 
 #[test]
@@ -546,6 +791,7 @@ fn faults_come_from_the_scenario_too_and_a_bad_one_is_refused_by_name_and_line()
     c.command("0001", "START_UP");
     let got = c.until("STATUS START_UP", T);
     last_starting(&got, "STATUS START_UP code 13");
+    drop(c);
     let bad = dir.path().join("bad.toml");
     std::fs::write(
         &bad,
@@ -609,7 +855,7 @@ fn the_server_survives_garbage_bad_crcs_huge_bodies_slow_and_vanishing_clients_a
     let busy = second.next(T).expect("a busy status");
     assert!(
         busy.describe()
-            .starts_with("STATUS CURRENT_STATUS code 5 BUSY"),
+            .starts_with("STATUS CURRENT_STATUS code 6 BUSY"),
         "{}",
         busy.describe()
     );
@@ -682,14 +928,13 @@ fn a_session_is_recorded_message_by_message() {
         "{}",
         v["entities"]
     );
-    // In order: START_UP in, its ACK, status and answer out (positions may
-    // interleave while it homes), then CALIBRATION, CLB and their answers.
+    // In order: START_UP in, its ACK, status and answer out (homing is
+    // silent), then CALIBRATION, CLB and their answers.
     let messages: Vec<String> = v["messages"]
         .as_array()
         .unwrap()
         .iter()
         .map(|m| m[1].as_str().unwrap().to_string())
-        .filter(|m| !m.contains("CURRENT_POSITION"))
         .collect();
     assert_eq!(
         messages[..10],
@@ -748,4 +993,221 @@ fn a_registration_file_calibrates_every_session_from_the_start() {
             "TRANSFORM TARGET"
         ]
     );
+}
+
+/// The translation of a TRANSFORM, mm.
+fn translation(m: &Message) -> [f64; 3] {
+    let r = m.matrix().unwrap();
+    [r[0][3], r[1][3], r[2][3]]
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Polls `GET_TRANSFORM(CURRENT_POSITION)` `n` times, `every` apart: each
+/// answer, and the time it took, checked against the last position
+/// streamed before it (`last`, updated by the streamed ones).
+fn poll_positions(c: &mut Client, n: usize, every: Duration, last: &mut [f64; 3]) -> Vec<f64> {
+    let mut ms = Vec::new();
+    for _ in 0..n {
+        let sent = Instant::now();
+        c.send(&Message::get("TRANSFORM", "CURRENT_POSITION"));
+        let got = c.until("TRANSFORM CURRENT_POSITION", T);
+        assert_eq!(
+            names(&got),
+            ["TRANSFORM CURRENT_POSITION"],
+            "only the answer"
+        );
+        let mut answer = translation(&got[0]);
+        if distance(answer, *last) > 1e-6 {
+            // A streamed position crossed the query: the answer follows it.
+            *last = answer;
+            let got = c.until("TRANSFORM CURRENT_POSITION", T);
+            answer = translation(&got[0]);
+        }
+        ms.push(sent.elapsed().as_secs_f64() * 1e3);
+        assert!(
+            distance(answer, *last) <= 1e-6,
+            "GET_TRANSFORM answered {answer:?}, {} mm from the last streamed {last:?}",
+            distance(answer, *last)
+        );
+        std::thread::sleep(every);
+    }
+    ms
+}
+
+fn p99(ms: &mut [f64]) -> f64 {
+    ms.sort_by(f64::total_cmp);
+    ms[((ms.len() - 1) as f64 * 0.99).round() as usize]
+}
+
+#[test]
+fn queries_are_answered_within_100_ms_with_the_last_reported_position_moving_and_in_manual() {
+    // Real time, positions twice a second: a move of seconds, and a query's
+    // answer told from a streamed position by its value.
+    let srv = server(&[
+        "--scenario",
+        "assets/rigid.toml",
+        "--stream-hz",
+        "2",
+        "--sessions",
+        "1",
+    ]);
+    let mut c = Client::connect(srv.port);
+    calibrate(&mut c);
+    target(&mut c, [50.0, 0.0, 64.142]);
+    c.command("0004", "MOVE_TO_TARGET");
+    let got = c.until("TRANSFORM CURRENT_POSITION", T);
+    let mut last = translation(got.last().unwrap());
+    let mut moving = poll_positions(&mut c, 50, Duration::from_millis(40), &mut last);
+    // The move went on meanwhile: it ends as it would have.
+    let got = c.until("STATUS MOVE_TO_TARGET", Duration::from_secs(60));
+    last_starting(&got, "STATUS MOVE_TO_TARGET code 1");
+    let got = c.until("TRANSFORM CURRENT_POSITION", T);
+    let mut last = translation(got.last().unwrap());
+    c.command("0005", "MANUAL");
+    c.until("STATUS MANUAL", T);
+    let mut manual = poll_positions(&mut c, 50, Duration::from_millis(2), &mut last);
+    let (pm, pr) = (p99(&mut moving), p99(&mut manual));
+    println!("GET_TRANSFORM answer p99: {pm:.2} ms while moving, {pr:.2} ms in MANUAL");
+    assert!(
+        pm < 100.0 && pr < 100.0,
+        "p99 {pm} ms moving, {pr} ms in MANUAL"
+    );
+    // The status query names the current phase.
+    c.send(&Message::get("STATUS", "CURRENT_STATUS"));
+    let got = c.until("STATUS CURRENT_STATUS", T);
+    assert_eq!(names(&got), ["STATUS CURRENT_STATUS code 1 MANUAL"]);
+}
+
+#[test]
+fn an_unknown_query_is_answered_not_found_and_the_session_goes_on() {
+    let srv = server(&["--scenario", "assets/rigid.toml", "--sessions", "1"]);
+    let mut c = Client::connect(srv.port);
+    for (asked, device) in [
+        ("STRING", "NOTE"),
+        ("IMAGE", "MRI"),
+        ("TRANSFORM", "TRUE_TIP"),
+    ] {
+        c.send(&Message::get(asked, device));
+        let got = c.next(T).expect("an answer");
+        let d = got.describe();
+        assert!(
+            d.starts_with(&format!("STATUS {device} code 4 NOT_FOUND: ")) && d.contains(asked),
+            "{d}"
+        );
+    }
+    c.send(&Message::get("STATUS", "CURRENT_STATUS"));
+    let got = c.next(T).unwrap();
+    // No workphase yet: an empty phase name.
+    assert_eq!(got.describe(), "STATUS CURRENT_STATUS code 1 ");
+    c.command("0001", "PLANNING");
+    let got = c.until("STATUS CURRENT_STATUS", T);
+    assert_eq!(names(&got)[0], "STRING ACK_0001 \"PLANNING\"");
+}
+
+#[test]
+fn a_version_2_client_is_answered_in_version_2_with_slicers_metadata() {
+    use needle_twin::igtl::Version;
+    let srv = server(&["--scenario", "assets/rigid.toml", "--sessions", "1"]);
+    let mut c = Client::connect(srv.port);
+    // What Slicer sends first to say it speaks version 2: ignored.
+    c.send(&Message::status("", 1, "", "").with_version(
+        Version::V2 { message_id: 0 },
+        vec![("dummy".into(), "dummy".into())],
+    ));
+    let slicer = |m: Message| {
+        m.with_version(
+            Version::V2 { message_id: 0 },
+            vec![
+                ("MRMLNodeName".into(), "Text".into()),
+                ("Status".into(), "OK".into()),
+            ],
+        )
+    };
+    c.send(&slicer(Message::string("CMD_0001", "CALIBRATION")));
+    c.send(
+        &Message::transform("CLB_0001", &calibration_rows()).with_version(
+            Version::V2 { message_id: 0 },
+            vec![("TransformStatus".into(), "OK".into())],
+        ),
+    );
+    let got = c.until("STATUS CALIBRATION", T);
+    assert_eq!(
+        names(&got),
+        [
+            "STRING ACK_0001 \"CALIBRATION\"",
+            "STATUS CURRENT_STATUS code 1 CALIBRATION",
+            "TRANSFORM ACK_0001",
+            "STATUS CALIBRATION code 1 CALIBRATION"
+        ]
+    );
+    let kv = |pairs: &[(&str, &str)]| -> Vec<(String, String)> {
+        pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    };
+    let mut ids = Vec::new();
+    for m in &got {
+        let Version::V2 { message_id } = m.version else {
+            panic!("{} came in version 1", m.describe());
+        };
+        ids.push(message_id);
+    }
+    assert_eq!(ids, [1, 2, 3, 4], "message ids count the answers");
+    assert_eq!(
+        got[0].metadata,
+        kv(&[("MRMLNodeName", "Text"), ("Status", "OK")])
+    );
+    assert_eq!(got[1].metadata, kv(&[]));
+    assert_eq!(
+        got[2].metadata,
+        kv(&[
+            ("MRMLNodeName", "LinearTransform"),
+            ("TransformStatus", "OK")
+        ])
+    );
+    // A version 1 message is answered in version 1 again.
+    c.command("0002", "PLANNING");
+    let got = c.until("STATUS CURRENT_STATUS", T);
+    assert!(got.iter().all(|m| m.version == Version::V1));
+    assert!(got.iter().all(|m| m.metadata.is_empty()));
+}
+
+#[test]
+fn serve_listens_on_this_machine_unless_told_otherwise_and_warns_when_it_is_not() {
+    for (bind, warned) in [(None, false), (Some("0.0.0.0"), true)] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_needle-twin"));
+        cmd.args(["serve", "--port", "0", "--sessions", "1"]);
+        if let Some(b) = bind {
+            cmd.args(["--bind", b]);
+        }
+        let mut child = cmd
+            .current_dir(common::root())
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut err = BufReader::new(child.stderr.take().unwrap());
+        let mut first = String::new();
+        err.read_line(&mut first).unwrap();
+        let want = format!("listening on {}:", bind.unwrap_or("127.0.0.1"));
+        assert!(first.contains(&want), "{first}");
+        let port: u16 = first
+            .rsplit_once(':')
+            .and_then(|(_, r)| r.split_whitespace().next())
+            .and_then(|p| p.parse().ok())
+            .unwrap();
+        // One session, so that it ends by itself.
+        drop(TcpStream::connect(("127.0.0.1", port)).unwrap());
+        let mut rest = String::new();
+        err.read_to_string(&mut rest).unwrap();
+        let _ = child.wait();
+        assert_eq!(rest.contains("warning: 0.0.0.0"), warned, "{rest}");
+        if warned {
+            assert!(rest.contains("no authentication"), "{rest}");
+        }
+    }
 }

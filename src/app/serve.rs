@@ -12,8 +12,9 @@ pub struct ServeRequest {
     /// TCP port (default: the scenario's `[serve] port`, OpenIGTLink's 18944; 0: any free port, printed).
     #[arg(long)]
     pub port: Option<u16>,
-    /// Address to listen on (0.0.0.0: every interface).
-    #[arg(long, default_value = "0.0.0.0")]
+    /// Address to listen on: this machine only by default; 0.0.0.0 for every
+    /// interface (a warning says so: the protocol has no authentication).
+    #[arg(long, default_value = "127.0.0.1")]
     pub bind: String,
     /// Simulated seconds per wall second: 10 runs the robot ten times faster than real time (default: the scenario's, 1).
     #[arg(long, allow_negative_numbers = true)]
@@ -21,10 +22,13 @@ pub struct ServeRequest {
     /// CURRENT_POSITION messages per wall second while the robot moves (default: the scenario's, 10).
     #[arg(long, allow_negative_numbers = true)]
     pub stream_hz: Option<f64>,
-    /// Inject a fault: `startup` (START_UP answers not ready) or
-    /// `JOINT@SECONDS` (that joint's motor stops responding SECONDS into a
-    /// move; JOINT is translation, rotation or insertion). Repeatable; added
-    /// to the scenario's `[serve] faults`.
+    /// Inject a fault: `startup` (the first START_UP of each session answers
+    /// not ready, 13; a second START_UP homes) or `JOINT@SECONDS` (that
+    /// joint's motor stops responding SECONDS of simulated time into a
+    /// MOVE_TO_TARGET, once a session: hardware failure, 18, naming the
+    /// joint; JOINT is translation, rotation or insertion). After either the
+    /// robot refuses TARGETING and MOVE_TO_TARGET (13) until a START_UP
+    /// succeeds. Repeatable; added to the scenario's `[serve] faults`.
     #[arg(long = "fault", value_name = "FAULT")]
     pub faults: Vec<String>,
     /// Also send the true tip (the physics' bent needle through the true
@@ -136,6 +140,13 @@ pub fn serve(inputs: &Inputs, req: &ServeRequest) -> Result<ServeReport, AppErro
     eprintln!(
         "needle-twin serve: listening on {address} (OpenIGTLink, ProstateBRP robot protocol)"
     );
+    if listener.local_addr().is_ok_and(|a| !a.ip().is_loopback()) {
+        eprintln!(
+            "needle-twin serve: warning: {address} is reachable from beyond this machine, and \
+             OpenIGTLink has no authentication: anyone who can reach it can move the robot \
+             (--bind 127.0.0.1 keeps it local)"
+        );
+    }
     let logs = std::sync::Mutex::new(Vec::new());
     let transcript = req.transcript;
     let done = |log: SessionLog| {

@@ -1,7 +1,8 @@
 //! The OpenIGTLink wire format, as far as the robot protocol uses it: the
-//! 58-byte header (version 1, and version 2 with its extended header and
-//! metadata, which are skipped), and the `TRANSFORM`, `STRING` and `STATUS`
-//! bodies. Only this module knows the bytes; `serve` works with [`Message`].
+//! 58-byte header (version 1, and version 2 of OpenIGTLink 3 with its
+//! extended header and metadata, read and written), the `TRANSFORM`,
+//! `STRING` and `STATUS` bodies, and the `GET_` queries. Only this module
+//! knows the bytes; `serve` works with [`Message`].
 //!
 //! Big-endian throughout; the header's CRC is CRC-64/ECMA-182 of the body
 //! (the reference library's `igtl_util` CRC: polynomial 0x42F0E1EBA9EA3693,
@@ -20,6 +21,30 @@ const CRC64: Crc<u64> = Crc::<u64>::new(&CRC_64_ECMA_182);
 /// CRC-64/ECMA-182 of `bytes`, as the header carries it.
 pub fn crc64(bytes: &[u8]) -> u64 {
     CRC64.checksum(bytes)
+}
+
+/// The `STATUS` codes, as the reference library's `igtlStatusMessage.h`
+/// numbers them (OpenIGTLink's `STATUS_*` enum).
+pub mod code {
+    /// `STATUS_OK`.
+    pub const OK: u16 = 1;
+    /// `STATUS_NOT_FOUND`: the answer to a query for something the robot
+    /// does not have.
+    pub const NOT_FOUND: u16 = 4;
+    /// `STATUS_ACCESS_DENIED`.
+    pub const ACCESS_DENIED: u16 = 5;
+    /// `STATUS_BUSY`: another navigation session holds the robot.
+    pub const BUSY: u16 = 6;
+    /// `STATUS_CONFIG_ERROR`: a calibration or target the robot cannot use.
+    pub const CONFIG_ERROR: u16 = 10;
+    /// `STATUS_UNKNOWN_INSTRUCTION`: a workphase the protocol does not have.
+    pub const UNKNOWN_INSTRUCTION: u16 = 12;
+    /// `STATUS_NOT_READY`.
+    pub const NOT_READY: u16 = 13;
+    /// `STATUS_MANUAL_MODE`.
+    pub const MANUAL_MODE: u16 = 14;
+    /// `STATUS_HARDWARE_FAILURE`.
+    pub const HARDWARE_FAILURE: u16 = 18;
 }
 
 /// The bodies the robot protocol uses.
@@ -47,20 +72,43 @@ pub enum Body {
         /// The status message.
         message: String,
     },
+    /// A query, `GET_<TYPE>` (its body, empty in the protocol, is not read):
+    /// the type it asks for, e.g. `TRANSFORM` (sent as `GET_TRANS`, which
+    /// fits the header's 12 bytes) or `STATUS`.
+    Get(String),
 }
 
 impl Body {
     /// The header's type name.
-    pub fn type_name(&self) -> &'static str {
+    pub fn type_name(&self) -> String {
         match self {
-            Body::Transform(_) => "TRANSFORM",
-            Body::String { .. } => "STRING",
-            Body::Status { .. } => "STATUS",
+            Body::Transform(_) => "TRANSFORM".into(),
+            Body::String { .. } => "STRING".into(),
+            Body::Status { .. } => "STATUS".into(),
+            // The header has 12 bytes for the type: the reference library
+            // (and OpenIGTLink's specification) ask for a TRANSFORM as GET_TRANS.
+            Body::Get(asked) if asked == "TRANSFORM" => "GET_TRANS".into(),
+            Body::Get(asked) => format!("GET_{asked}"),
         }
     }
 }
 
-/// One message: device name, timestamp and body.
+/// The header versions: 1 (OpenIGTLink 1 and 2) and 2 (OpenIGTLink 3, an
+/// extended header and metadata in the body).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Version {
+    /// Header version 1.
+    #[default]
+    V1,
+    /// Header version 2, with its message id.
+    V2 {
+        /// The extended header's message id.
+        message_id: u32,
+    },
+}
+
+/// One message: device name, timestamp and body, and for header version 2
+/// its metadata.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Message {
     /// Device name (at most 20 bytes).
@@ -69,6 +117,10 @@ pub struct Message {
     pub timestamp: u64,
     /// The body.
     pub body: Body,
+    /// The header version it came in or goes out with.
+    pub version: Version,
+    /// Version 2's metadata, key and value (US-ASCII or UTF-8), in order.
+    pub metadata: Vec<(String, String)>,
 }
 
 impl Message {
@@ -81,6 +133,8 @@ impl Message {
                 encoding: 3,
                 text: text.to_string(),
             },
+            version: Version::V1,
+            metadata: Vec::new(),
         }
     }
 
@@ -95,6 +149,8 @@ impl Message {
                 error_name: error_name.to_string(),
                 message: message.to_string(),
             },
+            version: Version::V1,
+            metadata: Vec::new(),
         }
     }
 
@@ -113,7 +169,27 @@ impl Message {
             device: device.to_string(),
             timestamp: 0,
             body: Body::Transform(m),
+            version: Version::V1,
+            metadata: Vec::new(),
         }
+    }
+
+    /// A query `GET_<asked>` for `device` (empty body).
+    pub fn get(asked: &str, device: &str) -> Self {
+        Self {
+            device: device.to_string(),
+            timestamp: 0,
+            body: Body::Get(asked.to_string()),
+            version: Version::V1,
+            metadata: Vec::new(),
+        }
+    }
+
+    /// The same message in header version `version` with `metadata`.
+    pub fn with_version(mut self, version: Version, metadata: Vec<(String, String)>) -> Self {
+        self.version = version;
+        self.metadata = metadata;
+        self
     }
 
     /// The row-major 3x4 matrix of a `TRANSFORM` (none for other bodies).
@@ -141,12 +217,16 @@ impl Message {
         }
     }
 
-    /// The whole message as it goes on the wire (header version 1).
+    /// The whole message as it goes on the wire, in its header version.
     pub fn encode(&self) -> Vec<u8> {
-        let body = encode_body(&self.body);
+        let content = encode_body(&self.body);
+        let (version, body) = match self.version {
+            Version::V1 => (1u16, content),
+            Version::V2 { message_id } => (2, wrap_v2(&content, message_id, &self.metadata)),
+        };
         let mut out = Vec::with_capacity(HEADER_SIZE + body.len());
-        out.extend_from_slice(&1u16.to_be_bytes());
-        out.extend_from_slice(&fixed::<12>(self.body.type_name()));
+        out.extend_from_slice(&version.to_be_bytes());
+        out.extend_from_slice(&fixed::<12>(&self.body.type_name()));
         out.extend_from_slice(&fixed::<20>(&self.device));
         out.extend_from_slice(&self.timestamp.to_be_bytes());
         out.extend_from_slice(&(body.len() as u64).to_be_bytes());
@@ -180,6 +260,7 @@ impl Message {
                     self.device, m[0][3], m[1][3], m[2][3]
                 )
             }
+            Body::Get(asked) => format!("GET_{asked} {}", self.device),
         }
     }
 }
@@ -225,7 +306,48 @@ fn encode_body(body: &Body) -> Vec<u8> {
             out.push(0);
             out
         }
+        Body::Get(_) => Vec::new(),
     }
+}
+
+/// Bytes of version 2's extended header: its own size (u16), the metadata
+/// header's size (u16), the metadata's size (u32), the message id (u32).
+const EXTENDED_HEADER_SIZE: usize = 12;
+/// The metadata's value encodings (IANA MIBenum): US-ASCII where the value
+/// is, as the reference library and pyigtl write it, else UTF-8.
+const US_ASCII: u16 = 3;
+const UTF8: u16 = 106;
+
+/// A version 2 body: extended header, `content`, metadata header (the
+/// count, then per entry key size u16, value encoding u16, value size
+/// u32), the keys and values.
+fn wrap_v2(content: &[u8], message_id: u32, metadata: &[(String, String)]) -> Vec<u8> {
+    let entries: Vec<(&[u8], &[u8])> = metadata
+        .iter()
+        .map(|(k, v)| (k.as_bytes(), v.as_bytes()))
+        .filter(|(k, _)| k.len() <= u16::MAX as usize)
+        .take(u16::MAX as usize)
+        .collect();
+    let meta_header = 2 + 8 * entries.len();
+    let meta: usize = entries.iter().map(|(k, v)| k.len() + v.len()).sum();
+    let mut out = Vec::with_capacity(EXTENDED_HEADER_SIZE + content.len() + meta_header + meta);
+    out.extend_from_slice(&(EXTENDED_HEADER_SIZE as u16).to_be_bytes());
+    out.extend_from_slice(&(meta_header as u16).to_be_bytes());
+    out.extend_from_slice(&(meta as u32).to_be_bytes());
+    out.extend_from_slice(&message_id.to_be_bytes());
+    out.extend_from_slice(content);
+    out.extend_from_slice(&(entries.len() as u16).to_be_bytes());
+    for (k, v) in &entries {
+        out.extend_from_slice(&(k.len() as u16).to_be_bytes());
+        let encoding = if v.is_ascii() { US_ASCII } else { UTF8 };
+        out.extend_from_slice(&encoding.to_be_bytes());
+        out.extend_from_slice(&(v.len() as u32).to_be_bytes());
+    }
+    for (k, v) in &entries {
+        out.extend_from_slice(k);
+        out.extend_from_slice(v);
+    }
+    out
 }
 
 /// Why a message was not decoded.
@@ -331,9 +453,9 @@ impl Decoder {
                 want,
             }));
         }
-        let content = if version == 2 {
-            match content_of_v2(&body) {
-                Ok(c) => c,
+        let (content, version, metadata) = if version == 2 {
+            match split_v2(&body) {
+                Ok(parts) => parts,
                 Err(problem) => {
                     return Some(Err(DecodeError::Body {
                         type_name,
@@ -343,7 +465,7 @@ impl Decoder {
                 }
             }
         } else {
-            &body[..]
+            (&body[..], Version::V1, Vec::new())
         };
         Some(
             decode_body(&type_name, content)
@@ -351,6 +473,8 @@ impl Decoder {
                     device: device.clone(),
                     timestamp,
                     body,
+                    version,
+                    metadata,
                 })
                 .map_err(|e| match e {
                     None => DecodeError::UnknownType {
@@ -367,28 +491,72 @@ impl Decoder {
     }
 }
 
-/// The content of a version-2 body: after its extended header, before its metadata.
-fn content_of_v2(body: &[u8]) -> Result<&[u8], String> {
-    if body.len() < 12 {
+/// A metadata list, as version 2 carries it.
+type Metadata = Vec<(String, String)>;
+
+/// A version 2 body's content (after its extended header, before its
+/// metadata), its message id and its metadata.
+fn split_v2(body: &[u8]) -> Result<(&[u8], Version, Metadata), String> {
+    let be16 = |b: &[u8], at: usize| u16::from_be_bytes([b[at], b[at + 1]]) as usize;
+    let be32 = |b: &[u8], at: usize| u32::from_be_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]]);
+    if body.len() < EXTENDED_HEADER_SIZE {
         return Err(format!(
             "a version 2 body of {} bytes has no extended header",
             body.len()
         ));
     }
-    let ext = u16::from_be_bytes([body[0], body[1]]) as usize;
-    let meta_header = u16::from_be_bytes([body[2], body[3]]) as usize;
-    let meta = u32::from_be_bytes([body[4], body[5], body[6], body[7]]) as usize;
+    let ext = be16(body, 0);
+    let meta_header = be16(body, 2);
+    let meta = be32(body, 4) as usize;
+    let message_id = be32(body, 8);
     let end = body
         .len()
         .checked_sub(meta_header)
-        .and_then(|e| e.checked_sub(meta));
-    match end {
-        Some(end) if ext >= 12 && ext <= end => Ok(&body[ext..end]),
-        _ => Err(format!(
+        .and_then(|e| e.checked_sub(meta))
+        .filter(|end| ext >= EXTENDED_HEADER_SIZE && ext <= *end);
+    let Some(end) = end else {
+        return Err(format!(
             "extended header {ext} and metadata {meta_header} + {meta} bytes do not fit a body of {}",
             body.len()
-        )),
+        ));
+    };
+    let metadata = metadata_of(&body[end..end + meta_header], &body[end + meta_header..])?;
+    Ok((&body[ext..end], Version::V2 { message_id }, metadata))
+}
+
+/// The metadata of its header (count, then 8 bytes an entry) and its bytes.
+fn metadata_of(header: &[u8], bytes: &[u8]) -> Result<Metadata, String> {
+    if header.len() < 2 {
+        return Ok(Vec::new());
     }
+    let count = u16::from_be_bytes([header[0], header[1]]) as usize;
+    if header.len() < 2 + 8 * count {
+        return Err(format!(
+            "a metadata header of {} bytes for {count} entries",
+            header.len()
+        ));
+    }
+    let mut out = Vec::with_capacity(count);
+    let mut at = 0usize;
+    for e in header[2..2 + 8 * count].chunks_exact(8) {
+        let key = u16::from_be_bytes([e[0], e[1]]) as usize;
+        let value = u32::from_be_bytes([e[4], e[5], e[6], e[7]]) as usize;
+        let (k, v) = (at, at + key);
+        let stop = v.checked_add(value).filter(|s| *s <= bytes.len());
+        let Some(stop) = stop else {
+            return Err(format!(
+                "metadata entries of {} bytes in {} bytes of metadata",
+                v.saturating_add(value),
+                bytes.len()
+            ));
+        };
+        out.push((
+            String::from_utf8_lossy(&bytes[k..v]).into_owned(),
+            String::from_utf8_lossy(&bytes[v..stop]).into_owned(),
+        ));
+        at = stop;
+    }
+    Ok(out)
 }
 
 /// The body of `type_name`; `Err(None)` for a type not spoken here.
@@ -435,6 +603,10 @@ fn decode_body(type_name: &str, b: &[u8]) -> Result<Body, Option<String>> {
                 message: unfixed(&b[30..]),
             })
         }
+        // GET_TRANS as the reference library sends it; GET_TRANSFOR as the
+        // specification's table writes it (TRANSFORM cut to 12 bytes).
+        "GET_TRANS" | "GET_TRANSFOR" => Ok(Body::Get("TRANSFORM".into())),
+        asked if asked.starts_with("GET_") => Ok(Body::Get(asked["GET_".len()..].to_string())),
         _ => Err(None),
     }
 }

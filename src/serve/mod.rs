@@ -6,7 +6,7 @@
 //! wall-clock pace.
 //!
 //! One navigation session at a time: a second client is told so (a
-//! `STATUS` with code 5, access denied) and closed at once; the next client
+//! `STATUS` with code 6, busy) and closed at once; the next client
 //! is served when the first leaves. A client that sends bytes the codec
 //! cannot frame is disconnected; a message with a wrong CRC, an unknown type
 //! or a bad body is dropped and logged, and the session goes on.
@@ -14,10 +14,11 @@
 //! Memory is bounded whatever a client sends: the decoder holds at most one
 //! header and a body of [`crate::igtl::MAX_BODY`]; the reader hands messages
 //! over through a channel of [`QUEUE`] places (a client faster than the
-//! robot waits on its socket); at most [`QUEUE`] commands wait for the end of
-//! a move (more are dropped, each noted); a session's log keeps at most
-//! [`MAX_LOG`] entries.
+//! robot waits on its socket); a session's log keeps at most [`MAX_LOG`]
+//! entries. Nothing waits for the end of a move: every message that comes
+//! while the robot moves is answered at once (see `motion`).
 
+mod motion;
 mod session;
 
 pub use session::{Direction, SessionEntry, SessionLog};
@@ -31,8 +32,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-/// Messages waiting between the reader and the session, and commands waiting
-/// for the end of a move.
+/// Messages waiting between the reader and the session.
 pub const QUEUE: usize = 1024;
 /// Entries a session's log keeps (about 40 hours of streaming at 10 Hz).
 pub const MAX_LOG: usize = 1_000_000;
@@ -40,9 +40,11 @@ pub const MAX_LOG: usize = 1_000_000;
 /// Faults to inject into the robot.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Faults {
-    /// START_UP answers "not ready" (code 13).
+    /// The first START_UP of each session answers "not ready" (code 13); a
+    /// second START_UP homes.
     pub startup_not_ready: bool,
-    /// A motor stops responding this many simulated seconds into a move.
+    /// A motor stops responding this many simulated seconds into a
+    /// MOVE_TO_TARGET (the first that lasts so long in each session).
     pub hardware: Option<(JointId, f64)>,
 }
 
@@ -128,7 +130,7 @@ fn refuse(mut stream: TcpStream) {
     let _ = stream.set_write_timeout(Some(Duration::from_secs(1)));
     let m = Message::status(
         "CURRENT_STATUS",
-        5,
+        crate::igtl::code::BUSY,
         "BUSY",
         "another navigation session is connected to this robot",
     );

@@ -1,16 +1,22 @@
 //! One navigation session: the robot protocol's workphases on the twin.
+//!
+//! Every message is answered in the protocol's order and nothing else is
+//! sent: a workphase command gets its ACK, `CURRENT_STATUS` and the phase's
+//! own STATUS back to back; `CURRENT_POSITION` goes out only while the robot
+//! moves to a target (and where the table puts one), and in answer to
+//! `GET_TRANSFORM`. The motion itself, and what may interrupt it, is
+//! [`super::motion`].
 
 use super::{Incoming, ServeConfig, read_messages};
 use crate::collision::Scene;
-use crate::igtl::{Body, Message};
+use crate::igtl::{Body, Message, Version, code};
 use crate::kinematics::JointValues;
 use crate::model::{JointId, RobotModel};
 use crate::scenario::Scenario;
-use crate::sim::{ControlConfig, Controller, Outcome, Phase, SimWorld};
+use crate::sim::{Outcome, SimWorld};
 use nalgebra::{Matrix3, Point3, Vector3};
 use std::io::Write;
 use std::net::TcpStream;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -39,6 +45,8 @@ pub struct SessionEntry {
     pub text: String,
     /// The robot's believed tip then, RAS mm (when calibrated).
     pub tip_ras_mm: Option<[f64; 3]>,
+    /// The physics' joints then: translation (m), rotation (rad), insertion (m).
+    pub joints: [f64; 3],
 }
 
 /// Everything a session said and heard, and how the robot moved.
@@ -53,33 +61,93 @@ pub struct SessionLog {
     pub motion: Vec<crate::sim::StepSample>,
 }
 
+/// The workphases of the protocol.
+pub(super) const WORKPHASES: [&str; 8] = [
+    "START_UP",
+    "PLANNING",
+    "CALIBRATION",
+    "TARGETING",
+    "MOVE_TO_TARGET",
+    "MANUAL",
+    "STOP",
+    "EMERGENCY",
+];
+
+/// What a message from the navigation software asks.
+pub(super) enum Request {
+    /// `STRING(CMD_<id>, <phase>)`.
+    Command { id: String, phase: String },
+    /// `TRANSFORM(CLB_<id>)`.
+    Calibration { id: String },
+    /// `TRANSFORM(TGT_<id>)`.
+    Target { id: String },
+    /// `GET_<asked>(<device>)`.
+    Query { asked: String },
+    /// Anything else: logged, not answered.
+    Other,
+}
+
+impl Request {
+    pub(super) fn of(m: &Message) -> Self {
+        let id = |prefix: &str| id_of(&m.device, prefix).map(str::to_string);
+        match &m.body {
+            Body::String { text, .. } if let Some(id) = id("CMD") => Request::Command {
+                id,
+                phase: text.trim().to_string(),
+            },
+            Body::Transform(_) if let Some(id) = id("CLB") => Request::Calibration { id },
+            Body::Transform(_) if let Some(id) = id("TGT") => Request::Target { id },
+            Body::Get(asked) => Request::Query {
+                asked: asked.clone(),
+            },
+            _ => Request::Other,
+        }
+    }
+}
+
+/// Why the robot refuses to target or move until a START_UP succeeds.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct NotReady(pub(super) String);
+
 /// The protocol's state beside the world.
-struct Protocol<'a> {
-    model: &'a RobotModel,
+pub(super) struct Protocol<'a> {
+    pub(super) model: &'a RobotModel,
     scene: Scene,
-    config: &'a ServeConfig,
+    pub(super) config: &'a ServeConfig,
     truth: crate::frames::Transform,
     writer: TcpStream,
-    rx: mpsc::Receiver<Incoming>,
+    pub(super) rx: mpsc::Receiver<Incoming>,
     started: Instant,
-    log: SessionLog,
+    pub(super) log: SessionLog,
     /// `mri_from_robot` as the navigation software sent it (metres).
     calibration: Option<crate::frames::Transform>,
     /// The setpoint of the accepted target.
-    target: Option<JointValues>,
-    open: bool,
-    /// Messages that came during a move, to answer after it, and whether
-    /// they were acknowledged already.
-    deferred: Vec<(Message, bool)>,
-    sim_s: f64,
+    pub(super) target: Option<JointValues>,
+    pub(super) open: bool,
+    pub(super) sim_s: f64,
+    /// The physics' joints at the last look (each step while it moves).
+    pub(super) joints: JointValues,
+    /// The joints of the last position reported (streamed while moving).
+    pub(super) reported: JointValues,
     believed_tip: Option<[f64; 3]>,
-    /// An EMERGENCY came during the motion: the motors go limp when it stops.
-    limp: bool,
+    /// The last workphase commanded, for `GET_STATUS`.
+    phase: String,
+    /// Set by a start-up fault or a hardware failure; cleared by a START_UP
+    /// that succeeds.
+    pub(super) not_ready: Option<NotReady>,
+    /// START_UPs still to fail (the injected start-up fault).
+    startups_to_fail: usize,
+    /// The injected hardware fault not yet fired: (joint, simulated seconds into a move).
+    pub(super) hardware: Option<(JointId, f64)>,
+    /// The client's header version: answers go out in it.
+    version: Version,
+    /// Version 2 answers' message ids.
+    next_message_id: u32,
     /// The scenario's seed and the insertions made: each draws its own bend.
-    seed: u64,
-    moves: usize,
+    pub(super) seed: u64,
+    pub(super) moves: usize,
     /// Samples the robot for the recording.
-    sampler: crate::sim::Sampler,
+    pub(super) sampler: crate::sim::Sampler,
 }
 
 /// Runs a session on `stream` until the client leaves.
@@ -93,29 +161,23 @@ pub fn run(
         .peer_addr()
         .map(|a| a.to_string())
         .unwrap_or_default();
+    let failed = |text: String| SessionLog {
+        peer: peer.clone(),
+        entries: vec![note_entry(0.0, 0.0, text, [0.0; 3])],
+        motion: Vec::new(),
+    };
     let (tx, rx) = mpsc::sync_channel(super::QUEUE);
     let reader = match stream.try_clone() {
         Ok(r) => r,
-        Err(e) => {
-            return SessionLog {
-                peer,
-                entries: vec![note(0.0, format!("cannot read the connection: {e}"))],
-                motion: Vec::new(),
-            };
-        }
+        Err(e) => return failed(format!("cannot read the connection: {e}")),
     };
     let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
     std::thread::spawn(move || read_messages(reader, tx));
     let mut world = match SimWorld::new(model, scenario.sim_config()) {
         Ok(w) => w,
-        Err(e) => {
-            return SessionLog {
-                peer,
-                entries: vec![note(0.0, format!("the physics refused its settings: {e}"))],
-                motion: Vec::new(),
-            };
-        }
+        Err(e) => return failed(format!("the physics refused its settings: {e}")),
     };
+    let joints = world.joint_positions();
     let mut p = Protocol {
         model,
         scene: Scene::new(model, scenario.gland(), scenario.rectal_wall_gap()),
@@ -132,26 +194,24 @@ pub fn run(
         calibration: config.calibration,
         target: None,
         open: true,
-        deferred: Vec::new(),
         sim_s: 0.0,
+        joints,
+        reported: joints,
         believed_tip: None,
-        limp: false,
+        phase: String::new(),
+        not_ready: None,
+        startups_to_fail: usize::from(config.faults.startup_not_ready),
+        hardware: config.faults.hardware,
+        version: Version::V1,
+        next_message_id: 1,
         seed: scenario.seed,
         moves: 0,
         sampler: crate::sim::Sampler::new(model, 1),
     };
     while p.open {
-        if !p.deferred.is_empty() {
-            let (m, acked) = p.deferred.remove(0);
-            p.handle(&mut world, m, acked);
-            continue;
-        }
         let Ok(next) = p.rx.recv() else { break };
         match next {
-            Incoming::Message(m) => {
-                p.received(&m);
-                p.handle(&mut world, m, false);
-            }
+            Incoming::Message(m) => p.at_rest(&mut world, m),
             Incoming::Dropped(why) => p.note(format!("dropped: {why}")),
             Incoming::Closed(why) => {
                 p.note(format!("connection closed: {why}"));
@@ -163,14 +223,33 @@ pub fn run(
     p.log
 }
 
-fn note(wall_s: f64, text: String) -> SessionEntry {
+fn note_entry(wall_s: f64, sim_s: f64, text: String, joints: [f64; 3]) -> SessionEntry {
     SessionEntry {
         wall_s,
-        sim_s: 0.0,
+        sim_s,
         direction: Direction::Note,
         text,
         tip_ras_mm: None,
+        joints,
     }
+}
+
+/// The metadata 3D Slicer's OpenIGTLinkIO writes on a message of the same
+/// kind (a text node's `STRING`, a linear transform's `TRANSFORM`), so that
+/// a version 2 client reads the robot's answers as it reads its own.
+fn slicer_metadata(body: &Body) -> Vec<(String, String)> {
+    let pairs: &[(&str, &str)] = match body {
+        Body::String { .. } => &[("MRMLNodeName", "Text"), ("Status", "OK")],
+        Body::Transform(_) => &[
+            ("MRMLNodeName", "LinearTransform"),
+            ("TransformStatus", "OK"),
+        ],
+        Body::Status { .. } | Body::Get(_) => &[],
+    };
+    pairs
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect()
 }
 
 /// The id of a device name `<prefix>_<id>`.
@@ -199,27 +278,51 @@ impl Protocol<'_> {
         self.started.elapsed().as_secs_f64()
     }
 
-    fn note(&mut self, text: String) {
-        let mut e = note(self.wall(), text);
-        e.sim_s = self.sim_s;
+    fn joint_array(&self) -> [f64; 3] {
+        JointId::ALL.map(|id| self.joints.get(id))
+    }
+
+    pub(super) fn note(&mut self, text: String) {
+        let e = note_entry(self.wall(), self.sim_s, text, self.joint_array());
         self.keep(e);
     }
 
-    fn send(&mut self, m: Message) {
-        let bytes = m.encode();
-        self.keep(SessionEntry {
-            wall_s: self.started.elapsed().as_secs_f64(),
+    /// Logs `m` as received and takes its header version for the answers.
+    pub(super) fn received(&mut self, m: &Message) {
+        self.version = m.version;
+        self.entry(Direction::In, m.describe());
+    }
+
+    fn entry(&mut self, direction: Direction, text: String) {
+        let e = SessionEntry {
+            wall_s: self.wall(),
             sim_s: self.sim_s,
-            direction: Direction::Out,
-            text: m.describe(),
+            direction,
+            text,
             tip_ras_mm: self.believed_tip,
-        });
-        if self.open && self.writer.write_all(&bytes).is_err() {
+            joints: self.joint_array(),
+        };
+        self.keep(e);
+    }
+
+    /// Sends `m` in the client's header version.
+    pub(super) fn send(&mut self, m: Message) {
+        let m = match self.version {
+            Version::V1 => m,
+            Version::V2 { .. } => {
+                let id = self.next_message_id;
+                self.next_message_id = id.wrapping_add(1);
+                let metadata = slicer_metadata(&m.body);
+                m.with_version(Version::V2 { message_id: id }, metadata)
+            }
+        };
+        self.entry(Direction::Out, m.describe());
+        if self.open && self.writer.write_all(&m.encode()).is_err() {
             self.open = false;
         }
     }
 
-    fn status(&mut self, name: &str, code: u16, message: &str) {
+    pub(super) fn status(&mut self, name: &str, code: u16, message: &str) {
         self.send(Message::status(name, code, name, message));
     }
 
@@ -251,9 +354,11 @@ impl Protocol<'_> {
         Message::transform(device, &rows)
     }
 
-    fn current_position(&mut self, world: &SimWorld) {
-        let q = world.joint_positions();
-        let m = self.pose_message("CURRENT_POSITION", &q);
+    /// Reports the physics' position (and the true tip, when asked).
+    pub(super) fn current_position(&mut self, world: &SimWorld) {
+        self.joints = world.joint_positions();
+        self.reported = self.joints;
+        let m = self.pose_message("CURRENT_POSITION", &self.reported);
         self.believed_tip = m.matrix().map(|r| [r[0][3], r[1][3], r[2][3]]);
         self.send(m);
         if self.config.true_tip {
@@ -267,129 +372,139 @@ impl Protocol<'_> {
         }
     }
 
-    fn received(&mut self, m: &Message) {
-        self.keep(SessionEntry {
-            wall_s: self.wall(),
-            sim_s: self.sim_s,
-            direction: Direction::In,
-            text: m.describe(),
-            tip_ras_mm: self.believed_tip,
-        });
-    }
-
-    /// Answers one message (idle: the robot is not moving); `acked`: its
-    /// ACK went out already, while the robot moved.
-    fn handle(&mut self, world: &mut SimWorld, m: Message, acked: bool) {
-        match (&m.body, m.device.as_str()) {
-            (Body::String { text, .. }, device) if id_of(device, "CMD").is_some() => {
-                let id = id_of(device, "CMD").unwrap_or_default().to_string();
-                let phase = text.trim().to_string();
-                if !acked {
-                    self.acknowledge(&id, &phase);
-                }
-                self.answer(world, &phase);
+    /// Answers one message while the robot stands still.
+    fn at_rest(&mut self, world: &mut SimWorld, m: Message) {
+        self.received(&m);
+        match Request::of(&m) {
+            Request::Command { id, phase } => {
+                self.acknowledge(&id, &phase);
+                self.workphase(world, &phase);
             }
-            (Body::Transform(_), device) if id_of(device, "CLB").is_some() => {
-                let id = id_of(device, "CLB").unwrap_or_default().to_string();
-                self.calibrate(&id, &m);
-            }
-            (Body::Transform(_), device) if id_of(device, "TGT").is_some() => {
-                let id = id_of(device, "TGT").unwrap_or_default().to_string();
-                self.targeting(&id, &m);
-            }
-            _ => self.note(format!("ignored: {}", m.describe())),
+            Request::Calibration { id } => self.calibrate(&id, &m),
+            Request::Target { id } => self.targeting(&id, &m),
+            Request::Query { asked } => self.query(&asked, &m.device),
+            Request::Other => self.note(format!("ignored: {}", m.describe())),
         }
     }
 
-    fn acknowledge(&mut self, id: &str, phase: &str) {
+    /// A command's ACK and `CURRENT_STATUS`; `phase` becomes the current one.
+    pub(super) fn acknowledge(&mut self, id: &str, phase: &str) {
         self.send(Message::string(&format!("ACK_{id}"), phase));
-        let known = matches!(
-            phase,
-            "START_UP"
-                | "PLANNING"
-                | "CALIBRATION"
-                | "TARGETING"
-                | "MOVE_TO_TARGET"
-                | "MANUAL"
-                | "STOP"
-                | "EMERGENCY"
-        );
-        let code = if known { 1 } else { 10 };
-        self.send(Message::status("CURRENT_STATUS", code, phase, ""));
+        let known = WORKPHASES.contains(&phase);
+        if known {
+            self.phase = phase.to_string();
+            self.send(Message::status("CURRENT_STATUS", code::OK, phase, ""));
+        } else {
+            self.send(Message::status(
+                "CURRENT_STATUS",
+                code::UNKNOWN_INSTRUCTION,
+                phase,
+                &format!("'{phase}' is not a workphase: {}", WORKPHASES.join(", ")),
+            ));
+        }
     }
 
-    fn answer(&mut self, world: &mut SimWorld, phase: &str) {
+    fn workphase(&mut self, world: &mut SimWorld, phase: &str) {
         match phase {
-            "START_UP" => {
-                if self.config.faults.startup_not_ready {
-                    self.status(
-                        "START_UP",
-                        13,
-                        "injected start-up fault: the robot is not ready",
-                    );
-                } else {
-                    let outcome = self.motion(world, &JointValues::default());
-                    match outcome {
-                        Outcome::Settled | Outcome::HeldAtLimit { .. } => {
-                            self.status("START_UP", 1, "homed")
-                        }
-                        other => {
-                            self.status("START_UP", 13, &format!("homing ended {}", other.kind()))
-                        }
-                    }
-                }
-            }
-            "PLANNING" | "CALIBRATION" => {}
-            "TARGETING" => {
-                if self.calibration.is_some() {
-                    self.status("TARGETING", 1, "");
-                } else {
-                    self.status("TARGETING", 13, "not calibrated: send CALIBRATION first");
-                }
-            }
+            "START_UP" => self.start_up(world),
             "MOVE_TO_TARGET" => self.move_to_target(world),
-            "MANUAL" => {
-                self.target = None;
-                self.status("MANUAL", 1, "");
-            }
             "STOP" => {
                 self.target = None;
                 hold(world);
-                self.status("STOP", 1, "");
+                self.status("STOP", code::OK, "");
             }
             "EMERGENCY" => {
                 self.target = None;
                 world.release_motors(&JointId::ALL);
-                self.status("EMERGENCY", 1, "");
+                self.status("EMERGENCY", code::OK, "");
+            }
+            other => self.still_phase(other),
+        }
+    }
+
+    /// The answer of a workphase that does not move the robot (the same at
+    /// rest and while it moves).
+    pub(super) fn still_phase(&mut self, phase: &str) {
+        match phase {
+            "PLANNING" | "CALIBRATION" => {}
+            "TARGETING" => match (&self.not_ready, self.calibration) {
+                (Some(NotReady(why)), _) => {
+                    let why = why.clone();
+                    self.status("TARGETING", code::NOT_READY, &why)
+                }
+                (None, None) => self.status(
+                    "TARGETING",
+                    code::NOT_READY,
+                    "not calibrated: send CALIBRATION first",
+                ),
+                (None, Some(_)) => self.status("TARGETING", code::OK, ""),
+            },
+            "MANUAL" => {
+                self.target = None;
+                self.status("MANUAL", code::OK, "");
             }
             other => self.note(format!("unknown workphase '{other}'")),
         }
     }
 
-    fn calibrate(&mut self, id: &str, m: &Message) {
+    fn start_up(&mut self, world: &mut SimWorld) {
+        if self.startups_to_fail > 0 {
+            self.startups_to_fail -= 1;
+            let why = "injected start-up fault: the robot is not ready; send START_UP again";
+            self.not_ready = Some(NotReady(why.into()));
+            self.status("START_UP", code::NOT_READY, why);
+            return;
+        }
+        let outcome = self.motion(world, &JointValues::default(), false);
+        match outcome {
+            Outcome::Settled | Outcome::HeldAtLimit { .. } => {
+                self.not_ready = None;
+                self.status("START_UP", code::OK, "homed");
+            }
+            // Halted by STOP, EMERGENCY or MANUAL: their answers said so.
+            Outcome::Stopped => {}
+            other => {
+                let why = format!("homing ended {}", other.kind());
+                self.not_ready = Some(NotReady(why.clone()));
+                self.status("START_UP", code::NOT_READY, &why);
+            }
+        }
+    }
+
+    pub(super) fn calibrate(&mut self, id: &str, m: &Message) {
         let rows = m.matrix().unwrap_or_default();
         self.send(Message::transform(&format!("ACK_{id}"), &rows));
         match rigid(&rows) {
             Ok(t) => {
                 self.calibration = Some(t);
-                self.status("CALIBRATION", 1, "");
+                self.status("CALIBRATION", code::OK, "");
             }
-            Err(why) => self.status("CALIBRATION", 10, &why),
+            Err(why) => self.status("CALIBRATION", code::CONFIG_ERROR, &why),
         }
     }
 
-    fn targeting(&mut self, id: &str, m: &Message) {
+    pub(super) fn targeting(&mut self, id: &str, m: &Message) {
         let rows = m.matrix().unwrap_or_default();
         self.send(Message::transform(&format!("ACK_{id}"), &rows));
+        if let Some(NotReady(why)) = &self.not_ready {
+            let why = why.clone();
+            self.target = None;
+            self.status("TARGET", code::NOT_READY, &why);
+            return;
+        }
         let Some(cal) = self.calibration else {
             self.target = None;
-            self.status("TARGET", 13, "not calibrated: send CALIBRATION first");
+            self.status(
+                "TARGET",
+                code::NOT_READY,
+                "not calibrated: send CALIBRATION first",
+            );
             return;
         };
         let ras = Point3::new(rows[0][3], rows[1][3], rows[2][3]) / 1e3;
         if !ras.iter().all(|v| v.is_finite()) {
             self.target = None;
-            self.status("TARGET", 10, "the target is not finite");
+            self.status("TARGET", code::CONFIG_ERROR, "the target is not finite");
             return;
         }
         let p = cal.inverse().apply(&ras);
@@ -397,121 +512,81 @@ impl Protocol<'_> {
         if a.ok() {
             let q = a.solution.joints;
             self.target = Some(q);
-            self.status("TARGET", 1, "");
+            self.status("TARGET", code::OK, "");
             let pose = self.pose_message("TARGET", &q);
             self.send(pose);
         } else {
             self.target = None;
             let why: Vec<String> = a.reasons().map(|r| r.to_string()).collect();
-            self.status("TARGET", 10, &why.join("; "));
+            self.status("TARGET", code::CONFIG_ERROR, &why.join("; "));
+        }
+    }
+
+    /// Answers a `GET_` query: the last reported position, the current
+    /// status, or not found.
+    pub(super) fn query(&mut self, asked: &str, device: &str) {
+        match (asked, device) {
+            ("TRANSFORM", "CURRENT_POSITION") => {
+                let m = self.pose_message("CURRENT_POSITION", &self.reported);
+                self.send(m);
+            }
+            ("STATUS", "CURRENT_STATUS") => {
+                let phase = self.phase.clone();
+                match self.not_ready.clone() {
+                    Some(NotReady(why)) => self.send(Message::status(
+                        "CURRENT_STATUS",
+                        code::NOT_READY,
+                        &phase,
+                        &why,
+                    )),
+                    None => self.send(Message::status("CURRENT_STATUS", code::OK, &phase, "")),
+                }
+            }
+            _ => {
+                self.note(format!("not found: GET_{asked} {device}"));
+                self.send(Message::status(
+                    device,
+                    code::NOT_FOUND,
+                    "NOT_FOUND",
+                    &format!(
+                        "this robot answers GET_TRANSFORM(CURRENT_POSITION) and \
+                         GET_STATUS(CURRENT_STATUS), not GET_{asked}({device})"
+                    ),
+                ));
+            }
         }
     }
 
     fn move_to_target(&mut self, world: &mut SimWorld) {
-        let Some(q) = self.target else {
-            self.status("MOVE_TO_TARGET", 13, "no target accepted");
+        let refusal = match (&self.not_ready, self.target) {
+            (Some(NotReady(why)), _) => Some(why.clone()),
+            (None, None) => Some("no target accepted".to_string()),
+            (None, Some(_)) => None,
+        };
+        if let Some(why) = refusal {
+            self.status("MOVE_TO_TARGET", code::NOT_READY, &why);
             self.current_position(world);
             return;
-        };
+        }
+        let Some(q) = self.target else { return };
         // Each insertion bends as the main job's would with the scenario's seed.
         if let Some(t) = world.tissue_model().copied() {
             world.set_bend(crate::campaign::bend(&t, self.seed, self.moves));
         }
         self.moves += 1;
-        match self.motion(world, &q) {
+        match self.motion(world, &q, true) {
             Outcome::Settled | Outcome::HeldAtLimit { .. } => {
-                self.status("MOVE_TO_TARGET", 1, "");
+                self.status("MOVE_TO_TARGET", code::OK, "");
                 self.current_position(world);
             }
-            Outcome::Stopped => self.current_position(world),
+            // Halted by STOP, EMERGENCY or MANUAL (their answers said so), or
+            // by the hardware fault (its STATUS said so).
+            Outcome::Stopped => {}
             other => {
-                self.status(
-                    "MOVE_TO_TARGET",
-                    18,
-                    &format!("the move ended {}", other.kind()),
-                );
+                let why = format!("the move ended {}", other.kind());
+                self.status("MOVE_TO_TARGET", code::HARDWARE_FAILURE, &why);
                 self.current_position(world);
             }
-        }
-    }
-
-    /// Runs the physics to `q` at wall-clock pace (times the speed),
-    /// streaming the position and answering commands as they come.
-    fn motion(&mut self, world: &mut SimWorld, q: &JointValues) -> Outcome {
-        let abort = AtomicBool::new(false);
-        let controller = Controller::new(self.model, ControlConfig::default())
-            .with_abort(&abort)
-            .without_withdrawal();
-        let wall0 = Instant::now();
-        let sim0 = world.time();
-        let period = Duration::from_secs_f64(1.0 / self.config.stream_hz.max(0.1));
-        let mut next_stream = wall0;
-        let speed = self.config.speed.max(1e-3);
-        let fault = self.config.faults.hardware;
-        let mut faulted: Option<JointId> = None;
-        let run = controller.execute(world, q, &mut |w: &SimWorld, phase: Phase, sp| {
-            self.sim_s = w.time();
-            let elapsed = w.time() - sim0;
-            let due = wall0 + Duration::from_secs_f64(elapsed / speed);
-            let now = Instant::now();
-            if due > now + Duration::from_millis(1) {
-                std::thread::sleep(due - now);
-            }
-            if Instant::now() >= next_stream {
-                self.current_position(w);
-                if self.log.motion.len() < super::MAX_LOG {
-                    self.log.motion.push(self.sampler.sample(w, phase, sp));
-                }
-                next_stream += period;
-            }
-            while let Ok(inc) = self.rx.try_recv() {
-                if self.during_motion(inc) {
-                    abort.store(true, Ordering::Relaxed);
-                }
-            }
-            if let Some((joint, after)) = fault
-                && faulted.is_none()
-                && elapsed >= after
-            {
-                faulted = Some(joint);
-                abort.store(true, Ordering::Relaxed);
-            }
-        });
-        if let Some(joint) = faulted {
-            world.release_motors(&[joint]);
-            self.send(Message::status(
-                "MOVE_TO_TARGET",
-                18,
-                joint.name(),
-                &format!(
-                    "injected hardware fault: the {} motor stopped responding",
-                    joint.name()
-                ),
-            ));
-            self.target = None;
-            return Outcome::Diverged {
-                reason: format!("hardware fault on {}", joint.name()),
-            };
-        }
-        if run.outcome == Outcome::Stopped {
-            if std::mem::take(&mut self.limp) {
-                world.release_motors(&JointId::ALL);
-            } else {
-                hold(world);
-            }
-        }
-        run.outcome
-    }
-
-    fn defer(&mut self, m: Message, acked: bool) {
-        if self.deferred.len() < super::QUEUE {
-            self.deferred.push((m, acked));
-        } else {
-            self.note(format!(
-                "dropped: {} (already {} waiting for the end of the move)",
-                m.describe(),
-                super::QUEUE
-            ));
         }
     }
 
@@ -521,59 +596,10 @@ impl Protocol<'_> {
             self.log.entries.push(e);
         }
     }
-
-    /// A message that came while the robot moves. True: stop the motion.
-    fn during_motion(&mut self, inc: Incoming) -> bool {
-        match inc {
-            Incoming::Message(m) => {
-                self.received(&m);
-                let command = match (&m.body, id_of(&m.device, "CMD")) {
-                    (Body::String { text, .. }, Some(id)) => {
-                        Some((id.to_string(), text.trim().to_string()))
-                    }
-                    _ => None,
-                };
-                match command {
-                    Some((id, phase))
-                        if matches!(phase.as_str(), "STOP" | "EMERGENCY" | "MANUAL") =>
-                    {
-                        self.acknowledge(&id, &phase);
-                        self.target = None;
-                        self.status(&phase, 1, "");
-                        if phase == "EMERGENCY" {
-                            self.limp = true;
-                        }
-                        true
-                    }
-                    Some((id, phase)) => {
-                        // Acknowledged now, answered once the motion ends.
-                        self.acknowledge(&id, &phase);
-                        self.defer(m, true);
-                        false
-                    }
-                    None => {
-                        self.defer(m, false);
-                        false
-                    }
-                }
-            }
-            Incoming::Dropped(why) => {
-                self.note(format!("dropped: {why}"));
-                false
-            }
-            Incoming::Closed(why) => {
-                self.note(format!(
-                    "connection closed during a move: {why}; the robot stops"
-                ));
-                self.open = false;
-                true
-            }
-        }
-    }
 }
 
 /// Holds every joint where it is.
-fn hold(world: &mut SimWorld) {
+pub(super) fn hold(world: &mut SimWorld) {
     let q = world.joint_positions();
     world.set_targets(&q, &JointValues::default());
 }

@@ -3,7 +3,11 @@
 # library: builds tests/interop/brp_client.cxx against Debian's
 # libopenigtlink-dev (installing it if missing; failing if it cannot) and runs
 # it against the server: the normal sequence and the error cases on the
-# default (clinical tissue) and the rigid scenario, then the injected faults.
+# default (clinical tissue) and the rigid scenario, then the injected faults
+# and the safe states; every answer read strictly in order. Then the same
+# sequence in OpenIGTLink header version 2 (as 3D Slicer 5 sends it) and 1 on
+# pyigtl's codec (Debian's library speaks version 1 only), from a virtual
+# environment made here (failing if pyigtl cannot be installed).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -17,20 +21,30 @@ g++ -O2 -std=c++17 -o target/interop/brp_client tests/interop/brp_client.cxx \
 
 bin=target/release/needle-twin
 port=18960
-run_case() {
-  local name=$1 mode=$2; shift 2
-  echo "-- interop: $name ($mode)"
+venv=target/interop/venv
+if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import pyigtl' 2>/dev/null; then
+  python3 -m venv "$venv" && "$venv/bin/pip" install -q pyigtl numpy \
+    || { echo "error: could not install pyigtl (the header version 2 peer)"; exit 1; }
+fi
+
+# Starts serve with "$@" on $port and waits until it listens.
+start() {
+  local name=$1; shift
   "$bin" serve --bind 127.0.0.1 --port "$port" --sessions 1 "$@" 2> "target/interop/$name.log" &
-  local pid=$!
-  # Wait until it listens.
+  pid=$!
   for _ in $(seq 1 100); do
     grep -q "listening on" "target/interop/$name.log" 2>/dev/null && break
     sleep 0.1
   done
+}
+
+run_case() {
+  local name=$1 mode=$2; shift 2
+  echo "-- interop: $name ($mode)"
+  start "$name" "$@"
   local rc=0
   timeout 300 target/interop/brp_client 127.0.0.1 "$port" "$mode" > "target/interop/$name.out" || rc=$?
-  grep -E "^(FAIL|PASS MOVE_TO_TARGET: reported|PASS ACK latency|PASS (STOP|EMERGENCY) during)|failure" "target/interop/$name.out" || true
-  grep "^FAIL" "target/interop/$name.out" || true
+  grep -E "^(FAIL|PASS MOVE_TO_TARGET: reported|PASS ACK latency|PASS (STOP|EMERGENCY) during MOVE_TO_TARGET|PASS GET_TRANSFORM after the move:|[a-z]+: [0-9]+ failure)" "target/interop/$name.out" || true
   wait "$pid" || rc=$?
   port=$((port + 1))
   return "$rc"
@@ -39,4 +53,18 @@ run_case() {
 run_case clinical normal --speed 5
 run_case rigid normal --speed 5 --scenario assets/rigid.toml
 run_case faults faults --speed 5 --scenario assets/rigid.toml --fault startup --fault insertion@1.0
+
+run_version() {
+  local version=$1
+  echo "-- interop: header version $version (pyigtl)"
+  start "v$version" --speed 20 --scenario assets/rigid.toml
+  local rc=0
+  timeout 120 "$venv/bin/python" tests/interop/brp_v2.py 127.0.0.1 "$port" "$version" > "target/interop/v$version.out" || rc=$?
+  grep -E "^(FAIL|PASS reported tip|header version [0-9]: [0-9]+ failure)" "target/interop/v$version.out" || true
+  wait "$pid" || rc=$?
+  port=$((port + 1))
+  return "$rc"
+}
+run_version 2
+run_version 1
 echo "interop passed"

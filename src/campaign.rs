@@ -180,8 +180,8 @@ pub fn targets(
 }
 
 /// The most targets one run or `simulate` takes, from every source
-/// together: each keeps its report row, and each is about 0.06 s of wall
-/// time, so 10^5 of them are about 1.7 hours on this machine's 2 cores.
+/// together: each keeps its report row (the time they take is in
+/// BENCHMARKS.md).
 pub const MAX_TARGETS: usize = 100_000;
 
 /// One row of a targets CSV.

@@ -6,8 +6,12 @@
 //! loads the robot's URDF, solves its kinematics in closed form and answers
 //! where the needle tip lands.
 //!
-//! Layers, each depending only on those above it:
-//! - [`geometry`], [`frames`]: f64 math, named rigid transforms (`a_from_b`);
+//! Layers, listed so that each uses only those listed before it (the
+//! imports say so; `ARCHITECTURE.md` draws it):
+//! - [`geometry`], [`frames`], [`files`], [`csv_input`], [`tissue`],
+//!   [`igtl`]: f64 math, named rigid transforms (`a_from_b`), atomic file
+//!   writes, the targets CSV, the needle-tissue forces as plain math, and
+//!   the OpenIGTLink codec (the only module that knows the wire);
 //! - [`model`]: the URDF, validated into a [`model::RobotModel`];
 //! - [`kinematics`]: closed-form FK and IK with joint-limit checks;
 //! - [`rom`], [`collision`], [`reach`]: the ranges of motion the gland needs,
@@ -15,16 +19,15 @@
 //!   and the part of the gland the robot reaches;
 //! - [`calibration`]: marker observations, the stepwise and least-squares
 //!   registrations, their predicted and measured errors;
+//! - [`sim`]: the URDF in Rapier, its motors and tissue, the motion
+//!   sequence, the planner of a sequence of targets;
 //! - [`scenario`]: the world file (gland, ground-truth registration, noise,
-//!   physics, outputs) and its typed settings;
-//! - [`tissue`]: the needle-tissue forces, the gland's suspension and the
-//!   needle's bending, as plain math;
-//! - [`sim`]: the URDF in Rapier, its motors, the motion sequence, the planner
-//!   of a sequence of targets;
+//!   physics, outputs) and its typed settings, which name the calibration,
+//!   physics and tissue settings of the layers before it;
 //! - [`campaign`]: the main job's error chain, target by target;
-//! - [`record`]: the only module that knows Rerun: recordings written and read;
-//! - [`igtl`], [`serve`]: the OpenIGTLink codec (the only module that knows
-//!   the wire) and the robot protocol server on the physics;
+//! - [`serve`]: the robot protocol server on the physics;
+//! - [`record`]: the only module that knows Rerun: recordings written and
+//!   read (a `serve` session's log among them);
 //! - [`report`]: what each command reports, as text and JSON;
 //! - [`app`]: one function per command, typed request in, report out.
 //!

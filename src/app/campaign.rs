@@ -93,7 +93,7 @@ pub fn run(
         return Err(argument(
             "--no-record",
             format!(
-                "{} targets to record: one recording holds at most {} (see the README's limits); add --no-record for the results alone",
+                "{} targets to record: one recording holds at most {} (docs/limits.md); add --no-record for the results alone",
                 targets.len(),
                 limits::RECORDED_TARGETS
             ),

@@ -101,8 +101,8 @@ pub mod limits {
     /// 530 MB), so 10^7 of them stay near half a gigabyte.
     pub const TRIAL_TARGETS: usize = 10_000_000;
     /// `simulate --random` and `run --targets`, and the rows of a targets
-    /// CSV: each target is about 9 s of simulated motion (0.06 s of wall
-    /// time) and keeps its report row.
+    /// CSV: each target is about 9 s of simulated motion and keeps its
+    /// report row.
     pub const TARGETS: usize = crate::campaign::MAX_TARGETS;
     /// Targets in one recording (`run`, `simulate --record`): the main job
     /// keeps every recorded target's samples (about 0.5 MB) until all have

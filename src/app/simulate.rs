@@ -186,7 +186,7 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
         return Err(argument(
             "--record",
             format!(
-                "{} targets: one recording holds at most {} (see the README's limits); record fewer",
+                "{} targets: one recording holds at most {} (docs/limits.md); record fewer",
                 plan.len(),
                 limits::RECORDED_TARGETS
             ),

@@ -38,7 +38,7 @@ impl SimConfig {
     /// (0.05 length units/s) by it. Its default of 1 m, a body the size of a
     /// person, would let the 1.27 mm needle sink 5 mm into a contact and would
     /// call a carriage moving at its full 20 mm/s at rest.
-    /// Stiffness and damping: see the README's table, measured by
+    /// Stiffness and damping: see the gain table in docs/commands.md (`simulate`), measured by
     /// `cargo run --release --example motor_gains`.
     /// Time step 2 ms and one solver iteration (Rapier's default is 4, each a
     /// substep of dt/4 that redoes the multibody's kinematics and mass

@@ -304,7 +304,7 @@ pub const BEVEL_CURVATURE: f64 = 0.734775;
 pub const DEFLECTION_LENGTH: f64 = 0.049_497_474_683_058_33;
 
 impl TissueModel {
-    /// A patient (the default scenario). Sources, in the README's table:
+    /// A patient (the default scenario). Sources, in docs/tissue.md's table:
     /// - structure of every layer: Okamura, Simone and O'Leary (IEEE TBME 2004);
     /// - forces of a few newtons, split about 80 % at the tip and 20 % friction
     ///   at full depth (Barnett, Lee and Moore, J Manuf Sci Eng 2016: tearing

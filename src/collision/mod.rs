@@ -13,7 +13,7 @@
 //! double precision: the analytic side of the twin is f64 (docs/model.md, conventions),
 //! and f32 would round a point 64 mm from the origin to 0.000008 mm.
 //! [`exact`] holds the same geometry in closed form; the two agree on random
-//! configurations (`tests/collision.rs`), and the reach analysis uses the
+//! configurations (`tests/it/collision.rs`), and the reach analysis uses the
 //! closed form for speed.
 
 mod assess;

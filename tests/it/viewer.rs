@@ -3,7 +3,7 @@
 //! the truth, a trail that grows with time, links fixed to their parent
 //! logged once, events in time order.
 
-mod common;
+use crate::common;
 
 use needle_twin::kinematics::JointValues;
 use needle_twin::record::{self, EVENTS, TIP, layout::TRAIL_S, read, target_path};

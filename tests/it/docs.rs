@@ -4,7 +4,7 @@
 //! from a folder that sees the repository's inputs (so that what they write
 //! stays out of the work tree).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

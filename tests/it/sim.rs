@@ -3,7 +3,7 @@
 //! closed-form FK of the setpoints, joints must stop at their limits, and the
 //! same inputs must give bit-identical results.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, model, root};
 use nalgebra::Point3;
@@ -362,7 +362,7 @@ fn the_needle_entering_and_leaving_the_gland_is_reported_as_timed_events() {
 fn with_rapiers_default_length_unit_the_5_mm_rectal_wall_gap_would_count_as_a_contact() {
     // Target 10 mm nearer the axis and 20 mm up from the gland centre: IK
     // translation 44.142 mm, where the end effector spans the centre height
-    // and stands exactly the 5 mm gap off the gland (tests/collision.rs).
+    // and stands exactly the 5 mm gap off the gland (tests/it/collision.rs).
     // Rapier keeps contacts within 0.02 length units: 0.2 mm at this robot's
     // 0.01 m, but 20 mm at Rapier's default of 1 m, where the gap itself
     // becomes a contact that pushes the guide off its setpoint.

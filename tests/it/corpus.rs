@@ -4,7 +4,7 @@
 //! of its own, with its exit code, its message, the files it must not leave
 //! and a time bound. The file's header says what a case holds.
 
-mod common;
+use crate::common;
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};

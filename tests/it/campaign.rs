@@ -3,7 +3,7 @@
 //! control and deflection vectors add up to it exactly; the CSV, the JSON
 //! summary and the recording agree; bad input exits 2 and writes nothing.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, assert_point_mm, model, root, run, scenario_text};
 use nalgebra::Point3;
@@ -414,7 +414,7 @@ fn the_main_job_aims_with_the_estimated_registration_and_measures_with_the_true_
     let text = common::rigid_scenario_text(&[]);
     let (summary, rows) = run_scenario(dir.path(), "default", &text, &[]);
     // The estimate made here from the same observations, by the least-squares
-    // registration directly (tests/calibration.rs checks it against theory).
+    // registration directly (tests/it/calibration.rs checks it against theory).
     let s = Scenario::from_toml_str(&text, "rigid.toml").unwrap();
     let m = model();
     let cal = campaign::calibrate(&m, &s, s.seed).unwrap();
@@ -424,7 +424,7 @@ fn the_main_job_aims_with_the_estimated_registration_and_measures_with_the_true_
     let mean = assert_rows_used_the_estimate(&rows, &truth, &direct.mri_from_robot);
     // The truth in place of the estimate would make every registration part
     // zero; 1 mm marker noise on 12 fiducials predicts an RMS TRE of 1.18 mm
-    // at the gland centre (eq. 46, tests/calibration.rs).
+    // at the gland centre (eq. 46, tests/it/calibration.rs).
     assert!(mean > 0.5, "registration error mean {mean} mm");
     // The README's headline figures for the default run.
     assert_eq!(summary["targets"], 105);

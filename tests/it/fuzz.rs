@@ -11,7 +11,7 @@
 //! in-process property instead (and N/8 command lines), with a seed from
 //! `FUZZ_SEED` if set.
 
-mod common;
+use crate::common;
 
 use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::model::RobotModel;

@@ -3,7 +3,7 @@
 //! TCP, and a server that survives hostile clients. The independent peer
 //! (the OpenIGTLink reference library) is `tests/interop/`, run by `.ci/run`.
 
-mod common;
+use crate::common;
 
 use needle_twin::igtl::{DecodeError, Decoder, HEADER_SIZE, Message, crc64};
 use std::io::{BufRead, BufReader, Read, Write};

@@ -1,7 +1,7 @@
 //! Ranges of motion (docs/model.md S3): the closed form against a brute-force sweep
 //! of the gland through the IK, and the course notes' three figures judged.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, model};
 use nalgebra::Point3;

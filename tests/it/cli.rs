@@ -1,7 +1,7 @@
 //! The command line as a user types it: negative numbers as plain arguments,
 //! `--json` on every subcommand, exit 2 with the culprit named on bad input.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, root, run};
 use serde_json::Value;
@@ -428,7 +428,7 @@ fn the_shipped_observations_example_calibrates_near_the_scenario_truth() {
     assert_eq!(v["observations"], 12);
     // The example was drawn from the scenario's truth with Gaussian noise of
     // 0.3 mm RMS (README). Eq. 46 predicts the RMS TRE at any point from the
-    // fiducial layout (tests/calibration.rs checks it by Monte Carlo); the
+    // fiducial layout (tests/it/calibration.rs checks it by Monte Carlo); the
     // estimate must land within 3 predicted RMS at the robot origin (the
     // translation) and at the gland centre and 30 mm around it (the rotation
     // shows there), and turn less than S4's 0.506 deg (1 mm at full depth).

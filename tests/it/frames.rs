@@ -2,7 +2,7 @@
 //! inverts exactly, refuses frames that do not chain, and the course notes' chain
 //! `p_rob = rob_from_mark * mark_from_mri * p_mri` holds.
 
-mod common;
+use crate::common;
 
 use common::{assert_point_mm, mm3};
 use nalgebra::{Point3, UnitQuaternion, Vector3};

@@ -2,7 +2,7 @@
 //! round trips over random configurations and gland targets. The second route
 //! through the raw URDF joint transforms is a unit test in `src/kinematics.rs`.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, assert_point_mm, mm3, model};
 use nalgebra::Point3;

@@ -8,7 +8,7 @@
 //! the tip on the gland centre needs rotation 0, depth 50 / sin 45 =
 //! 70.710678 mm and translation 64.142136 - 50 = 14.142136 mm.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, assert_point_mm, mm3, model};
 use nalgebra::Point3;

@@ -1,7 +1,7 @@
 //! The URDF as the one source of truth: what the model reads from it, and
 //! how a broken file is refused with the joint or link named.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, model, urdf_text};
 use needle_twin::model::{JointId, MarkerParent, ModelError, RobotModel};

@@ -2,7 +2,7 @@
 //! shards run as separate processes and merged into the unsharded file bit
 //! for bit, and bad study files refused by axis and line.
 
-mod common;
+use crate::common;
 
 use common::{assert_fails, run_ok, scenario_text};
 use std::path::Path;

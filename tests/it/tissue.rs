@@ -4,7 +4,7 @@
 //! stall where the force model says, the presets against the published
 //! ranges, and bad parameters refused by name and line.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, assert_fails, model, root, scenario_text};
 use nalgebra::{Point3, Vector3};

@@ -2,7 +2,7 @@
 //! against the closed-form ranges of `rom`, the course notes' ranges, a quadrature of
 //! the volume one constraint removes, and Wilson's interval as published.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, model, root};
 use needle_twin::collision::{Constraint, Scene};

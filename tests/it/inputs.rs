@@ -4,7 +4,7 @@
 //! matrix; observation outliers; flags that do not apply; one definition
 //! of reachable.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, assert_fails, root, run_ok, scenario_text};
 use nalgebra::{Isometry3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};

@@ -4,7 +4,7 @@
 //! degenerate input is refused with its reason, and the needle-deflection
 //! figures of S4 come out of the code.
 
-mod common;
+use crate::common;
 
 use common::{assert_close, model, root};
 use nalgebra::{Point3, Vector3};

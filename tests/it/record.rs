@@ -3,7 +3,7 @@
 //! give the same content; a failed or killed run leaves no file under the
 //! final name; `replay` reproduces a recording; `inspect` refuses non-recordings.
 
-mod common;
+use crate::common;
 
 use common::{root, run};
 use needle_twin::record::read;

@@ -1,0 +1,25 @@
+//! The integration tests, one binary (as parry keeps them): each module
+//! is the test file of one part of the twin, `common` their shared helpers.
+//! One binary links rapier, rerun and arrow once instead of once a file.
+
+mod common;
+
+mod calibration;
+mod campaign;
+mod cli;
+mod collision;
+mod corpus;
+mod docs;
+mod frames;
+mod fuzz;
+mod inputs;
+mod kinematics;
+mod model;
+mod reach;
+mod record;
+mod rom;
+mod serve;
+mod sim;
+mod sweep;
+mod tissue;
+mod viewer;

@@ -14,6 +14,7 @@
 //!    deflection `R_true (tip - tip_straight)` (the needle bent in tissue
 //!    and/or at its pivot) and gland motion `target_mri - target_now_mri`.
 
+use crate::calibration::Method;
 use crate::calibration::deflected_tip;
 use crate::calibration::{Observation, least_squares, observe, s5_poses, stepwise};
 use crate::collision::{Assessment, Scene};
@@ -21,7 +22,7 @@ use crate::frames::Transform;
 use crate::geometry::{point_m, rng_stream, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
-use crate::scenario::{CalibrationMethodName, DeflectionModelName, GivenFrame, Scenario};
+use crate::scenario::{DeflectionModelName, GivenFrame, Scenario};
 use crate::sim::{ControlConfig, Controller, Planned, SimConfig, SimWorld, TargetRun};
 use crate::sim::{Sampler, StepSample};
 use nalgebra::{Point3, Vector3};
@@ -261,7 +262,7 @@ pub fn read_targets_csv(path: &Path) -> Result<Vec<CsvTarget>, CampaignError> {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Calibration {
     /// The method used.
-    pub method: CalibrationMethodName,
+    pub method: Method,
     /// The estimate of `mri_from_robot`.
     pub estimate: Transform,
     /// Least-squares FRE, metres.
@@ -292,10 +293,9 @@ pub fn calibrate(
         &mut rng,
     );
     let (estimate, fre) = match scenario.calibration.method {
-        CalibrationMethodName::Stepwise => {
-            (stepwise(model, &observations, step)?.mri_from_robot, None)
-        }
-        CalibrationMethodName::LeastSquares => {
+        Method::Stepwise => (stepwise(model, &observations, step)?.mri_from_robot, None),
+        // A scenario cannot name it (its checks refuse it): least squares.
+        Method::LeastSquares | Method::Given => {
             let r = least_squares(model, &observations)?;
             (r.mri_from_robot, Some(r.fre))
         }

@@ -148,7 +148,7 @@ pub fn calibrate(
         methods: match methods {
             Methods::Stepwise => vec![Method::Stepwise],
             Methods::LeastSquares => vec![Method::LeastSquares],
-            Methods::Both => vec![Method::Stepwise, Method::LeastSquares],
+            Methods::Both => Method::FROM_MARKERS.to_vec(),
         },
         targets: study_targets(&gland, seed, req.gland_targets),
     };
@@ -382,7 +382,7 @@ fn from_file(
         ));
     }
     if let Some(out) = &req.write_registration {
-        super::registration::write(out, &report, "least-squares")?;
+        super::registration::write(out, &report, crate::calibration::Method::LeastSquares)?;
         report.registration_file = Some(out.display().to_string());
     }
     if let Some(rrd) = &req.record {

@@ -179,10 +179,7 @@ pub(crate) fn calibration_for(
         Some(path) => {
             let b = super::registration::read(path)?;
             campaign::Calibration {
-                method: match b.method.as_str() {
-                    "stepwise" => crate::scenario::CalibrationMethodName::Stepwise,
-                    _ => crate::scenario::CalibrationMethodName::LeastSquares,
-                },
+                method: b.method,
                 estimate: b.mri_from_robot,
                 fre: b.fre_mm.map(|f| f / 1e3),
                 observations: Vec::new(),

@@ -102,7 +102,7 @@ pub fn ik(inputs: &Inputs, req: &IkRequest) -> Result<IkReport, AppError> {
     if frame == GivenFrame::Mri {
         report.registration = Some(match &belief {
             None => "the scenario's mri_from_robot_true".into(),
-            Some(b) => format!("{} ({})", b.file, b.method),
+            Some(b) => format!("{} ({})", b.file, b.method.name()),
         });
     }
     if belief.is_some() {

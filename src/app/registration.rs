@@ -49,14 +49,19 @@ pub struct Belief {
     pub mri_from_robot: Transform,
     /// The file.
     pub file: String,
-    /// Its method.
-    pub method: String,
+    /// Its method, as the file states it (none, or one the twin does not
+    /// know: given).
+    pub method: crate::calibration::Method,
     /// Its FRE, mm.
     pub fre_mm: Option<f64>,
 }
 
 /// Writes the registration of `report` (from `method`) to `path`.
-pub fn write(path: &Path, report: &ObservationsReport, method: &str) -> Result<(), AppError> {
+pub fn write(
+    path: &Path,
+    report: &ObservationsReport,
+    method: crate::calibration::Method,
+) -> Result<(), AppError> {
     let file = RegistrationFile {
         format: FORMAT.into(),
         version: 1,
@@ -65,7 +70,7 @@ pub fn write(path: &Path, report: &ObservationsReport, method: &str) -> Result<(
             .iter()
             .map(|r| r.to_vec())
             .collect(),
-        method: method.into(),
+        method: method.name().into(),
         source: Some(report.file.clone()),
         observations: Some(report.observations),
         poses: Some(report.poses),
@@ -133,7 +138,7 @@ pub fn read(path: &Path) -> Result<Belief, AppError> {
     Ok(Belief {
         mri_from_robot,
         file,
-        method: loose.method.unwrap_or_else(|| "given".into()),
+        method: crate::calibration::Method::of_file(loose.method.as_deref()),
         fre_mm: loose.fre_mm.filter(|v| v.is_finite()),
     })
 }

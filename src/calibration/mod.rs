@@ -5,6 +5,7 @@
 
 mod file;
 mod least_squares;
+mod method;
 mod needle;
 mod observe;
 mod stepwise;
@@ -13,6 +14,7 @@ mod tre;
 
 pub use file::{MAX_OBSERVATIONS, ObservationsError, read_observations, write_observations};
 pub use least_squares::robot_points;
+pub use method::Method;
 pub use needle::{chord, deflected_tip, max_deflection};
 
 pub use least_squares::{Outliers, Registration, Residual, least_squares, outliers, register};

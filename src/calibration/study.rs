@@ -15,25 +15,7 @@ use crate::model::{MARKER_COUNT, RobotModel};
 use nalgebra::Point3;
 use rayon::prelude::*;
 
-/// A calibration method.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// The course notes' six steps.
-    Stepwise,
-    /// Rigid least squares over every marker and pose.
-    LeastSquares,
-}
-
-impl Method {
-    /// Its name in files and reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Stepwise => "stepwise",
-            Method::LeastSquares => "least-squares",
-        }
-    }
-}
+pub use super::Method;
 
 /// What to run.
 #[derive(Clone, Debug, PartialEq)]
@@ -159,6 +141,8 @@ pub fn run(
                                 needle_angle: r.needle_angle,
                             }
                         }),
+                        // Nothing to estimate from the markers.
+                        Method::Given => None,
                     }?;
                     let e = &estimate.mri_from_robot;
                     Some(MethodTrial {

@@ -3,7 +3,7 @@
 //! gland target, and per trial the TRE at the gland centre and the FRE.
 
 use super::{Recorder, WORLD, mm3, transform_mm};
-use crate::calibration::study::{Method, Study};
+use crate::calibration::study::Study;
 use crate::calibration::{Estimate, Observation, Registration};
 use crate::frames::Transform;
 use crate::geometry::Gland;
@@ -116,10 +116,7 @@ pub fn robot(rec: &mut Recorder, model: &crate::model::RobotModel, truth: &Trans
 /// on the targets, robot frame) and per trial the TRE at the centre and the FRE.
 pub fn study(rec: &mut Recorder, study: &Study, targets: &[Point3<f64>]) {
     for (method, rows) in &study.results {
-        let name = match method {
-            Method::Stepwise => "stepwise",
-            Method::LeastSquares => "least_squares",
-        };
+        let name = method.entity();
         let rms: Vec<f64> = (0..targets.len())
             .map(|k| {
                 let v: Vec<f64> = rows.iter().flatten().map(|t| t.tre[k]).collect();

@@ -23,11 +23,7 @@ pub fn campaign(
     provenance: &str,
 ) {
     rec.document(super::sim::PROVENANCE, provenance, "text/plain");
-    let name = match calibration.method {
-        crate::scenario::CalibrationMethodName::Stepwise => "stepwise",
-        crate::scenario::CalibrationMethodName::LeastSquares => "least_squares",
-    };
-    super::calibration::estimated_frame(rec, name, &calibration.estimate);
+    super::calibration::estimated_frame(rec, calibration.method.entity(), &calibration.estimate);
     // The robot's belief beside the truth: the gland its registration puts
     // in its frame, and each target where it aimed.
     if let Some(g) = &config.gland {

@@ -191,10 +191,7 @@ impl CalibrateReport {
         let mut header = format!("{:<26}", "");
         let mut sub = format!("{:<26}", "");
         for m in &self.methods {
-            let name = match m.method {
-                Method::Stepwise => "stepwise",
-                Method::LeastSquares => "least squares",
-            };
+            let name = m.method.label();
             let _ = write!(header, " {name:^29}");
             let _ = write!(sub, " {:>9}{:>10}{:>10}", "mean", "p95", "max");
         }

@@ -274,38 +274,18 @@ impl Default for MarkersSection {
     }
 }
 
-/// The calibration method of the campaign.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum CalibrationMethodName {
-    /// The course notes' six steps.
-    Stepwise,
-    /// Rigid least squares over all markers and poses.
-    LeastSquares,
-}
-
-impl CalibrationMethodName {
-    /// Its name in files and reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            CalibrationMethodName::Stepwise => "stepwise",
-            CalibrationMethodName::LeastSquares => "least-squares",
-        }
-    }
-}
-
 /// `[calibration]`.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct CalibrationSection {
-    /// `stepwise` or `least-squares`.
-    pub method: CalibrationMethodName,
+    /// `stepwise` or `least-squares` (`given` is for registration files).
+    pub method: crate::calibration::Method,
 }
 
 impl Default for CalibrationSection {
     fn default() -> Self {
         Self {
-            method: CalibrationMethodName::LeastSquares,
+            method: crate::calibration::Method::LeastSquares,
         }
     }
 }
@@ -528,6 +508,14 @@ impl Scenario {
                 bad(field, problem.to_string())
             })?;
 
+        if self.calibration.method == crate::calibration::Method::Given {
+            return Err(bad(
+                "calibration.method",
+                "'given' is a registration read from a file (--registration FILE), not a \
+                 way to calibrate from the scenario's markers: stepwise or least-squares"
+                    .into(),
+            ));
+        }
         let mk = &self.markers;
         finite("markers.noise_mm", &[mk.noise_mm])?;
         if !(0.0..=MAX_NOISE_MM).contains(&mk.noise_mm) {

@@ -622,3 +622,71 @@ fn check_gives_the_markers_at_the_home_calibrate_uses() {
     common::assert_point_mm("marker 4", triple(&m[3]), [0.0, 0.0, 15.0], 1e-9);
     common::assert_point_mm("marker 1", triple(&m[0]), [-15.0, 0.0, 5.0], 1e-9);
 }
+
+#[test]
+fn a_registration_made_elsewhere_is_reported_as_given_and_a_scenario_cannot_calibrate_with_it() {
+    // A registration file of another tool: the true matrix, method `given`
+    // (a Z-frame registration, say) or none at all; the twin's own files say
+    // `least-squares`. Each is reported as it says, in the summary and as the
+    // recording's estimated frame.
+    let dir = tempfile::tempdir().unwrap();
+    let rows = serde_json::json!([
+        [0.0, -1.0, 0.0, 2.0],
+        [0.9659258262890683, 0.0, 0.25881904510252074, -45.0],
+        [-0.25881904510252074, 0.0, 0.9659258262890683, -80.0],
+        [0.0, 0.0, 0.0, 1.0]
+    ]);
+    for (stated, reported) in [
+        (Some("given"), "given"),
+        (None, "given"),
+        (Some("z-frame"), "given"),
+        (Some("least-squares"), "least-squares"),
+    ] {
+        let mut file = serde_json::json!({ "mri_from_robot_mm": rows });
+        if let Some(m) = stated {
+            file["method"] = serde_json::json!(m);
+        }
+        let reg = dir.path().join("registration.json");
+        std::fs::write(&reg, file.to_string()).unwrap();
+        let out = dir
+            .path()
+            .join(format!("out-{reported}-{}", stated.unwrap_or("none")));
+        let v = json(&[
+            "--scenario",
+            "assets/rigid.toml",
+            "run",
+            "--targets",
+            "1",
+            "--registration",
+            reg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(v["calibration_method"], reported, "{stated:?}");
+        let rrd = v["recording"].as_str().unwrap().to_string();
+        let inspected = json(&["inspect", &rrd, "--json"]);
+        let entity = format!("world/robot_estimated/{}", reported.replace('-', "_"));
+        assert!(
+            inspected["entities"].get(&entity).is_some(),
+            "{stated:?}: no {entity} in {}",
+            inspected["entities"]
+        );
+    }
+    let bad = dir.path().join("given.toml");
+    std::fs::write(
+        &bad,
+        common::scenario_text(&[("method = \"least-squares\"", "method = \"given\"")]),
+    )
+    .unwrap();
+    common::assert_fails(
+        &["--scenario", bad.to_str().unwrap(), "run", "--no-record"],
+        2,
+        &[
+            "given.toml",
+            "calibration.method",
+            "line ",
+            "--registration",
+        ],
+    );
+}

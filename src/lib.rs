@@ -8,8 +8,8 @@
 //!
 //! Layers, listed so that each uses only those listed before it (the
 //! imports say so; `ARCHITECTURE.md` draws it):
-//! - [`geometry`], [`frames`], [`files`], [`csv_input`], [`tissue`],
-//!   [`igtl`]: f64 math, named rigid transforms (`a_from_b`), atomic file
+//! - [`limits`], [`geometry`], [`frames`], [`files`], [`csv_input`],
+//!   [`tissue`], [`igtl`]: the range of every number a user gives, f64 math, named rigid transforms (`a_from_b`), atomic file
 //!   writes, the targets CSV, the needle-tissue forces as plain math, and
 //!   the OpenIGTLink codec (the only module that knows the wire);
 //! - [`model`]: the URDF, validated into a [`model::RobotModel`];
@@ -48,6 +48,7 @@ pub mod frames;
 pub mod geometry;
 pub mod igtl;
 pub mod kinematics;
+pub mod limits;
 pub mod model;
 pub mod reach;
 pub mod record;

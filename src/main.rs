@@ -73,6 +73,8 @@ enum Command {
         /// The URDF file.
         file: PathBuf,
     },
+    /// The range of every number a scenario, a flag or a study axis gives, and why (docs/limits.md's table).
+    Limits,
 }
 
 fn main() -> ExitCode {
@@ -173,6 +175,9 @@ fn run(cli: Cli) -> Outcome {
         Command::Inspect { file } => emit(json, &app::inspect(&file)?, |r| r.render()),
         Command::Replay { file } => replay(json, &file),
         Command::Check { file } => emit(json, &app::check(&file)?, |r| r.render()),
+        Command::Limits => emit(json, &needle_twin::limits::RANGES, |_| {
+            needle_twin::limits::markdown()
+        }),
     }
 }
 

@@ -14,7 +14,7 @@ use crate::kinematics::JointValues;
 use crate::model::RobotModel;
 use crate::record::{self, Recorder};
 use crate::report::{CalibrateReport, ObservationsReport};
-use crate::scenario::{MAX_NOISE_MM, NoiseModelName, Scenario};
+use crate::scenario::{NoiseModelName, Scenario};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::Serialize;
@@ -251,12 +251,14 @@ fn markers(
             ));
         }
     }
-    if !(0.0..=MAX_NOISE_MM).contains(&noise_mm) {
+    if let Some(range) = crate::limits::of_flag("--noise-mm")
+        && let Err(problem) = range.check(&[noise_mm])
+    {
         return Err(bad(
             "--noise-mm",
             "markers.noise_mm",
             req.noise_mm.is_some(),
-            format!("must be from 0 to {MAX_NOISE_MM} mm, got {noise_mm:?}"),
+            problem,
         ));
     }
     count("--trials", req.trials, limits::TRIAL_TARGETS)?;

@@ -133,3 +133,12 @@ pub fn finite(args: &[(&str, f64)]) -> Result<(), AppError> {
         None => Ok(()),
     }
 }
+
+/// `value` of `flag` within the range [`crate::limits`] gives the quantity
+/// the flag sets, or a bad argument naming the flag, the range and why.
+pub fn in_range(flag: &str, value: f64) -> Result<(), AppError> {
+    match crate::limits::of_flag(flag) {
+        Some(range) => range.check(&[value]).map_err(|p| argument(flag, p)),
+        None => Err(AppError::Internal(format!("{flag} has no range"))),
+    }
+}

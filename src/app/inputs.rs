@@ -80,13 +80,7 @@ impl Inputs {
 /// scenario's `[output]`; positive and finite.
 pub(crate) fn record_hz(given: Option<f64>, scenario: &Scenario) -> Result<f64, AppError> {
     let hz = given.unwrap_or(scenario.output.record_hz);
-    super::finite(&[("--record-hz", hz)])?;
-    if hz <= 0.0 {
-        return Err(super::argument(
-            "--record-hz",
-            format!("must be positive, got {hz}"),
-        ));
-    }
+    super::in_range("--record-hz", hz)?;
     Ok(hz)
 }
 

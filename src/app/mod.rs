@@ -18,7 +18,7 @@ mod sweep;
 
 pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, run};
-pub use error::{AppError, argument, count, finite, limits};
+pub use error::{AppError, argument, count, finite, in_range, limits};
 pub use inputs::{DEFAULT_SCENARIO, Inputs};
 pub use kinematics::{FkRequest, IkRequest, check, fk, ik, rom};
 pub use provenance::{Provenance, program};

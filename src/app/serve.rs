@@ -106,11 +106,8 @@ pub fn serve(inputs: &Inputs, req: &ServeRequest) -> Result<ServeReport, AppErro
     let sv = &scenario.serve;
     let speed = req.speed.unwrap_or(sv.speed);
     let stream_hz = req.stream_hz.unwrap_or(sv.stream_hz);
-    for (name, v) in [("--speed", speed), ("--stream-hz", stream_hz)] {
-        if !(v.is_finite() && v > 0.0 && v <= 1000.0) {
-            return Err(argument(name, format!("must be in (0, 1000], got {v}")));
-        }
-    }
+    super::in_range("--speed", speed)?;
+    super::in_range("--stream-hz", stream_hz)?;
     let from_scenario = parse_faults(&sv.faults, Faults::default())?;
     let faults = parse_faults(&req.faults, from_scenario)?;
     let port = req.port.unwrap_or(sv.port);

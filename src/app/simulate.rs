@@ -132,33 +132,15 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     }
     let mut config = scenario.sim_config();
     if let Some(k) = req.stiffness {
-        if !(k.is_finite() && k > 0.0) {
-            return Err(argument(
-                "--stiffness",
-                format!("must be a positive number (1/s^2), got {k}"),
-            ));
-        }
+        super::in_range("--stiffness", k)?;
         config = config.with_stiffness(k);
     }
     if let Some(dt) = req.dt_ms {
-        // The physics accepts (0, 100] ms; below 1 us a run of seconds would
-        // take millions of steps per second of motion.
-        if !(dt.is_finite() && (1e-3..=100.0).contains(&dt)) {
-            return Err(argument(
-                "--dt-ms",
-                format!("must be from 0.001 to 100 ms, got {dt:?}"),
-            ));
-        }
+        super::in_range("--dt-ms", dt)?;
         config.dt = dt / 1e3;
     }
     if let Some(n) = req.solver_iterations {
-        let most = crate::sim::MAX_SOLVER_ITERATIONS;
-        if !(1..=most).contains(&n) {
-            return Err(argument(
-                "--solver-iterations",
-                format!("must be from 1 to {most}, got {n}"),
-            ));
-        }
+        super::in_range("--solver-iterations", n as f64)?;
         config.solver_iterations = n;
     }
     let control = ControlConfig::default();

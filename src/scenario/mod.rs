@@ -156,9 +156,6 @@ fn three_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>,
     three(d).map(Some)
 }
 
-/// Largest marker noise, mm: beyond it the noise is larger than the robot.
-pub const MAX_NOISE_MM: f64 = 100.0;
-
 /// Exactly three numbers: serde would take the first three of a longer
 /// array and drop the rest.
 fn three<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
@@ -477,28 +474,10 @@ impl Scenario {
             line: field_line(&self.text, field),
             problem,
         };
-        let finite = |field: &str, v: &[f64]| {
-            if v.iter().all(|x| x.is_finite()) {
-                Ok(())
-            } else {
-                Err(bad(field, format!("must be finite numbers, got {v:?}")))
+        for (field, values) in self.numbers() {
+            if let Some(range) = crate::limits::range(field) {
+                range.check(&values).map_err(|p| bad(field, p))?;
             }
-        };
-        let g = &self.gland;
-        finite("gland.centre_mm", &g.centre_mm)?;
-        finite("gland.radius_mm", &[g.radius_mm])?;
-        finite("gland.rectal_wall_gap_mm", &[g.rectal_wall_gap_mm])?;
-        if g.radius_mm <= 0.0 {
-            return Err(bad(
-                "gland.radius_mm",
-                format!("must be positive, got {}", g.radius_mm),
-            ));
-        }
-        if g.rectal_wall_gap_mm < 0.0 {
-            return Err(bad(
-                "gland.rectal_wall_gap_mm",
-                format!("must not be negative, got {}", g.rectal_wall_gap_mm),
-            ));
         }
         self.registration
             .mri_from_robot_true
@@ -507,7 +486,6 @@ impl Scenario {
                 let (field, problem) = e.split_once(": ").unwrap_or((&e, ""));
                 bad(field, problem.to_string())
             })?;
-
         if self.calibration.method == crate::calibration::Method::Given {
             return Err(bad(
                 "calibration.method",
@@ -516,95 +494,46 @@ impl Scenario {
                     .into(),
             ));
         }
-        let mk = &self.markers;
-        finite("markers.noise_mm", &[mk.noise_mm])?;
-        if !(0.0..=MAX_NOISE_MM).contains(&mk.noise_mm) {
-            return Err(bad(
-                "markers.noise_mm",
-                format!(
-                    "must be from 0 to {MAX_NOISE_MM} mm (noise beyond the robot's own size), got {:?}",
-                    mk.noise_mm
-                ),
-            ));
-        }
-        if let Some(k) = mk.noisy.iter().find(|k| !(1..=4).contains(*k)) {
+        if let Some(k) = self.markers.noisy.iter().find(|k| !(1..=4).contains(*k)) {
             return Err(bad(
                 "markers.noisy",
                 format!("marker {k} does not exist: markers are 1..4"),
             ));
         }
-        finite("markers.step_mm", &[mk.step_mm])?;
-        if mk.step_mm <= 0.0 {
-            return Err(bad(
-                "markers.step_mm",
-                format!("must be positive, got {}", mk.step_mm),
-            ));
-        }
-        let d = &self.deflection;
-        finite("deflection.angle_deg", &[d.angle_deg])?;
-        if !(0.0..90.0).contains(&d.angle_deg) {
-            return Err(bad(
-                "deflection.angle_deg",
-                format!("must be in [0, 90) degrees, got {}", d.angle_deg),
-            ));
-        }
         self.validate_tissue(file)?;
-        let ph = &self.physics;
-        finite("physics.dt_ms", &[ph.dt_ms])?;
-        // Below 1 us a second of motion takes a million steps.
-        if !(ph.dt_ms >= 1e-3 && ph.dt_ms <= 100.0) {
-            return Err(bad(
-                "physics.dt_ms",
-                format!("must be from 0.001 to 100 ms, got {:?}", ph.dt_ms),
-            ));
-        }
-        finite("physics.stiffness_per_s2", &[ph.stiffness_per_s2])?;
-        if ph.stiffness_per_s2 <= 0.0 {
-            return Err(bad(
-                "physics.stiffness_per_s2",
-                format!("must be positive, got {}", ph.stiffness_per_s2),
-            ));
-        }
-        finite("physics.length_unit_m", &[ph.length_unit_m])?;
-        if ph.length_unit_m <= 0.0 {
-            return Err(bad(
-                "physics.length_unit_m",
-                format!("must be positive, got {}", ph.length_unit_m),
-            ));
-        }
-        let most = crate::sim::MAX_SOLVER_ITERATIONS;
-        if !(1..=most).contains(&ph.solver_iterations) {
-            return Err(bad(
-                "physics.solver_iterations",
-                format!("must be from 1 to {most}, got {}", ph.solver_iterations),
-            ));
-        }
-        finite("physics.gravity_mri_m_per_s2", &ph.gravity_mri_m_per_s2)?;
-        // The physics is f32: an acceleration of 1e308 overflows inside it.
-        // 1000 m/s^2 (about 100 g) is far beyond any scanner room.
-        if let Some(g) = ph.gravity_mri_m_per_s2.iter().find(|g| g.abs() > 1000.0) {
-            return Err(bad(
-                "physics.gravity_mri_m_per_s2",
-                format!("each component must be within +-1000 m/s^2, got {g:e}"),
-            ));
-        }
-        let sv = &self.serve;
-        for (field, v) in [("serve.speed", sv.speed), ("serve.stream_hz", sv.stream_hz)] {
-            if !(v.is_finite() && v > 0.0 && v <= 1000.0) {
-                return Err(bad(field, format!("must be in (0, 1000], got {v}")));
-            }
-        }
-        for f in &sv.faults {
+        for f in &self.serve.faults {
             parse_fault(f).map_err(|problem| bad("serve.faults", problem))?;
         }
-        finite("output.record_hz", &[self.output.record_hz])?;
-        if self.output.record_hz <= 0.0 {
-            return Err(bad(
-                "output.record_hz",
-                format!("must be positive, got {}", self.output.record_hz),
-            ));
-        }
         Ok(())
+    }
+
+    /// Every number of the scenario outside `[tissue]` (which
+    /// `validate_tissue` checks), by field: each has its range in
+    /// [`crate::limits`].
+    fn numbers(&self) -> Vec<(&'static str, Vec<f64>)> {
+        let (g, mk, ph) = (&self.gland, &self.markers, &self.physics);
+        vec![
+            ("gland.centre_mm", g.centre_mm.to_vec()),
+            ("gland.radius_mm", vec![g.radius_mm]),
+            ("gland.rectal_wall_gap_mm", vec![g.rectal_wall_gap_mm]),
+            ("markers.noise_mm", vec![mk.noise_mm]),
+            ("markers.step_mm", vec![mk.step_mm]),
+            ("deflection.angle_deg", vec![self.deflection.angle_deg]),
+            ("physics.dt_ms", vec![ph.dt_ms]),
+            (
+                "physics.solver_iterations",
+                vec![ph.solver_iterations as f64],
+            ),
+            ("physics.stiffness_per_s2", vec![ph.stiffness_per_s2]),
+            ("physics.length_unit_m", vec![ph.length_unit_m]),
+            (
+                "physics.gravity_mri_m_per_s2",
+                ph.gravity_mri_m_per_s2.to_vec(),
+            ),
+            ("serve.speed", vec![self.serve.speed]),
+            ("serve.stream_hz", vec![self.serve.stream_hz]),
+            ("output.record_hz", vec![self.output.record_hz]),
+        ]
     }
 
     /// The tissue model of `[tissue]`, SI (none: the rigid world).

@@ -148,8 +148,9 @@ impl Scenario {
                 ));
             }
         }
-        // Each value as written first, in the units it was written in.
-        let mut given: Vec<(String, Option<f64>, bool)> = Vec::new();
+        // Each value as written, in the units it was written in, within its
+        // range (crate::limits).
+        let mut given: Vec<(String, Option<f64>)> = Vec::new();
         for (name, l) in [
             ("rectal_wall", &t.rectal_wall),
             ("periprostatic", &t.periprostatic),
@@ -162,47 +163,28 @@ impl Scenario {
                 ("cutting_n", l.cutting_n),
                 ("friction_n_per_mm", l.friction_n_per_mm),
             ] {
-                given.push((format!("tissue.{name}.{field}"), v, false));
+                given.push((format!("tissue.{name}.{field}"), v));
             }
         }
-        let su = &t.suspension;
-        for (field, v, positive) in [
-            ("translation_n_per_mm", su.translation_n_per_mm, true),
-            ("rotation_n_mm_per_deg", su.rotation_n_mm_per_deg, true),
-            ("damping_ratio", su.damping_ratio, false),
-            ("density_kg_per_m3", su.density_kg_per_m3, true),
-        ] {
-            given.push((format!("tissue.suspension.{field}"), v, positive));
-        }
-        given.push((
-            "tissue.bending.random_curvature_per_m".into(),
-            t.bending.random_curvature_per_m,
-            false,
-        ));
-        given.push(("tissue.presliding_mm".into(), t.presliding_mm, true));
-        given.push((
-            "tissue.damping_n_s_per_m".into(),
-            t.damping_n_s_per_m,
-            false,
-        ));
-        for (field, v, positive) in given {
-            let Some(v) = v else { continue };
-            let ok = v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
-            if !ok {
-                let rule = if positive { "> 0" } else { ">= 0" };
-                return Err(bad(
-                    &field,
-                    format!("must be a finite number {rule}, got {v}"),
-                ));
-            }
-        }
+        let (su, be) = (&t.suspension, &t.bending);
         for (field, v) in [
-            ("tissue.bending.curvature_per_m", t.bending.curvature_per_m),
-            ("tissue.bending.roll_deg", t.bending.roll_deg),
+            ("suspension.translation_n_per_mm", su.translation_n_per_mm),
+            ("suspension.rotation_n_mm_per_deg", su.rotation_n_mm_per_deg),
+            ("suspension.damping_ratio", su.damping_ratio),
+            ("suspension.density_kg_per_m3", su.density_kg_per_m3),
+            ("bending.random_curvature_per_m", be.random_curvature_per_m),
+            ("bending.curvature_per_m", be.curvature_per_m),
+            ("bending.roll_deg", be.roll_deg),
+            ("presliding_mm", t.presliding_mm),
+            ("damping_n_s_per_m", t.damping_n_s_per_m),
         ] {
-            if let Some(v) = v.filter(|v| !v.is_finite()) {
-                return Err(bad(field, format!("must be a finite number, got {v}")));
-            }
+            given.push((format!("tissue.{field}"), v));
+        }
+        for (field, v) in given {
+            let (Some(v), Some(range)) = (v, crate::limits::range(&field)) else {
+                continue;
+            };
+            range.check(&[v]).map_err(|p| bad(&field, p))?;
         }
         if let Some(model) = t.model() {
             model

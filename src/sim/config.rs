@@ -3,10 +3,6 @@
 use crate::geometry::Gland;
 use nalgebra::Vector3;
 
-/// The most solver iterations (substeps) a step may take: 64 already costs
-/// 64 times one iteration's multibody work and buys nothing measurable here.
-pub const MAX_SOLVER_ITERATIONS: usize = 64;
-
 /// Settings of the physics world.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimConfig {
@@ -82,38 +78,41 @@ impl SimConfig {
                 Err(SimError::Setting { field, problem })
             }
         };
-        setting(
-            "dt",
-            config.dt.is_finite() && config.dt > 0.0 && config.dt <= 0.1,
-            format!("must be in (0, 0.1] s, got {}", config.dt),
-        )?;
-        setting(
-            "stiffness",
-            config.stiffness.is_finite() && config.stiffness > 0.0,
-            format!("must be positive, got {}", config.stiffness),
-        )?;
+        // The ranges of the quantities these settings are made from, in
+        // the units the table gives them.
+        for (field, quantity, values) in [
+            ("dt", "physics.dt_ms", vec![config.dt * 1e3]),
+            (
+                "stiffness",
+                "physics.stiffness_per_s2",
+                vec![config.stiffness],
+            ),
+            (
+                "length_unit",
+                "physics.length_unit_m",
+                vec![config.length_unit],
+            ),
+            (
+                "gravity",
+                "physics.gravity_mri_m_per_s2",
+                config.gravity_robot.iter().copied().collect(),
+            ),
+            (
+                "solver_iterations",
+                "physics.solver_iterations",
+                vec![config.solver_iterations as f64],
+            ),
+        ] {
+            if let Some(range) = crate::limits::range(quantity) {
+                range
+                    .check(&values)
+                    .map_err(|problem| SimError::Setting { field, problem })?;
+            }
+        }
         setting(
             "damping",
             config.damping.is_finite() && config.damping >= 0.0,
             format!("must not be negative, got {}", config.damping),
-        )?;
-        setting(
-            "length_unit",
-            config.length_unit.is_finite() && config.length_unit > 0.0,
-            format!("must be positive, got {}", config.length_unit),
-        )?;
-        setting(
-            "gravity",
-            config.gravity_robot.iter().all(|g| g.is_finite()),
-            format!("must be finite, got {:?}", config.gravity_robot.as_slice()),
-        )?;
-        setting(
-            "solver_iterations",
-            (1..=MAX_SOLVER_ITERATIONS).contains(&config.solver_iterations),
-            format!(
-                "must be from 1 to {MAX_SOLVER_ITERATIONS}, got {}",
-                config.solver_iterations
-            ),
         )?;
         if let Some(t) = &config.tissue {
             // The scenario checks the wall against the gap; here only that it can run.

@@ -11,7 +11,7 @@ mod world;
 pub use plan::plan_targets;
 pub use sample::{Sampler, StepSample, TissueSample};
 
-pub use config::{MAX_SOLVER_ITERATIONS, SimConfig, SimError};
+pub use config::{SimConfig, SimError};
 pub use control::{ControlConfig, Controller, Outcome, Phase, TargetRun, Trapezoid};
 pub use control::{Observer, SimEvent};
 pub use world::{EventKind, SimWorld};

@@ -70,3 +70,21 @@ fn run_one(cwd: &Path, file: &str, line: usize, command: &str) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn docs_limits_md_holds_the_range_table_as_needle_twin_limits_prints_it() {
+    let text = std::fs::read_to_string(common::root().join("docs/limits.md")).unwrap();
+    let (begin, end) = (
+        "<!-- needle-twin limits: begin -->\n",
+        "<!-- needle-twin limits: end -->",
+    );
+    let a = text.find(begin).expect("the table's begin marker") + begin.len();
+    let b = text.find(end).expect("the table's end marker");
+    let printed = common::run_ok(&["limits"]).stdout;
+    assert_eq!(
+        &text[a..b],
+        String::from_utf8(printed).unwrap(),
+        "docs/limits.md is stale: paste `needle-twin limits` between its markers"
+    );
+    assert_eq!(&text[a..b], needle_twin::limits::markdown());
+}

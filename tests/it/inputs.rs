@@ -690,3 +690,56 @@ fn a_registration_made_elsewhere_is_reported_as_given_and_a_scenario_cannot_cali
         ],
     );
 }
+
+#[test]
+fn scenario_numbers_beyond_any_plausible_range_are_refused_by_field_and_line() {
+    // Issue 27's examples: each ran to the end and gave a "result".
+    let dir = tempfile::tempdir().unwrap();
+    for (from, to, field) in [
+        ("radius_mm = 30.0", "radius_mm = 1e308", "gland.radius_mm"),
+        (
+            "centre_mm = [50.0, 0.0, 64.142]",
+            "centre_mm = [1e308, 0.0, 64.142]",
+            "gland.centre_mm",
+        ),
+        (
+            "stiffness_per_s2 = 1e6",
+            "stiffness_per_s2 = 1e308",
+            "physics.stiffness_per_s2",
+        ),
+        (
+            "length_unit_m = 0.01",
+            "length_unit_m = 1e308",
+            "physics.length_unit_m",
+        ),
+        ("record_hz = ", "record_hz = 1e308 #", "output.record_hz"),
+    ] {
+        let file = dir.path().join("wide.toml");
+        std::fs::write(&file, scenario_text(&[(from, to)])).unwrap();
+        let err = assert_fails(
+            &["--scenario", file.to_str().unwrap(), "run", "--no-record"],
+            2,
+            &["wide.toml", "line ", field, "must be", "got 1e308"],
+        );
+        // The range the table gives, with its reason.
+        let range = needle_twin::limits::range(field).unwrap();
+        assert!(
+            err.contains(&range.describe()) && err.contains(range.reason),
+            "{err}"
+        );
+    }
+    // The same table behind the flags.
+    for (args, flag) in [
+        (
+            vec!["simulate", "--joints", "0,0,0", "--dt-ms", "1e308"],
+            "--dt-ms",
+        ),
+        (
+            vec!["simulate", "--joints", "0,0,0", "--stiffness", "1e308"],
+            "--stiffness",
+        ),
+        (vec!["run", "--record-hz", "1e308"], "--record-hz"),
+    ] {
+        assert_fails(&args, 2, &[flag, "must be", "got 1e308"]);
+    }
+}

@@ -402,7 +402,12 @@ fn bad_tissue_parameters_exit_2_naming_the_field_and_line_and_write_nothing() {
             "nan curvature",
             "curvature_per_m = 0.734775",
             "curvature_per_m = nan",
-            vec!["tissue.bending.curvature_per_m", "finite", "line "],
+            vec![
+                "tissue.bending.curvature_per_m",
+                "must be from -100 to 100",
+                "got NaN",
+                "line ",
+            ],
         ),
         (
             "wall thicker than the gap",

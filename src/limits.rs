@@ -1,0 +1,368 @@
+//! The range of every number a user gives, whatever door it comes in by: a
+//! scenario field, the command-line flag that overrides it, a study axis
+//! (which sets the field) or the settings handed to the physics. One row a
+//! quantity: its name (the scenario field), the flags that set it, its
+//! unit, its range and why. `docs/limits.md` holds this table as
+//! `needle-twin limits --markdown` prints it (a test compares the two).
+
+/// One quantity's range.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Range {
+    /// The scenario field (dotted); `*` stands for a tissue layer
+    /// (`rectal_wall`, `periprostatic`, `gland`).
+    pub name: &'static str,
+    /// The command-line flags that set it, if any.
+    pub flags: &'static [&'static str],
+    /// Its unit as the user writes it.
+    pub unit: &'static str,
+    /// The smallest value allowed.
+    pub min: f64,
+    /// Whether `min` itself is refused (a strictly positive quantity).
+    pub min_open: bool,
+    /// The largest value allowed.
+    pub max: f64,
+    /// Why these bounds.
+    pub reason: &'static str,
+}
+
+const fn r(
+    name: &'static str,
+    flags: &'static [&'static str],
+    unit: &'static str,
+    (min, min_open, max): (f64, bool, f64),
+    reason: &'static str,
+) -> Range {
+    Range {
+        name,
+        flags,
+        unit,
+        min,
+        min_open,
+        max,
+        reason,
+    }
+}
+
+/// `[min, max]`.
+const fn closed(min: f64, max: f64) -> (f64, bool, f64) {
+    (min, false, max)
+}
+
+/// `(0, max]`.
+const fn positive(max: f64) -> (f64, bool, f64) {
+    (0.0, true, max)
+}
+
+/// Every range, in the order of the scenario file.
+pub const RANGES: &[Range] = &[
+    r(
+        "gland.centre_mm",
+        &[],
+        "mm",
+        closed(-500.0, 500.0),
+        "each component, robot frame: the guide's strokes are tens of millimetres, so a gland half a metre away is out of any reach (a centre written in micrometres, or a typo, lands here)",
+    ),
+    r(
+        "gland.radius_mm",
+        &[],
+        "mm",
+        positive(100.0),
+        "a prostate is about 20 to 30 mm in radius (the default scenario's is 30), an enlarged one up to about 50 mm; 100 mm is larger than any gland",
+    ),
+    r(
+        "gland.rectal_wall_gap_mm",
+        &[],
+        "mm",
+        closed(0.0, 100.0),
+        "the rectal wall lies millimetres from the gland; 100 mm is no longer a transrectal approach",
+    ),
+    r(
+        "markers.noise_mm",
+        &["--noise-mm"],
+        "mm",
+        closed(0.0, 100.0),
+        "1 sigma of a marker's localisation (about 1 mm in MRI); beyond 100 mm the noise is larger than the robot",
+    ),
+    r(
+        "markers.step_mm",
+        &[],
+        "mm",
+        positive(100.0),
+        "the step between the calibration poses, within the joints' strokes of tens of millimetres",
+    ),
+    r(
+        "deflection.angle_deg",
+        &[],
+        "deg",
+        (0.0, false, 89.999),
+        "a bend of the needle at its pivot: at 90 deg the needle would run sideways",
+    ),
+    r(
+        "tissue.*.thickness_mm",
+        &[],
+        "mm",
+        closed(0.0, 50.0),
+        "the rectal wall is 2 to 5 mm thick; 50 mm would be a wall as deep as the gland is wide",
+    ),
+    r(
+        "tissue.*.stiffness_n_per_mm",
+        &[],
+        "N/mm",
+        closed(0.0, 100.0),
+        "soft-tissue surface stiffnesses are a fraction of 1 N/mm (docs/tissue.md); 100 N/mm is stiffer than cartilage",
+    ),
+    r(
+        "tissue.*.puncture_n",
+        &[],
+        "N",
+        closed(0.0, 100.0),
+        "puncture forces of soft tissue are a few newtons (docs/tissue.md); 100 N would bend the needle first",
+    ),
+    r(
+        "tissue.*.cutting_n",
+        &[],
+        "N",
+        closed(0.0, 100.0),
+        "cutting forces are a fraction of the puncture force; as above",
+    ),
+    r(
+        "tissue.*.friction_n_per_mm",
+        &[],
+        "N/mm",
+        closed(0.0, 10.0),
+        "shaft friction is of the order of 0.01 N per mm inserted (docs/tissue.md); 10 N/mm would hold the needle at 10 N in 1 mm",
+    ),
+    r(
+        "tissue.suspension.translation_n_per_mm",
+        &[],
+        "N/mm",
+        positive(100.0),
+        "the gland's suspension: it moves millimetres under newtons; 100 N/mm would be a gland fixed to bone",
+    ),
+    r(
+        "tissue.suspension.rotation_n_mm_per_deg",
+        &[],
+        "N mm/deg",
+        positive(10_000.0),
+        "as the translation, for the gland's rotation under the needle's moment",
+    ),
+    r(
+        "tissue.suspension.damping_ratio",
+        &[],
+        "1",
+        closed(0.0, 100.0),
+        "0 undamped, 1 critical; beyond 100 the gland creeps as a fluid",
+    ),
+    r(
+        "tissue.suspension.density_kg_per_m3",
+        &[],
+        "kg/m^3",
+        positive(20_000.0),
+        "soft tissue is about 1,050 kg/m^3; 20,000 is denser than gold",
+    ),
+    r(
+        "tissue.bending.curvature_per_m",
+        &[],
+        "1/m",
+        closed(-100.0, 100.0),
+        "a bevel needle in tissue bends at radii of metres (about 0.5 to 5 1/m); 100 1/m is a 10 mm radius, a needle folded",
+    ),
+    r(
+        "tissue.bending.random_curvature_per_m",
+        &[],
+        "1/m",
+        closed(0.0, 100.0),
+        "as the curvature, for its random part",
+    ),
+    r(
+        "tissue.bending.roll_deg",
+        &[],
+        "deg",
+        closed(-360.0, 360.0),
+        "the bevel's roll about the needle: one turn either way",
+    ),
+    r(
+        "tissue.presliding_mm",
+        &[],
+        "mm",
+        positive(10.0),
+        "the travel before friction slides: a fraction of a millimetre in tissue; 10 mm would be no friction at all",
+    ),
+    r(
+        "tissue.damping_n_s_per_m",
+        &[],
+        "N s/m",
+        closed(0.0, 1000.0),
+        "the tissue's viscous damping on the needle: a few N s/m (docs/tissue.md); 1000 N s/m would stop a 20 mm/s needle at 20 N",
+    ),
+    r(
+        "physics.dt_ms",
+        &["--dt-ms"],
+        "ms",
+        closed(0.001, 100.0),
+        "the time step: below 1 us a second of motion takes a million steps; above 100 ms the motors and the tissue springs are far past stability",
+    ),
+    r(
+        "physics.solver_iterations",
+        &["--solver-iterations"],
+        "1",
+        closed(1.0, 64.0),
+        "Rapier's substeps per step: 64 already costs 64 times one iteration's multibody work and buys nothing measurable here",
+    ),
+    r(
+        "physics.stiffness_per_s2",
+        &["--stiffness"],
+        "1/s^2",
+        positive(1e9),
+        "the motors' gain per unit mass: the measured gain table spans 1e4 to 1e7 (docs/commands.md, simulate); 1e9 is a hundred times the stiffest tried",
+    ),
+    r(
+        "physics.length_unit_m",
+        &[],
+        "m",
+        closed(1e-4, 10.0),
+        "Rapier's length unit, which scales its contact tolerances: the robot is centimetres (0.01); below 0.1 mm or above 10 m the tolerances fit no part of it",
+    ),
+    r(
+        "physics.gravity_mri_m_per_s2",
+        &[],
+        "m/s^2",
+        closed(-1000.0, 1000.0),
+        "each component: the physics is f32 and 1e308 overflows inside it; 1000 m/s^2 (about 100 g) is far beyond any scanner room",
+    ),
+    r(
+        "serve.speed",
+        &["--speed"],
+        "1",
+        positive(1000.0),
+        "simulated seconds per wall second: above 1000 the wall-clock pacing is lost in the steps' own cost",
+    ),
+    r(
+        "serve.stream_hz",
+        &["--stream-hz"],
+        "Hz",
+        positive(1000.0),
+        "CURRENT_POSITION messages per wall second: navigation software takes tens; 1000 is one a millisecond",
+    ),
+    r(
+        "output.record_hz",
+        &["--record-hz"],
+        "Hz",
+        positive(1e6),
+        "logged steps per simulated second: the smallest step (0.001 ms) makes 1e6 steps a second, and more logs nothing new",
+    ),
+];
+
+/// The range of `name` (a scenario field; a tissue layer's field by
+/// `tissue.<layer>.<field>` as well); none for a number without one.
+pub fn range(name: &str) -> Option<&'static Range> {
+    let layered = match name.split('.').collect::<Vec<_>>()[..] {
+        ["tissue", "rectal_wall" | "periprostatic" | "gland", field] => {
+            Some(format!("tissue.*.{field}"))
+        }
+        _ => None,
+    };
+    RANGES
+        .iter()
+        .find(|r| r.name == name || layered.as_deref() == Some(r.name))
+}
+
+/// The range a flag sets.
+pub fn of_flag(flag: &str) -> Option<&'static Range> {
+    RANGES.iter().find(|r| r.flags.contains(&flag))
+}
+
+impl Range {
+    /// Whether `v` is in the range (a NaN is not).
+    pub fn contains(&self, v: f64) -> bool {
+        let above = if self.min_open {
+            v > self.min
+        } else {
+            v >= self.min
+        };
+        above && v <= self.max
+    }
+
+    /// The range as a user reads it: `from 0 to 100 mm`, `in (0, 1000] Hz`.
+    pub fn describe(&self) -> String {
+        let unit = if self.unit == "1" {
+            String::new()
+        } else {
+            format!(" {}", self.unit)
+        };
+        if self.min_open {
+            format!("in ({}, {}]{unit}", self.min, self.max)
+        } else {
+            format!("from {} to {}{unit}", self.min, self.max)
+        }
+    }
+
+    /// Checks every value of `values`: the problem names the first out of
+    /// range, the range and its reason.
+    pub fn check(&self, values: &[f64]) -> Result<(), String> {
+        match values.iter().find(|v| !self.contains(**v)) {
+            None => Ok(()),
+            Some(v) => Err(format!(
+                "must be {} ({}), got {v:?}",
+                self.describe(),
+                self.reason
+            )),
+        }
+    }
+}
+
+/// The table as docs/limits.md holds it.
+pub fn markdown() -> String {
+    let mut out = String::from(
+        "| quantity | flags | unit | range | why |\n| --- | --- | --- | --- | --- |\n",
+    );
+    for r in RANGES {
+        let flags: Vec<String> = r.flags.iter().map(|f| format!("`{f}`")).collect();
+        let range = if r.min_open {
+            format!("({}, {}]", r.min, r.max)
+        } else {
+            format!("[{}, {}]", r.min, r.max)
+        };
+        out.push_str(&format!(
+            "| `{}` | {} | {} | {range} | {} |\n",
+            r.name,
+            flags.join(", "),
+            r.unit,
+            r.reason
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounds_are_kept_open_or_closed_as_the_table_says() {
+        let dt = range("physics.dt_ms").unwrap();
+        assert!(dt.contains(0.001) && dt.contains(100.0));
+        assert!(!dt.contains(0.000_999) && !dt.contains(100.000_1) && !dt.contains(f64::NAN));
+        let radius = range("gland.radius_mm").unwrap();
+        assert!(!radius.contains(0.0) && radius.contains(1e-9) && radius.contains(100.0));
+        assert!(!radius.contains(1e308));
+        // A layer's field by its layer's name.
+        assert_eq!(
+            range("tissue.rectal_wall.puncture_n").map(|r| r.name),
+            Some("tissue.*.puncture_n")
+        );
+        assert_eq!(of_flag("--dt-ms").map(|r| r.name), Some("physics.dt_ms"));
+        let e = radius.check(&[15.0, 1e308]).unwrap_err();
+        assert!(e.starts_with("must be in (0, 100] mm (a prostate"), "{e}");
+        assert!(e.ends_with("got 1e308"), "{e}");
+    }
+
+    #[test]
+    fn every_row_is_a_real_range_with_a_reason_and_names_are_unique() {
+        for (i, r) in RANGES.iter().enumerate() {
+            assert!(r.min < r.max, "{}", r.name);
+            assert!(r.reason.len() > 20, "{}", r.name);
+            assert!(RANGES[..i].iter().all(|o| o.name != r.name), "{}", r.name);
+        }
+    }
+}

@@ -22,18 +22,15 @@ fn default_campaign(c: &mut Criterion) {
     g.measurement_time(Duration::from_secs(100));
     g.bench_function("default_100_targets_no_recording", |b| {
         b.iter(|| {
-            campaign::execute(
-                &model,
-                &scenario,
-                &calibration,
-                &targets,
-                &config,
-                &needle_twin::sim::ControlConfig::default(),
+            let job = campaign::Job {
+                model: &model,
+                scenario: &scenario,
+                calibration: &calibration,
+                config,
+                control: needle_twin::sim::ControlConfig::default(),
                 seed,
-                None,
-                &|| {},
-            )
-            .unwrap()
+            };
+            job.run(&targets, None, &|| {}).unwrap()
         })
     });
     g.finish();

@@ -78,7 +78,7 @@ pub struct TargetSpec {
 const TARGETS_STREAM: u64 = 1;
 const MARKERS_STREAM: u64 = 2;
 const DEFLECTION_STREAM: u64 = 3;
-const BEND_STREAM: u64 = 4;
+// Stream 4 is the tissue's bends (crate::tissue::BEND_STREAM).
 
 /// The campaign's targets: the course notes' cases, `random` gland targets (the
 /// scenario's count unless overridden) and the scenario's CSV of MRI targets.
@@ -410,125 +410,184 @@ fn deflection(scenario: &Scenario, seed: u64, index: usize) -> Option<(f64, f64)
     }
 }
 
-/// Draws the curvature of target `index`'s insertion: the bevel's, turned by
-/// the roll, plus the random part of tissue inhomogeneity.
-pub fn bend(tissue: &crate::tissue::TissueModel, seed: u64, index: usize) -> crate::tissue::Bend {
-    let b = &tissue.bending;
-    let mut rng = rng_stream(seed, BEND_STREAM, index as u64);
-    let g1: f64 = rng.sample(StandardNormal);
-    let g2: f64 = rng.sample(StandardNormal);
-    crate::tissue::Bend::new(
-        b.curvature,
-        b.roll,
-        (b.random_curvature * g1, b.random_curvature * g2),
-    )
+/// One job of the error chain: everything a run of targets needs but the
+/// targets. `run`, `sweep` (once per point) and the benchmark run theirs
+/// through [`Job::run`].
+#[derive(Clone, Copy, Debug)]
+pub struct Job<'a> {
+    /// The robot.
+    pub model: &'a RobotModel,
+    /// The world: the gland, the true registration, the deflection model.
+    pub scenario: &'a Scenario,
+    /// Where the robot believes it stands.
+    pub calibration: &'a Calibration,
+    /// The physics.
+    pub config: SimConfig,
+    /// The motion sequence.
+    pub control: ControlConfig,
+    /// The run's seed: each target's bend and deflection are drawn from it.
+    pub seed: u64,
 }
 
-/// Runs every target through the chain, in parallel (one world per target).
-/// `sampler` collects recording samples; `tick` is called per finished target.
-#[allow(clippy::too_many_arguments)]
-pub fn execute(
-    model: &RobotModel,
-    scenario: &Scenario,
-    calibration: &Calibration,
-    targets: &[TargetSpec],
-    config: &SimConfig,
-    control: &ControlConfig,
-    seed: u64,
-    sampler: Option<&Sampler>,
-    tick: &(dyn Fn() + Sync),
-) -> Result<Vec<TargetOutcome>, CampaignError> {
-    // Fail early on settings the physics refuses, before any target runs.
-    SimWorld::new(model, *config)?;
-    let truth = scenario.mri_from_robot_true();
-    let estimate = calibration.estimate;
-    let robot_from_mri_est = estimate.inverse();
-    let robot_from_mri_true = truth.inverse();
-    let gland_true = scenario.gland();
-    let gland_mri = scenario.gland_mri();
-    // The planner sees the gland in the image, so in its believed robot frame.
-    let scene = Scene::new(
-        model,
-        scenario.believed_gland(&estimate),
-        scenario.rectal_wall_gap(),
-    );
-    let controller = Controller::new(model, *control);
-    let pivot_z = model.pivot_z;
-    targets
-        .par_iter()
-        .enumerate()
-        .map(|(i, spec)| {
-            let believed = robot_from_mri_est.apply(&spec.mri);
-            let true_robot = robot_from_mri_true.apply(&spec.mri);
-            let beyond = (spec.mri - gland_mri).norm() - gland_true.radius;
-            let assessment = scene.assess_target(&scene.rest(), &believed);
-            let mut outcome = TargetOutcome {
-                spec: spec.clone(),
-                believed_robot: believed,
-                true_robot,
-                outside_gland: (beyond > 0.0).then_some(beyond),
-                assessment,
-                run: None,
-                deflection: None,
-                tip_robot: None,
-                tip_mri: None,
-                errors: None,
-                bend: None,
-                target_now_mri: None,
-                samples: Vec::new(),
-            };
-            if outcome.inserted() {
-                let mut world = SimWorld::new(model, *config)?;
-                if let Some(t) = config.tissue {
-                    world.set_bend(bend(&t, seed, i));
+/// What every target of a job shares: the frames, the gland and the
+/// planner's scene, computed once.
+struct Shared<'a> {
+    job: &'a Job<'a>,
+    truth: Transform,
+    robot_from_mri_est: Transform,
+    robot_from_mri_true: Transform,
+    gland_radius: f64,
+    gland_mri: Point3<f64>,
+    scene: Scene,
+    controller: Controller<'a>,
+}
+
+impl<'a> Job<'a> {
+    /// Runs every target through the chain, in parallel (one world per
+    /// target). `sampler` collects recording samples; `tick` is called per
+    /// finished target.
+    pub fn run(
+        &self,
+        targets: &[TargetSpec],
+        sampler: Option<&Sampler>,
+        tick: &(dyn Fn() + Sync),
+    ) -> Result<Vec<TargetOutcome>, CampaignError> {
+        // Fail early on settings the physics refuses, before any target runs.
+        SimWorld::new(self.model, self.config)?;
+        let shared = self.shared();
+        targets
+            .par_iter()
+            .enumerate()
+            .map(|(i, spec)| {
+                let outcome = shared.target(i, spec, sampler);
+                tick();
+                outcome
+            })
+            .collect()
+    }
+
+    fn shared(&'a self) -> Shared<'a> {
+        let truth = self.scenario.mri_from_robot_true();
+        let estimate = self.calibration.estimate;
+        Shared {
+            job: self,
+            truth,
+            robot_from_mri_est: estimate.inverse(),
+            robot_from_mri_true: truth.inverse(),
+            gland_radius: self.scenario.gland().radius,
+            gland_mri: self.scenario.gland_mri(),
+            // The planner sees the gland in the image, so in its believed robot frame.
+            scene: Scene::new(
+                self.model,
+                self.scenario.believed_gland(&estimate),
+                self.scenario.rectal_wall_gap(),
+            ),
+            controller: Controller::new(self.model, self.control),
+        }
+    }
+}
+
+impl Shared<'_> {
+    /// Target `i`: planned where the robot believes it, inserted in its own
+    /// world when the plan allows, measured against where the gland carried it.
+    fn target(
+        &self,
+        i: usize,
+        spec: &TargetSpec,
+        sampler: Option<&Sampler>,
+    ) -> Result<TargetOutcome, CampaignError> {
+        let believed = self.robot_from_mri_est.apply(&spec.mri);
+        let true_robot = self.robot_from_mri_true.apply(&spec.mri);
+        let beyond = (spec.mri - self.gland_mri).norm() - self.gland_radius;
+        let assessment = self.scene.assess_target(&self.scene.rest(), &believed);
+        let mut outcome = TargetOutcome {
+            spec: spec.clone(),
+            believed_robot: believed,
+            true_robot,
+            outside_gland: (beyond > 0.0).then_some(beyond),
+            assessment,
+            run: None,
+            deflection: None,
+            tip_robot: None,
+            tip_mri: None,
+            errors: None,
+            bend: None,
+            target_now_mri: None,
+            samples: Vec::new(),
+        };
+        if outcome.inserted() {
+            self.insert(i, &mut outcome, sampler)?;
+        }
+        Ok(outcome)
+    }
+
+    /// Executes the plan of `outcome` in a world of its own and measures it.
+    fn insert(
+        &self,
+        i: usize,
+        outcome: &mut TargetOutcome,
+        sampler: Option<&Sampler>,
+    ) -> Result<(), CampaignError> {
+        let job = self.job;
+        let mut world = SimWorld::new(job.model, job.config)?;
+        if let Some(t) = job.config.tissue {
+            world.set_bend(t.bend(job.seed, i));
+        }
+        outcome.bend = world.bend();
+        let mut samples = Vec::new();
+        let q = outcome.assessment.solution.joints;
+        if let Some(s) = sampler {
+            samples.push(s.sample(&world, crate::sim::Phase::Retract, &q));
+        }
+        let run = self
+            .controller
+            .execute(&mut world, &q, &mut |w, phase, setpoint| {
+                if let Some(s) = sampler
+                    && s.due(w)
+                {
+                    samples.push(s.sample(w, phase, setpoint));
                 }
-                outcome.bend = world.bend();
-                let mut samples = Vec::new();
-                let q = assessment.solution.joints;
-                if let Some(s) = sampler {
-                    samples.push(s.sample(&world, crate::sim::Phase::Retract, &q));
-                }
-                let run = controller.execute(&mut world, &q, &mut |w, phase, setpoint| {
-                    if let Some(s) = sampler
-                        && s.due(w)
-                    {
-                        samples.push(s.sample(w, phase, setpoint));
-                    }
-                });
-                if run.outcome.measured() {
-                    let bend = deflection(scenario, seed, i);
-                    let pivot = Point3::new(0.0, 0.0, run.achieved.translation + pivot_z);
-                    let tip = match bend {
-                        Some((theta, azimuth)) => {
-                            deflected_tip(&pivot, &run.tip, theta, azimuth, &Vector3::z())
-                        }
-                        None => run.tip,
-                    };
-                    let tip_mri = truth.apply(&tip);
-                    let r = truth.iso.rotation;
-                    // Without tissue the target stays exactly where the scanner saw it.
-                    let target_now = if config.tissue.is_some() {
-                        truth.apply(&(run.gland_motion * true_robot))
-                    } else {
-                        spec.mri
-                    };
-                    outcome.errors = Some(ErrorSplit {
-                        total: tip_mri - target_now,
-                        registration: truth.apply(&believed) - spec.mri,
-                        control: r * (run.tip_straight - believed),
-                        deflection: r * (tip - run.tip_straight),
-                        gland_motion: spec.mri - target_now,
-                    });
-                    outcome.target_now_mri = Some(target_now);
-                    outcome.deflection = bend;
-                    outcome.tip_robot = Some(tip);
-                    outcome.tip_mri = Some(tip_mri);
-                }
-                outcome.run = Some(run);
-                outcome.samples = samples;
+            });
+        if run.outcome.measured() {
+            self.measure(i, outcome, &run);
+        }
+        outcome.run = Some(run);
+        outcome.samples = samples;
+        Ok(())
+    }
+
+    /// The landed tip (with the needle's deflection at the pivot) against
+    /// the target where the gland carried it, and the error's four parts.
+    fn measure(&self, i: usize, outcome: &mut TargetOutcome, run: &TargetRun) {
+        let job = self.job;
+        let (spec, believed) = (&outcome.spec, outcome.believed_robot);
+        let bend = deflection(job.scenario, job.seed, i);
+        let pivot = Point3::new(0.0, 0.0, run.achieved.translation + job.model.pivot_z);
+        let tip = match bend {
+            Some((theta, azimuth)) => {
+                deflected_tip(&pivot, &run.tip, theta, azimuth, &Vector3::z())
             }
-            tick();
-            Ok(outcome)
-        })
-        .collect()
+            None => run.tip,
+        };
+        let truth = self.truth;
+        let tip_mri = truth.apply(&tip);
+        let r = truth.iso.rotation;
+        // Without tissue the target stays exactly where the scanner saw it.
+        let target_now = if job.config.tissue.is_some() {
+            truth.apply(&(run.gland_motion * outcome.true_robot))
+        } else {
+            spec.mri
+        };
+        outcome.errors = Some(ErrorSplit {
+            total: tip_mri - target_now,
+            registration: truth.apply(&believed) - spec.mri,
+            control: r * (run.tip_straight - believed),
+            deflection: r * (tip - run.tip_straight),
+            gland_motion: spec.mri - target_now,
+        });
+        outcome.target_now_mri = Some(target_now);
+        outcome.deflection = bend;
+        outcome.tip_robot = Some(tip);
+        outcome.tip_mri = Some(tip_mri);
+    }
 }

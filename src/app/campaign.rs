@@ -90,28 +90,31 @@ pub fn run(
     let config = scenario.sim_config();
     let control = ControlConfig::default();
     if record && targets.len() > limits::RECORDED_TARGETS {
-        return Err(argument(
-            "--no-record",
-            format!(
-                "{} targets to record: one recording holds at most {} (docs/limits.md); add --no-record for the results alone",
-                targets.len(),
-                limits::RECORDED_TARGETS
+        // Named by what set the count: the flag the user gave, or the scenario.
+        let problem = format!(
+            "{} targets to record: one recording holds at most {} (docs/limits.md); add --no-record for the results alone",
+            targets.len(),
+            limits::RECORDED_TARGETS
+        );
+        return Err(match req.targets {
+            Some(_) => argument("--targets", problem),
+            None => AppError::input(
+                scenario.path.display(),
+                format!("field 'targets': {problem}"),
             ),
-        ));
+        });
     }
     let sampler = record.then(|| Sampler::new(&model, Sampler::every_for(hz, config.dt)));
     bar.set_length(targets.len() as u64);
-    let outcomes = campaign::execute(
-        &model,
-        &scenario,
-        &calibration,
-        &targets,
-        &config,
-        &control,
+    let job = campaign::Job {
+        model: &model,
+        scenario: &scenario,
+        calibration: &calibration,
+        config,
+        control,
         seed,
-        sampler.as_ref(),
-        &|| bar.inc(1),
-    )?;
+    };
+    let outcomes = job.run(&targets, sampler.as_ref(), &|| bar.inc(1))?;
     let (rows, simulated_s) = rows_of(&outcomes);
     bar.finish_and_clear();
 

@@ -161,7 +161,7 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     // Each insertion bends as the main job's would with the same seed.
     if let Some(t) = config.tissue {
         for (i, p) in plan.iter_mut().enumerate() {
-            p.bend = Some(crate::campaign::bend(&t, seed, i));
+            p.bend = Some(t.bend(seed, i));
         }
     }
     if req.record.is_some() && plan.len() > limits::RECORDED_TARGETS {

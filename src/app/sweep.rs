@@ -583,17 +583,15 @@ pub fn sweep(
             let seed = study.seed.wrapping_add(trial as u64);
             let targets = crate::campaign::targets(&model, &scenario, study.targets, seed)?;
             let calibration = super::campaign::calibration_for(&model, &scenario, seed, None)?;
-            let outcomes = crate::campaign::execute(
-                &model,
-                &scenario,
-                &calibration,
-                &targets,
-                &config,
-                &control,
+            let job = crate::campaign::Job {
+                model: &model,
+                scenario: &scenario,
+                calibration: &calibration,
+                config,
+                control,
                 seed,
-                None,
-                &|| {},
-            )?;
+            };
+            let outcomes = job.run(&targets, None, &|| {})?;
             let (rows, simulated_s) = super::campaign::rows_of(&outcomes);
             runs.push(PointRun {
                 point: p as u64,

@@ -571,7 +571,7 @@ impl Protocol<'_> {
         let Some(q) = self.target else { return };
         // Each insertion bends as the main job's would with the scenario's seed.
         if let Some(t) = world.tissue_model().copied() {
-            world.set_bend(crate::campaign::bend(&t, self.seed, self.moves));
+            world.set_bend(t.bend(self.seed, self.moves));
         }
         self.moves += 1;
         match self.motion(world, &q, true) {

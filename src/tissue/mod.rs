@@ -124,6 +124,29 @@ pub struct TissueError {
     pub problem: String,
 }
 
+/// The random stream the bends are drawn from (see
+/// [`crate::geometry::rng_stream`]; the main job's own streams are 1 to 3).
+pub const BEND_STREAM: u64 = 4;
+
+impl TissueModel {
+    /// Draws the curvature of insertion `index` of a run seeded `seed`: the
+    /// bevel's, turned by the roll, plus the random part of tissue
+    /// inhomogeneity. The main job, `simulate` and `serve` draw their
+    /// insertions' bends here, so that the same seed bends alike.
+    pub fn bend(&self, seed: u64, index: usize) -> Bend {
+        use rand::RngExt;
+        let b = &self.bending;
+        let mut rng = crate::geometry::rng_stream(seed, BEND_STREAM, index as u64);
+        let g1: f64 = rng.sample(rand_distr::StandardNormal);
+        let g2: f64 = rng.sample(rand_distr::StandardNormal);
+        Bend::new(
+            b.curvature,
+            b.roll,
+            (b.random_curvature * g1, b.random_curvature * g2),
+        )
+    }
+}
+
 impl TissueModel {
     /// The layer of `kind`.
     pub fn layer(&self, kind: LayerKind) -> &Layer {

@@ -596,3 +596,14 @@ fn a_run_leaves_all_its_outputs_or_none_and_two_runs_to_one_path_do_not_mix() {
     let rows = rows(&out.join("scenario-seed20231118.csv"));
     assert_eq!(rows.len(), 6);
 }
+
+#[test]
+fn too_many_targets_to_record_names_the_flag_the_user_gave() {
+    // 600 random targets and the notes' five: more than one recording holds.
+    let err = common::assert_fails(
+        &["run", "--targets", "600"],
+        2,
+        &["argument --targets", "605 targets"],
+    );
+    assert!(!err.contains("argument --no-record"), "{err}");
+}

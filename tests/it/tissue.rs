@@ -341,7 +341,7 @@ fn the_dahl_step_and_the_curvature_solve_match_their_closed_forms() {
 fn median_offset_mm(t: &TissueModel, s: f64) -> f64 {
     let mut offsets: Vec<f64> = (0..20_000)
         .map(|i| {
-            let k = needle_twin::campaign::bend(t, 7, i).curvature();
+            let k = t.bend(7, i).curvature();
             (1.0 - (k * s).cos()) / k * 1e3
         })
         .collect();

@@ -132,9 +132,10 @@ impl From<AppError> for Failure {
     }
 }
 
-type Outcome = Result<(), Failure>;
+/// How a command ends: done, or a failure already said (with its exit code).
+type Exit = Result<(), Failure>;
 
-fn run(cli: Cli) -> Outcome {
+fn run(cli: Cli) -> Exit {
     let inputs = Inputs {
         scenario: cli.scenario.clone(),
         urdf: cli.urdf.clone(),
@@ -183,7 +184,7 @@ fn run(cli: Cli) -> Outcome {
 
 /// `replay`: a mismatch is the answer and a failure at once; one JSON object
 /// carries both, and the exit code is 1.
-fn replay(json: bool, file: &Path) -> Outcome {
+fn replay(json: bool, file: &Path) -> Exit {
     let report = app::replay(file)?;
     if report.reproduced {
         return emit(json, &report, |r| r.render());
@@ -220,7 +221,7 @@ fn progress_bar(json: bool, unit: &str) -> indicatif::ProgressBar {
 /// Prints `report`: pretty JSON with `--json`, else its text. A closed pipe
 /// or a full disk ends the command with exit 1 and a word on stderr, never a
 /// panic.
-fn emit<T: Serialize>(json: bool, report: &T, render: impl Fn(&T) -> String) -> Outcome {
+fn emit<T: Serialize>(json: bool, report: &T, render: impl Fn(&T) -> String) -> Exit {
     let text = if json {
         let text = serde_json::to_string_pretty(report)
             .map_err(|e| AppError::Internal(format!("the report cannot be serialised: {e}")))?;

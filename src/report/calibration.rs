@@ -397,7 +397,7 @@ impl ObservationsReport {
             .collect();
         format!(
             "; {} beyond {:.3} mm: {}",
-            super::count(self.outliers.len(), "outlier"),
+            super::plural(self.outliers.len(), "outlier"),
             self.outlier_threshold_mm,
             list.join(", ")
         )
@@ -410,8 +410,8 @@ impl ObservationsReport {
             s,
             "{}: {} at {}, least-squares registration",
             self.file,
-            super::count(self.observations, "observation"),
-            super::count(self.poses, "pose")
+            super::plural(self.observations, "observation"),
+            super::plural(self.poses, "pose")
         );
         let _ = writeln!(s, "mri_from_robot (translation in mm):");
         for row in &self.mri_from_robot_mm {
@@ -452,7 +452,7 @@ impl ObservationsReport {
             let _ = writeln!(
                 s,
                 "warning: {} beyond {:.3} mm ({}) against a fit without {}: {}; without {} the FRE is {:.4} mm (the registration above still uses every observation)",
-                super::count(self.outliers.len(), "observation"),
+                super::plural(self.outliers.len(), "observation"),
                 self.outlier_threshold_mm,
                 self.outlier_threshold_from,
                 if self.outliers.len() == 1 {

@@ -8,7 +8,6 @@ use crate::frames::Transform;
 use crate::geometry::mm;
 use serde::Serialize;
 use std::fmt::Write as _;
-use std::path::Path;
 
 /// One target's row of the results file.
 #[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
@@ -198,11 +197,6 @@ impl TargetRow {
             }),
         }
     }
-}
-
-/// Writes the rows as CSV, completely or not at all.
-pub fn write_csv(path: &Path, rows: &[TargetRow]) -> Result<(), crate::files::WriteError> {
-    crate::files::write_csv(path, rows)
 }
 
 /// One error part over the reached targets, mm.

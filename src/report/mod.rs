@@ -99,10 +99,8 @@ impl From<&LimitViolation> for ReasonUser {
     }
 }
 
-/// A duration in seconds as milliseconds, rounded to the microsecond: a
-/// whole number of 1 ms steps reads as such (9 steps of 0.001 s times 1e3
 /// `n` and its noun, plural unless `n` is 1: `1 pose`, `3 poses`.
-pub fn count(n: usize, noun: &str) -> String {
+pub fn plural(n: usize, noun: &str) -> String {
     if n == 1 {
         format!("1 {noun}")
     } else {
@@ -110,6 +108,8 @@ pub fn count(n: usize, noun: &str) -> String {
     }
 }
 
+/// A duration in seconds as milliseconds, rounded to the microsecond: a
+/// whole number of 1 ms steps reads as such (9 steps of 0.001 s times 1e3
 /// is 9.000000000000002).
 pub fn ms_of(seconds: f64) -> f64 {
     (seconds * 1e6).round() / 1e3

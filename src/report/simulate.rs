@@ -246,11 +246,11 @@ impl SimReport {
         let _ = writeln!(
             s,
             "{}: {} settled, {} held at a limit, {} rejected, {}; {:.1} s simulated",
-            super::count(m.targets, "target"),
+            super::plural(m.targets, "target"),
             m.settled,
             m.held_at_limit,
             m.rejected,
-            super::count(m.faults, "fault"),
+            super::plural(m.faults, "fault"),
             m.simulated_s
         );
         let _ = writeln!(

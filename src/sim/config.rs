@@ -27,7 +27,7 @@ pub struct SimConfig {
 }
 
 impl SimConfig {
-    /// The defaults for this millimetre-sized robot, with gravity `g_robot`.
+    /// The defaults for this millimetre-sized robot, with gravity `gravity_robot`.
     ///
     /// Length unit 0.01 m: Rapier scales its allowed contact penetration
     /// (0.005 length units), prediction distance and sleep threshold

@@ -104,17 +104,27 @@ impl Protocol<'_> {
             }
         });
         self.joints = world.joint_positions();
+        // At rest the robot reports where it stands.
+        self.reported = self.joints;
         if let Some(joint) = faulted {
             self.hardware_failure(world, joint, sim0);
-            return Outcome::Stopped;
         }
-        if run.outcome == Outcome::Stopped {
-            match halt {
-                Some(h) => self.halted(world, &h),
-                None => hold(world),
-            }
+        // A halting command is answered even when the fault fired in its step.
+        let halt_answered = halt.is_some();
+        match halt {
+            Some(h) => self.halted(world, &h, streams),
+            None if run.outcome == Outcome::Stopped && faulted.is_none() => hold(world),
+            None => {}
         }
-        run.outcome
+        if let (Some(joint), true) = (faulted, halt_answered) {
+            // Holding for the halt re-armed every motor: the dead one stays dead.
+            world.release_motors(&[joint]);
+        }
+        if faulted.is_some() {
+            Outcome::Stopped
+        } else {
+            run.outcome
+        }
     }
 
     /// One position: sampled for `GET_TRANSFORM` and the recording, and
@@ -158,7 +168,10 @@ impl Protocol<'_> {
             Request::Command { id, phase }
                 if matches!(phase.as_str(), "START_UP" | "MOVE_TO_TARGET") =>
             {
+                // Refused: the phase the robot is in stays the current one.
+                let current = self.phase.clone();
                 self.acknowledge(&id, &phase);
+                self.phase = current;
                 self.status(
                     &phase,
                     code::BUSY,
@@ -178,8 +191,15 @@ impl Protocol<'_> {
     }
 
     /// The motion has halted on `h`: the motors hold (or go limp for an
-    /// EMERGENCY), the target is dropped, and `h` is answered.
-    fn halted(&mut self, world: &mut SimWorld, h: &Halt) {
+    /// EMERGENCY), the target is dropped, and `h` is answered. A halted
+    /// homing (`START_UP`, which does not stream) first ends its own phase
+    /// not ready: the robot did not home.
+    fn halted(&mut self, world: &mut SimWorld, h: &Halt, streams: bool) {
+        if !streams {
+            let why = format!("homing stopped by {}; send START_UP", h.phase);
+            self.not_ready = Some(NotReady(why.clone()));
+            self.status("START_UP", code::NOT_READY, &why);
+        }
         if h.phase == "EMERGENCY" {
             world.release_motors(&JointId::ALL);
         } else {

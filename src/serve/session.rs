@@ -131,7 +131,7 @@ pub(super) struct Protocol<'a> {
     pub(super) reported: JointValues,
     believed_tip: Option<[f64; 3]>,
     /// The last workphase commanded, for `GET_STATUS`.
-    phase: String,
+    pub(super) phase: String,
     /// Set by a start-up fault or a hardware failure; cleared by a START_UP
     /// that succeeds.
     pub(super) not_ready: Option<NotReady>,
@@ -582,10 +582,12 @@ impl Protocol<'_> {
             // Halted by STOP, EMERGENCY or MANUAL (their answers said so), or
             // by the hardware fault (its STATUS said so).
             Outcome::Stopped => {}
+            // Reported as a hardware failure, with its safe state.
             other => {
-                let why = format!("the move ended {}", other.kind());
+                let why = format!("hardware failure: the move ended {}", other.kind());
                 self.status("MOVE_TO_TARGET", code::HARDWARE_FAILURE, &why);
                 self.current_position(world);
+                self.not_ready = Some(NotReady(format!("{why}; send START_UP")));
             }
         }
     }

@@ -1211,3 +1211,54 @@ fn serve_listens_on_this_machine_unless_told_otherwise_and_warns_when_it_is_not(
         }
     }
 }
+
+#[test]
+fn a_homing_stopped_midway_ends_start_up_not_ready_and_a_finished_one_reports_home() {
+    // Real time: after a move, homing takes seconds (retract, align home).
+    let srv = server(&["--scenario", "assets/rigid.toml", "--sessions", "1"]);
+    let mut c = Client::connect(srv.port);
+    calibrate(&mut c);
+    // Homed from the start: START_UP finishes at once, GET_TRANS answers home,
+    // the calibration's origin (the tip at the pivot with every joint at 0).
+    c.command("0001", "START_UP");
+    c.until("STATUS START_UP code 1", T);
+    c.send(&Message::get("TRANSFORM", "CURRENT_POSITION"));
+    let home = translation(&c.next(T).unwrap());
+    assert!(distance(home, [2.0, -45.0, -80.0]) < 0.01, "{home:?}");
+    // Away, then home again, stopped midway.
+    target(&mut c, [50.0, 0.0, 64.142]);
+    c.command("0004", "MOVE_TO_TARGET");
+    c.until("STATUS MOVE_TO_TARGET code 1", Duration::from_secs(60));
+    c.until("TRANSFORM CURRENT_POSITION", T);
+    c.command("0005", "START_UP");
+    c.until("STATUS CURRENT_STATUS", T);
+    std::thread::sleep(Duration::from_millis(300));
+    c.command("0006", "STOP");
+    let got = c.until("STATUS STOP", T);
+    assert_eq!(
+        names(&got),
+        [
+            "STATUS START_UP code 13 START_UP: homing stopped by STOP; send START_UP",
+            "STRING ACK_0006 \"STOP\"",
+            "STATUS CURRENT_STATUS code 1 STOP",
+            "STATUS STOP code 1 STOP"
+        ]
+    );
+    assert_silent(&mut c, Duration::from_millis(300), "STOP during homing");
+    // Not homed: not ready, and the position is where it stopped, not home.
+    c.send(&Message::get("STATUS", "CURRENT_STATUS"));
+    let st = c.next(T).unwrap().describe();
+    assert!(
+        st.starts_with("STATUS CURRENT_STATUS code 13 STOP: homing stopped"),
+        "{st}"
+    );
+    c.send(&Message::get("TRANSFORM", "CURRENT_POSITION"));
+    let stopped = translation(&c.next(T).unwrap());
+    assert!(distance(stopped, home) > 1.0, "{stopped:?} is home");
+    // A START_UP that finishes reports home again.
+    c.command("0007", "START_UP");
+    c.until("STATUS START_UP code 1", T);
+    c.send(&Message::get("TRANSFORM", "CURRENT_POSITION"));
+    let again = translation(&c.next(T).unwrap());
+    assert!(distance(again, home) < 0.01, "{again:?}");
+}

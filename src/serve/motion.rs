@@ -120,7 +120,10 @@ impl Protocol<'_> {
             // Holding for the halt re-armed every motor: the dead one stays dead.
             world.release_motors(&[joint]);
         }
-        if faulted.is_some() {
+        // Halted, even when the motion ended in the same step: its own end
+        // (STATUS(MOVE_TO_TARGET, 1), START_UP homed) must not follow the
+        // halt's answers.
+        if faulted.is_some() || halt_answered {
             Outcome::Stopped
         } else {
             run.outcome

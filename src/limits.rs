@@ -60,7 +60,7 @@ pub const RANGES: &[Range] = &[
         &[],
         "mm",
         closed(-500.0, 500.0),
-        "each component, robot frame: the guide's strokes are tens of millimetres, so a gland half a metre away is out of any reach (a centre written in micrometres, or a typo, lands here)",
+        "each component, in the frame `gland.frame` names: the guide's strokes are tens of millimetres and an MRI field of view is about 500 mm across, so a gland half a metre from either origin is out of reach and out of the image (a centre written in micrometres, or a typo, lands here)",
     ),
     r(
         "gland.radius_mm",

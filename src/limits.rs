@@ -267,6 +267,16 @@ pub fn range(name: &str) -> Option<&'static Range> {
         .find(|r| r.name == name || layered.as_deref() == Some(r.name))
 }
 
+/// Checks `values` of the quantity `name` against its range; a name the
+/// table does not hold is a problem too (every number a user gives has a
+/// row), so that no check is skipped in silence.
+pub fn check(name: &str, values: &[f64]) -> Result<(), String> {
+    match range(name) {
+        Some(r) => r.check(values),
+        None => Err(format!("{name} has no range in the table of limits")),
+    }
+}
+
 /// The range a flag sets.
 pub fn of_flag(flag: &str) -> Option<&'static Range> {
     RANGES.iter().find(|r| r.flags.contains(&flag))

@@ -251,9 +251,7 @@ fn markers(
             ));
         }
     }
-    if let Some(range) = crate::limits::of_flag("--noise-mm")
-        && let Err(problem) = range.check(&[noise_mm])
-    {
+    if let Err(problem) = crate::limits::check("markers.noise_mm", &[noise_mm]) {
         return Err(bad(
             "--noise-mm",
             "markers.noise_mm",

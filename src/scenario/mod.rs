@@ -475,9 +475,7 @@ impl Scenario {
             problem,
         };
         for (field, values) in self.numbers() {
-            if let Some(range) = crate::limits::range(field) {
-                range.check(&values).map_err(|p| bad(field, p))?;
-            }
+            crate::limits::check(field, &values).map_err(|p| bad(field, p))?;
         }
         self.registration
             .mri_from_robot_true

@@ -181,10 +181,9 @@ impl Scenario {
             given.push((format!("tissue.{field}"), v));
         }
         for (field, v) in given {
-            let (Some(v), Some(range)) = (v, crate::limits::range(&field)) else {
-                continue;
-            };
-            range.check(&[v]).map_err(|p| bad(&field, p))?;
+            if let Some(v) = v {
+                crate::limits::check(&field, &[v]).map_err(|p| bad(&field, p))?;
+            }
         }
         if let Some(model) = t.model() {
             model

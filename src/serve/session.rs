@@ -427,17 +427,9 @@ impl Protocol<'_> {
     pub(super) fn still_phase(&mut self, phase: &str) {
         match phase {
             "PLANNING" | "CALIBRATION" => {}
-            "TARGETING" => match (&self.not_ready, self.calibration) {
-                (Some(NotReady(why)), _) => {
-                    let why = why.clone();
-                    self.status("TARGETING", code::NOT_READY, &why)
-                }
-                (None, None) => self.status(
-                    "TARGETING",
-                    code::NOT_READY,
-                    "not calibrated: send CALIBRATION first",
-                ),
-                (None, Some(_)) => self.status("TARGETING", code::OK, ""),
+            "TARGETING" => match self.targeting_refusal() {
+                Some(why) => self.status("TARGETING", code::NOT_READY, &why),
+                None => self.status("TARGETING", code::OK, ""),
             },
             "MANUAL" => {
                 self.target = None;
@@ -483,22 +475,24 @@ impl Protocol<'_> {
         }
     }
 
+    /// Why the robot refuses TARGETING and its targets now (not ready, or
+    /// not calibrated); none when it takes them.
+    fn targeting_refusal(&self) -> Option<String> {
+        match (&self.not_ready, self.calibration) {
+            (Some(NotReady(why)), _) => Some(why.clone()),
+            (None, None) => Some("not calibrated: send CALIBRATION first".into()),
+            (None, Some(_)) => None,
+        }
+    }
+
     pub(super) fn targeting(&mut self, id: &str, m: &Message) {
         let rows = m.matrix().unwrap_or_default();
         self.send(Message::transform(&format!("ACK_{id}"), &rows));
-        if let Some(NotReady(why)) = &self.not_ready {
-            let why = why.clone();
+        let refusal = self.targeting_refusal();
+        let (None, Some(cal)) = (refusal.as_ref(), self.calibration) else {
             self.target = None;
+            let why = refusal.unwrap_or_default();
             self.status("TARGET", code::NOT_READY, &why);
-            return;
-        }
-        let Some(cal) = self.calibration else {
-            self.target = None;
-            self.status(
-                "TARGET",
-                code::NOT_READY,
-                "not calibrated: send CALIBRATION first",
-            );
             return;
         };
         let ras = Point3::new(rows[0][3], rows[1][3], rows[2][3]) / 1e3;

@@ -103,11 +103,8 @@ impl SimConfig {
                 vec![config.solver_iterations as f64],
             ),
         ] {
-            if let Some(range) = crate::limits::range(quantity) {
-                range
-                    .check(&values)
-                    .map_err(|problem| SimError::Setting { field, problem })?;
-            }
+            crate::limits::check(quantity, &values)
+                .map_err(|problem| SimError::Setting { field, problem })?;
         }
         setting(
             "damping",

@@ -701,6 +701,18 @@ fn assert_refuses_to_target_and_move(c: &mut Client, why: &str) {
     assert_silent(c, Duration::from_millis(300), "a refused MOVE_TO_TARGET");
 }
 
+/// A START_UP (`CMD_0040`) that succeeds clears the safe state: a target is
+/// accepted again. The session ends; its `serve --json` report.
+fn start_up_clears_it(mut c: Client, srv: Server) -> serde_json::Value {
+    c.command("0040", "START_UP");
+    let got = c.until("STATUS START_UP", T);
+    last_starting(&got, "STATUS START_UP code 1");
+    let got = target(&mut c, [50.0, 0.0, 64.142]);
+    last_starting(&got, "TRANSFORM TARGET");
+    drop(c);
+    report(srv)
+}
+
 #[test]
 fn after_a_start_up_fault_the_robot_refuses_to_target_or_move_until_a_start_up_succeeds() {
     let srv = server_with_report(&[
@@ -722,14 +734,7 @@ fn after_a_start_up_fault_the_robot_refuses_to_target_or_move_until_a_start_up_s
         "STATUS START_UP code 13 START_UP: injected start-up fault",
     );
     assert_refuses_to_target_and_move(&mut c, "start-up fault");
-    // A START_UP that succeeds clears it.
-    c.command("0040", "START_UP");
-    let got = c.until("STATUS START_UP", T);
-    last_starting(&got, "STATUS START_UP code 1");
-    let got = target(&mut c, [50.0, 0.0, 64.142]);
-    last_starting(&got, "TRANSFORM TARGET");
-    drop(c);
-    let v = report(srv);
+    let v = start_up_clears_it(c, srv);
     assert_still(&entries_between(
         &v,
         "-> STATUS START_UP code 13",
@@ -763,13 +768,7 @@ fn after_a_hardware_failure_the_robot_names_the_joint_and_refuses_until_a_start_
     let got = c.until("TRANSFORM CURRENT_POSITION", T);
     assert_eq!(names(&got), ["TRANSFORM CURRENT_POSITION"]);
     assert_refuses_to_target_and_move(&mut c, "hardware failure");
-    c.command("0040", "START_UP");
-    let got = c.until("STATUS START_UP", T);
-    last_starting(&got, "STATUS START_UP code 1");
-    let got = target(&mut c, [50.0, 0.0, 64.142]);
-    last_starting(&got, "TRANSFORM TARGET");
-    drop(c);
-    let v = report(srv);
+    let v = start_up_clears_it(c, srv);
     // From the fault's last position to the START_UP, the physics stood still.
     let text = labelled;
     let mut span = entries_between(&v, "-> STATUS MOVE_TO_TARGET code 18", "<- STRING CMD_0040");

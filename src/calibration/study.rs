@@ -93,6 +93,51 @@ pub fn trial_observations(
     )
 }
 
+/// One trial's estimate by method `m` (none if it fails, or for `Given`,
+/// which has nothing to estimate from the markers); a least-squares
+/// estimate's FRE goes to `fre`.
+fn estimate(
+    model: &RobotModel,
+    obs: &[super::Observation],
+    step: f64,
+    m: Method,
+    fre: &mut Option<f64>,
+) -> Option<super::Estimate> {
+    match m {
+        Method::Stepwise => stepwise(model, obs, step).ok(),
+        Method::LeastSquares => least_squares(model, obs).ok().map(|r| {
+            *fre = Some(r.fre);
+            super::Estimate {
+                mri_from_robot: r.mri_from_robot,
+                needle_angle: r.needle_angle,
+            }
+        }),
+        Method::Given => None,
+    }
+}
+
+/// An estimate's errors against the truth: rotation, translation, needle
+/// angle, and the TRE at each target.
+fn judge(
+    model: &RobotModel,
+    truth: &Transform,
+    targets: &[Point3<f64>],
+    estimate: &super::Estimate,
+) -> MethodTrial {
+    let e = &estimate.mri_from_robot;
+    MethodTrial {
+        rotation: rotation_error(e, truth),
+        translation: translation_error(e, truth),
+        needle_angle: estimate
+            .needle_angle
+            .map(|a| (a - model.needle_angle).abs()),
+        tre: targets
+            .iter()
+            .map(|t| (e.apply(t) - truth.apply(t)).norm())
+            .collect(),
+    }
+}
+
 /// Runs the study. `tick` is called once per finished trial (for a progress bar).
 pub fn run(
     model: &RobotModel,
@@ -132,31 +177,8 @@ pub fn run(
                 .methods
                 .iter()
                 .map(|m| {
-                    let estimate = match m {
-                        Method::Stepwise => stepwise(model, &obs, config.step).ok(),
-                        Method::LeastSquares => least_squares(model, &obs).ok().map(|r| {
-                            fre = Some(r.fre);
-                            super::Estimate {
-                                mri_from_robot: r.mri_from_robot,
-                                needle_angle: r.needle_angle,
-                            }
-                        }),
-                        // Nothing to estimate from the markers.
-                        Method::Given => None,
-                    }?;
-                    let e = &estimate.mri_from_robot;
-                    Some(MethodTrial {
-                        rotation: rotation_error(e, truth),
-                        translation: translation_error(e, truth),
-                        needle_angle: estimate
-                            .needle_angle
-                            .map(|a| (a - model.needle_angle).abs()),
-                        tre: config
-                            .targets
-                            .iter()
-                            .map(|t| (e.apply(t) - truth.apply(t)).norm())
-                            .collect(),
-                    })
+                    let estimate = estimate(model, &obs, config.step, *m, &mut fre)?;
+                    Some(judge(model, truth, &config.targets, &estimate))
                 })
                 .collect();
             tick();

@@ -104,6 +104,41 @@ pub struct CampaignSummary {
     pub not_inserted: Vec<(String, String)>,
 }
 
+/// The 3D error's parts over the reached targets.
+fn error_parts(reached: &[&TargetRow]) -> Vec<PartUser> {
+    let part = |name: &'static str, get: fn(&TargetRow) -> Option<f64>| {
+        let v: Vec<f64> = reached.iter().filter_map(|r| get(r)).collect();
+        PartUser {
+            part: name,
+            stats: Stats::of(&v),
+        }
+    };
+    vec![
+        part("registration", |r| r.error_registration_mm),
+        part("control", |r| r.error_control_mm),
+        part("deflection", |r| r.error_deflection_mm),
+        part("gland_motion", |r| r.error_gland_motion_mm),
+    ]
+}
+
+/// The clinic's errors over the reached targets, sizes for the signed ones.
+fn clinical_stats(reached: &[&TargetRow]) -> Vec<ClinicalStats> {
+    CLINICAL
+        .iter()
+        .map(|&(metric, _, size)| {
+            let get = super::target_row::metric(metric).expect("CLINICAL names metrics of the row");
+            let values: Vec<f64> = reached
+                .iter()
+                .filter_map(|r| get(r).map(|v| if size { v.abs() } else { v }))
+                .collect();
+            ClinicalStats {
+                metric,
+                stats: Stats::of(&values),
+            }
+        })
+        .collect()
+}
+
 impl CampaignSummary {
     /// Summarises the rows.
     pub fn new(
@@ -124,19 +159,7 @@ impl CampaignSummary {
                 errs.iter().filter(|e| **e <= lim).count() as f64 / errs.len() as f64
             }
         };
-        let part = |name: &'static str, get: fn(&TargetRow) -> Option<f64>| {
-            let v: Vec<f64> = reached.iter().filter_map(|r| get(r)).collect();
-            PartUser {
-                part: name,
-                stats: Stats::of(&v),
-            }
-        };
-        let parts = vec![
-            part("registration", |r| r.error_registration_mm),
-            part("control", |r| r.error_control_mm),
-            part("deflection", |r| r.error_deflection_mm),
-            part("gland_motion", |r| r.error_gland_motion_mm),
-        ];
+        let parts = error_parts(&reached);
         let of = |get: fn(&TargetRow) -> Option<f64>| {
             Stats::of(&rows.iter().filter_map(get).collect::<Vec<_>>())
         };
@@ -164,21 +187,7 @@ impl CampaignSummary {
             fraction_within_2_mm: within(2.0),
             fraction_within_5_mm: within(5.0),
             parts,
-            clinical: CLINICAL
-                .iter()
-                .map(|&(metric, _, size)| {
-                    let get = super::target_row::metric(metric)
-                        .expect("CLINICAL names metrics of the row");
-                    let values: Vec<f64> = reached
-                        .iter()
-                        .filter_map(|r| get(r).map(|v| if size { v.abs() } else { v }))
-                        .collect();
-                    ClinicalStats {
-                        metric,
-                        stats: Stats::of(&values),
-                    }
-                })
-                .collect(),
+            clinical: clinical_stats(&reached),
             largest_error_source: largest,
             tissue: "none".into(),
             peak_force_n: of(|r| r.peak_force_n),

@@ -9,19 +9,16 @@ use crate::kinematics::JointValues;
 use crate::model::{JointId, RobotModel};
 use crate::tissue::{Bend, Interaction, NeedleTissue, TissueModel};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
-use rapier3d::dynamics::{JointAxis, MultibodyJointHandle, RigidBodyBuilder, RigidBodyHandle};
+use rapier3d::dynamics::{JointAxis, MultibodyJointHandle, RigidBodyHandle};
 use rapier3d::geometry::{ColliderHandle, Group};
 use rapier3d::math::{Pose, Vector};
 use rapier3d::pipeline::PhysicsWorld;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 mod build;
 mod events;
 mod tissue;
 
-use build::{
-    FixedFrame, group_robot_colliders, insert_gland, motor_joints, split_frames, tissue_sim,
-};
+use build::{FixedFrame, LoadedRobot, group_robot_colliders, insert_gland, load_robot, tissue_sim};
 pub use events::EventKind;
 use events::EventLog;
 
@@ -116,48 +113,21 @@ impl SimWorld {
     /// Loads `model`'s URDF into a fixed-base multibody (reduced coordinates).
     pub fn new(model: &RobotModel, config: SimConfig) -> Result<Self, SimError> {
         config.validate()?;
-        let options = UrdfLoaderOptions {
-            make_roots_fixed: true,
-            // Bodies that fall asleep step for free and stop answering motors.
-            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            ..UrdfLoaderOptions::default()
-        };
-        let (physical, frames) = split_frames(&model.urdf);
-        let robot = UrdfRobot::from_robot(&physical, options, std::path::Path::new("."));
-        let link_names: Vec<String> = robot
-            .links
-            .iter()
-            .map(|l| physical.links[l.urdf_link_index].name.clone())
-            .collect();
-        let joint_names: Vec<String> = robot
-            .joints
-            .iter()
-            .map(|j| physical.joints[j.source_urdf_joint_index()].name.clone())
-            .collect();
-
-        let mut world = PhysicsWorld::new();
-        world.gravity = to_vec3(&config.gravity_robot);
-        world.integration_parameters = config.integration_parameters();
-        let handles = robot.insert_using_multibody_joints(
-            &mut world.bodies,
-            &mut world.colliders,
-            &mut world.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
         let missing = |what: String| SimError::Missing {
             file: model.source.clone(),
             what,
         };
-        let links: Vec<(String, RigidBodyHandle)> = link_names
-            .into_iter()
-            .zip(handles.links.iter().map(|l| l.body))
-            .collect();
+        let LoadedRobot {
+            mut world,
+            links,
+            joints,
+            frames,
+        } = load_robot(model, &config, &missing)?;
         let needle = links
             .iter()
             .find(|(n, _)| n == "needle")
             .map(|(_, h)| *h)
             .ok_or_else(|| missing("body for link 'needle'".into()))?;
-        let joints = motor_joints(&joint_names, &handles.joints, &missing)?;
         let end_effector = links
             .iter()
             .find(|(n, _)| n == "end_effector")

@@ -107,7 +107,10 @@ impl NeedleTissue {
 
     /// Advances the state to the needle at `depth` (m from the pivot to the
     /// straight tip) with the gland moved `gland_shift` along the needle
-    /// since rest (m), `dt` seconds after the previous call.
+    /// since rest (m), `dt` seconds after the previous call. Layer by layer
+    /// from the skin: a surface not yet punctured presses back and stops
+    /// the needle there; a punctured one rubs along the shaft and, where the
+    /// tip is, cuts.
     pub fn step(
         &mut self,
         model: &TissueModel,
@@ -116,71 +119,51 @@ impl NeedleTissue {
         gland_shift: f64,
         dt: f64,
     ) -> Interaction {
-        let (dd, dg) = match self.last {
-            Some((d0, g0)) => (depth - d0, gland_shift - g0),
-            None => (0.0, 0.0),
-        };
-        self.last = Some((depth, gland_shift));
+        let (dd, dg) = self.advance(depth, gland_shift);
         let mut out = Interaction::default();
         let mut blocked = false;
         for kind in LayerKind::ALL {
             let i = kind as usize;
             let Some((a, b)) = path.span(kind).filter(|(a, _)| depth > *a) else {
-                self.punctured[i] = false;
-                self.friction[i] = 0.0;
-                self.cutting[i] = 0.0;
+                self.leave(i);
                 continue;
             };
             if blocked {
                 continue;
             }
-            let layer = model.layer(kind);
-            let slip = if kind == LayerKind::Gland {
-                dd - dg
-            } else {
-                dd
-            };
+            let gland = kind == LayerKind::Gland;
+            let slip = if gland { dd - dg } else { dd };
             // Kelvin-Voigt: the tissue's viscosity while it deforms elastically.
             let viscous = if dt > 0.0 {
                 model.damping * slip / dt
             } else {
                 0.0
             };
-            let tip_here = depth <= b || kind == LayerKind::Gland;
+            let tip_here = depth <= b || gland;
             let mut at_tip = 0.0;
             if !self.punctured[i] {
-                let elastic = layer.stiffness * (depth - a);
-                if elastic >= layer.puncture {
-                    self.punctured[i] = true;
-                    out.punctured.push(kind);
-                } else {
-                    // The surface holds: the tip has not entered, nothing deeper is reached.
-                    let f = (elastic + viscous).max(0.0);
-                    out.layers[i] += f;
-                    at_tip += f;
-                    blocked = true;
+                match press(model.layer(kind), depth - a, viscous) {
+                    Some(f) => {
+                        out.layers[i] += f;
+                        at_tip += f;
+                        blocked = true;
+                    }
+                    None => {
+                        self.punctured[i] = true;
+                        out.punctured.push(kind);
+                    }
                 }
             }
             if self.punctured[i] {
-                let inside = depth.min(b) - a;
-                let rate = if dt > 0.0 { slip.abs() / dt } else { 0.0 };
-                let fc = (layer.friction + model.friction_viscous * rate) * inside.max(0.0);
-                self.friction[i] = dahl(self.friction[i], fc, slip, model.presliding);
-                out.layers[i] += self.friction[i];
-                if kind == LayerKind::Gland {
-                    out.gland_friction = self.friction[i];
-                    out.gland_friction_at = a + 0.5 * inside.max(0.0);
+                let inside = (depth.min(b) - a).max(0.0);
+                let friction = self.rub(model, kind, inside, slip, dt);
+                out.layers[i] += friction;
+                if gland {
+                    out.gland_friction = friction;
+                    out.gland_friction_at = a + 0.5 * inside;
                 }
                 if tip_here {
-                    let stiffness = layer.cutting / model.presliding;
-                    let cut = (self.cutting[i] + stiffness * slip).clamp(0.0, layer.cutting);
-                    self.cutting[i] = cut;
-                    // Viscous while the tissue ahead deforms, not once it is cut.
-                    let f = if cut > 0.0 && cut < layer.cutting {
-                        (cut + viscous).max(0.0)
-                    } else {
-                        cut
-                    };
+                    let f = self.cut(model, kind, slip, viscous);
                     out.layers[i] += f;
                     at_tip += f;
                 } else {
@@ -190,7 +173,7 @@ impl NeedleTissue {
             if tip_here || blocked {
                 out.tip_layer = Some(kind);
             }
-            if kind == LayerKind::Gland {
+            if gland {
                 out.gland_at_tip = at_tip;
             }
             if tip_here {
@@ -200,6 +183,66 @@ impl NeedleTissue {
         out.needle = out.layers.iter().sum();
         out
     }
+
+    /// The needle's and the gland's motion since the previous call.
+    fn advance(&mut self, depth: f64, gland_shift: f64) -> (f64, f64) {
+        let moved = match self.last {
+            Some((d0, g0)) => (depth - d0, gland_shift - g0),
+            None => (0.0, 0.0),
+        };
+        self.last = Some((depth, gland_shift));
+        moved
+    }
+
+    /// Layer `i` no longer reached: its surface whole again, nothing held.
+    fn leave(&mut self, i: usize) {
+        self.punctured[i] = false;
+        self.friction[i] = 0.0;
+        self.cutting[i] = 0.0;
+    }
+
+    /// The friction of punctured layer `kind` along `inside` metres of
+    /// shaft (Coulomb plus the rate term, through Dahl's presliding).
+    #[inline]
+    fn rub(
+        &mut self,
+        model: &TissueModel,
+        kind: LayerKind,
+        inside: f64,
+        slip: f64,
+        dt: f64,
+    ) -> f64 {
+        let (i, layer) = (kind as usize, model.layer(kind));
+        let rate = if dt > 0.0 { slip.abs() / dt } else { 0.0 };
+        let fc = (layer.friction + model.friction_viscous * rate) * inside;
+        self.friction[i] = dahl(self.friction[i], fc, slip, model.presliding);
+        self.friction[i]
+    }
+
+    /// The cutting force at the tip in layer `kind`: it builds over the
+    /// presliding distance up to the layer's cutting force, viscous while
+    /// the tissue ahead deforms, not once it is cut.
+    #[inline]
+    fn cut(&mut self, model: &TissueModel, kind: LayerKind, slip: f64, viscous: f64) -> f64 {
+        let (i, layer) = (kind as usize, model.layer(kind));
+        let stiffness = layer.cutting / model.presliding;
+        let cut = (self.cutting[i] + stiffness * slip).clamp(0.0, layer.cutting);
+        self.cutting[i] = cut;
+        if cut > 0.0 && cut < layer.cutting {
+            (cut + viscous).max(0.0)
+        } else {
+            cut
+        }
+    }
+}
+
+/// A surface not yet punctured, pressed `into` metres: the force it holds
+/// the tip back with, or none once it gives (the elastic force reaches its
+/// puncture force).
+#[inline]
+fn press(layer: &super::Layer, into: f64, viscous: f64) -> Option<f64> {
+    let elastic = layer.stiffness * into;
+    (elastic < layer.puncture).then(|| (elastic + viscous).max(0.0))
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 
 use super::{GLAND_GROUP, GlandColliders, MotorJoint, NEEDLE_GROUP, ROBOT_GROUP, TissueSim};
 use crate::geometry::Gland;
-use crate::model::JointId;
+use crate::model::{JointId, RobotModel};
 use crate::sim::SimConfig;
 use crate::sim::SimError;
 use crate::tissue::TissueModel;
@@ -15,8 +15,8 @@ use rapier3d::dynamics::{RigidBodyBuilder, RigidBodyHandle};
 use rapier3d::geometry::{ColliderBuilder, Group, InteractionGroups, InteractionTestMode};
 use rapier3d::math::Vector;
 use rapier3d::pipeline::{ActiveEvents, PhysicsWorld};
-use rapier3d_urdf::UrdfJointHandle;
 use rapier3d_urdf::urdf_rs;
+use rapier3d_urdf::{UrdfJointHandle, UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 /// Puts every robot collider in one group, the needle's in its own, and
 /// lets them meet the gland alone: the links of the chain never collide
@@ -141,6 +141,63 @@ pub(super) fn split_frames(urdf: &urdf_rs::Robot) -> (urdf_rs::Robot, Vec<FixedF
         .links
         .retain(|l| !frames.iter().any(|f| f.name == l.name));
     (physical, frames)
+}
+
+/// The robot a world is built of, in a new world.
+pub(super) struct LoadedRobot {
+    /// The world, with the scenario's gravity and integration settings.
+    pub world: PhysicsWorld,
+    /// Each physical link's body, by its URDF name.
+    pub links: Vec<(String, RigidBodyHandle)>,
+    /// The three motors.
+    pub joints: [MotorJoint; 3],
+    /// The URDF's fixed frames, left out of the physics.
+    pub frames: Vec<FixedFrame>,
+}
+
+/// Loads `model`'s physical links into a new world as a fixed-base
+/// multibody (reduced coordinates) that never sleeps; a link or joint the
+/// twin needs and cannot find is an error `missing` words.
+pub(super) fn load_robot(
+    model: &RobotModel,
+    config: &SimConfig,
+    missing: &dyn Fn(String) -> SimError,
+) -> Result<LoadedRobot, SimError> {
+    let options = UrdfLoaderOptions {
+        make_roots_fixed: true,
+        // Bodies that fall asleep step for free and stop answering motors.
+        rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+        ..UrdfLoaderOptions::default()
+    };
+    let (physical, frames) = split_frames(&model.urdf);
+    let robot = UrdfRobot::from_robot(&physical, options, std::path::Path::new("."));
+    let name_of_link = |l: &rapier3d_urdf::UrdfLink| physical.links[l.urdf_link_index].name.clone();
+    let link_names: Vec<String> = robot.links.iter().map(name_of_link).collect();
+    let joint_names: Vec<String> = robot
+        .joints
+        .iter()
+        .map(|j| physical.joints[j.source_urdf_joint_index()].name.clone())
+        .collect();
+    let mut world = PhysicsWorld::new();
+    world.gravity = super::to_vec3(&config.gravity_robot);
+    world.integration_parameters = config.integration_parameters();
+    let handles = robot.insert_using_multibody_joints(
+        &mut world.bodies,
+        &mut world.colliders,
+        &mut world.multibody_joints,
+        UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+    );
+    let links = link_names
+        .into_iter()
+        .zip(handles.links.iter().map(|l| l.body))
+        .collect();
+    let joints = motor_joints(&joint_names, &handles.joints, missing)?;
+    Ok(LoadedRobot {
+        world,
+        links,
+        joints,
+        frames,
+    })
 }
 
 /// The three motors, by the URDF's joint names (`joint_names[i]` is

@@ -51,6 +51,28 @@ fn kinematics(c: &mut Criterion) {
     g.bench_function("ik_batch_1m", |b| {
         b.iter(|| k.ik_batch(black_box(&points), &mut out))
     });
+    // The batch the Python package's Robot.ik calls: each target assessed
+    // (limits and collisions, as `ik` assesses one), on rayon's threads,
+    // with the scenario and URDF read once per batch.
+    let inputs = needle_twin::app::Inputs {
+        scenario: Some(format!("{}/assets/scenario.toml", env!("CARGO_MANIFEST_DIR")).into()),
+        ..Default::default()
+    };
+    let mm: Vec<[f64; 3]> = points
+        .iter()
+        .map(|p| [p.x * 1e3, p.y * 1e3, p.z * 1e3])
+        .collect();
+    g.bench_function("ik_batch_assessed_1m", |b| {
+        b.iter(|| {
+            needle_twin::app::ik_batch(
+                &inputs,
+                black_box(&mm),
+                needle_twin::scenario::GivenFrame::Robot,
+                None,
+            )
+            .unwrap()
+        })
+    });
     let qs = out.clone();
     let mut tips = vec![Point3::origin(); qs.len()];
     g.bench_function("fk_batch_1m", |b| {

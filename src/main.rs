@@ -143,6 +143,7 @@ fn run(cli: Cli) -> Exit {
     let inputs = Inputs {
         scenario: cli.scenario.clone(),
         urdf: cli.urdf.clone(),
+        loaded: None,
     };
     let json = cli.json;
     let command = cli

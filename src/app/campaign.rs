@@ -46,36 +46,9 @@ pub fn run(
     let (scenario, model) = inputs.load()?;
     let seed = req.seed.unwrap_or(scenario.seed);
     let hz = record_hz(req.record_hz, &scenario)?;
-    let truth = scenario.mri_from_robot_true();
     check_random(req, &scenario)?;
     let out = Outputs::checked(req, &scenario, seed)?;
-    let targets = campaign::targets(&model, &scenario, req.targets, seed)?;
-    if targets.is_empty() {
-        return Err(AppError::input(
-            scenario.path.display(),
-            "no targets: set targets.random, targets.notes_cases or targets.csv_mri",
-        ));
-    }
-    let calibration = calibration_for(&model, &scenario, seed, req.registration.as_deref())?;
-    let config = scenario.sim_config();
-    if out.record {
-        check_recordable(req, &scenario, targets.len())?;
-    }
-    let sampler = out
-        .record
-        .then(|| Sampler::new(&model, Sampler::every_for(hz, config.dt)));
-    bar.set_length(targets.len() as u64);
-    let job = campaign::Job {
-        model: &model,
-        scenario: &scenario,
-        calibration: &calibration,
-        config,
-        control: scenario.control_config(),
-        seed,
-    };
-    let outcomes = job.run(&targets, sampler.as_ref(), &|| bar.inc(1))?;
-    let (rows, simulated_s) = rows_of(&outcomes);
-    bar.finish_and_clear();
+    let ran = Ran::new(&scenario, &model, req, seed, out.record.then_some(hz), bar)?;
 
     // Outputs, now that everything ran.
     std::fs::create_dir_all(&out.dir).map_err(|e| AppError::Output {
@@ -83,27 +56,121 @@ pub fn run(
         problem: format!("cannot create the output folder: {e}"),
     })?;
     // The CSV and the recording are renamed into place together, once both are complete.
-    let mut staged = vec![crate::files::stage_csv(&out.csv, &rows)?];
+    let mut staged = vec![crate::files::stage_csv(&out.csv, &ran.rows)?];
     let mut recording = None;
     if out.record {
-        let rrd_staged = stage_recording(&job, &out.rrd, &outcomes, hz)?;
+        let job = ran.job(&scenario, &model);
+        let rrd_staged = stage_recording(&job, &out.rrd, &ran.outcomes, hz)?;
         recording = Some(rrd_staged.path().display().to_string());
         staged.push(rrd_staged);
     }
     crate::files::commit_all(staged)?;
-    let mut summary = CampaignSummary::new(
-        &scenario.path.display().to_string(),
-        seed,
-        &rows,
-        &calibration,
-        &truth,
-        simulated_s,
-        started.elapsed().as_secs_f64(),
-    );
-    summary.tissue = scenario.tissue.model.name().to_string();
+    let mut summary = ran.summary(&scenario, started);
     summary.results_csv = Some(out.csv.display().to_string());
     summary.recording = recording;
     Ok(summary)
+}
+
+/// The main job's summary and results rows, as `run` computes them, with
+/// no file written (`req.out`, `no_record` and `record_hz` do not apply):
+/// the Python package's `Scenario.run`.
+pub fn results(
+    inputs: &Inputs,
+    req: &RunRequest,
+    bar: &indicatif::ProgressBar,
+) -> Result<(CampaignSummary, Vec<TargetRow>), AppError> {
+    let started = std::time::Instant::now();
+    let (scenario, model) = inputs.load()?;
+    let seed = req.seed.unwrap_or(scenario.seed);
+    check_random(req, &scenario)?;
+    let ran = Ran::new(&scenario, &model, req, seed, None, bar)?;
+    let summary = ran.summary(&scenario, started);
+    Ok((summary, ran.rows))
+}
+
+/// The main job, run: its calibration, each target's outcome and row.
+struct Ran {
+    seed: u64,
+    calibration: campaign::Calibration,
+    outcomes: Vec<TargetOutcome>,
+    rows: Vec<TargetRow>,
+    simulated_s: f64,
+}
+
+impl Ran {
+    /// The targets, the calibration and the physics of every target, sampled
+    /// for a recording at `record_hz` when given.
+    fn new(
+        scenario: &crate::scenario::Scenario,
+        model: &crate::model::RobotModel,
+        req: &RunRequest,
+        seed: u64,
+        record_hz: Option<f64>,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<Self, AppError> {
+        let targets = campaign::targets(model, scenario, req.targets, seed)?;
+        if targets.is_empty() {
+            return Err(AppError::input(
+                scenario.path.display(),
+                "no targets: set targets.random, targets.notes_cases or targets.csv_mri",
+            ));
+        }
+        let calibration = calibration_for(model, scenario, seed, req.registration.as_deref())?;
+        let config = scenario.sim_config();
+        if record_hz.is_some() {
+            check_recordable(req, scenario, targets.len())?;
+        }
+        let sampler = record_hz.map(|hz| Sampler::new(model, Sampler::every_for(hz, config.dt)));
+        bar.set_length(targets.len() as u64);
+        let mut ran = Self {
+            seed,
+            calibration,
+            outcomes: Vec::new(),
+            rows: Vec::new(),
+            simulated_s: 0.0,
+        };
+        ran.outcomes = ran
+            .job(scenario, model)
+            .run(&targets, sampler.as_ref(), &|| bar.inc(1))?;
+        (ran.rows, ran.simulated_s) = rows_of(&ran.outcomes);
+        bar.finish_and_clear();
+        Ok(ran)
+    }
+
+    /// The job that ran.
+    fn job<'a>(
+        &'a self,
+        scenario: &'a crate::scenario::Scenario,
+        model: &'a crate::model::RobotModel,
+    ) -> campaign::Job<'a> {
+        campaign::Job {
+            model,
+            scenario,
+            calibration: &self.calibration,
+            config: scenario.sim_config(),
+            control: scenario.control_config(),
+            seed: self.seed,
+        }
+    }
+
+    /// The run's summary, timed from `started`.
+    fn summary(
+        &self,
+        scenario: &crate::scenario::Scenario,
+        started: std::time::Instant,
+    ) -> CampaignSummary {
+        let mut summary = CampaignSummary::new(
+            &scenario.path.display().to_string(),
+            self.seed,
+            &self.rows,
+            &self.calibration,
+            &scenario.mri_from_robot_true(),
+            self.simulated_s,
+            started.elapsed().as_secs_f64(),
+        );
+        summary.tissue = scenario.tissue.model.name().to_string();
+        summary
+    }
 }
 
 /// Refuses more random targets than a run takes, named by what set the

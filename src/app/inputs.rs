@@ -16,11 +16,17 @@ pub struct Inputs {
     pub scenario: Option<PathBuf>,
     /// `--urdf`, or none for the scenario's.
     pub urdf: Option<PathBuf>,
+    /// A scenario already read (and perhaps changed field by field, as the
+    /// Python package's `Scenario.set` does), used instead of `scenario`'s file.
+    pub loaded: Option<Scenario>,
 }
 
 impl Inputs {
     /// The scenario.
     pub fn scenario(&self) -> Result<Scenario, AppError> {
+        if let Some(s) = &self.loaded {
+            return Ok(s.clone());
+        }
         let path = match &self.scenario {
             Some(p) => p.clone(),
             None => default_path(DEFAULT_SCENARIO),

@@ -3,6 +3,7 @@
 //! and turns an [`AppError`] into an exit code; it holds no logic of its own.
 
 pub(crate) mod args;
+mod batch;
 mod calibrate;
 mod campaign;
 mod error;
@@ -19,8 +20,9 @@ mod sweep;
 mod validate;
 
 pub use crate::report::PLOT_PANEL;
+pub use batch::{FkBatch, IkBatch, MAX_BATCH, fk_batch, ik_batch};
 pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
-pub use campaign::{RunRequest, run};
+pub use campaign::{RunRequest, results, run};
 pub use error::AppError;
 pub(crate) use error::{argument, counts, finite, in_range};
 pub use inputs::Inputs;

@@ -87,6 +87,10 @@ impl Constraints {
             .into_iter()
             .filter(move |c| self.contains(*c))
     }
+    /// The set as bits, `1 << k` for `Constraint::ALL[k]`.
+    pub fn bits(self) -> u8 {
+        self.0
+    }
     /// How many.
     pub fn len(self) -> usize {
         self.0.count_ones() as usize

@@ -17,12 +17,14 @@ pub mod layout;
 mod provenance;
 mod read;
 mod scene;
+mod series;
 pub mod session;
 mod sim;
 
 pub use provenance::{PROVENANCE, PlanEntry, RESULTS, SimProvenance, SimResults, SimSettings};
 pub use read::{EntityRows, ReadError, Recording, Strip, read, target_and_landing};
 pub use scene::{BELIEVED_GLAND, BELIEVED_TARGETS, link_poses, outcome_colour, target_path};
+pub use series::Series;
 pub use sim::{
     EVENTS, JOINT_SERIES, Live, PLOT_ACHIEVED, PLOT_COMMANDED, PLOT_TIP_ERROR, PLOT_TISSUE,
     SimRecorder, TIP, TISSUE_SERIES,

@@ -215,6 +215,31 @@ pub struct Scenario {
     pub path: PathBuf,
 }
 
+/// `value` at the dotted `field` of `table`, creating tables on the way.
+pub(crate) fn set_field(
+    table: &mut toml::Table,
+    field: &str,
+    value: toml::Value,
+) -> Result<(), String> {
+    let mut keys: Vec<&str> = field.split('.').collect();
+    let last = keys
+        .pop()
+        .filter(|k| !k.is_empty())
+        .ok_or("an empty field name")?;
+    let mut node = table;
+    for k in keys {
+        let entry = node
+            .entry(k.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        node = match entry {
+            toml::Value::Table(t) => t,
+            _ => return Err(format!("'{k}' is a value, not a section")),
+        };
+    }
+    node.insert(last.to_string(), value);
+    Ok(())
+}
+
 impl Scenario {
     /// Reads, parses and validates a scenario file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
@@ -238,6 +263,35 @@ impl Scenario {
         let mut s = s;
         s.text = text.to_string();
         s.validate(file)?;
+        Ok(s)
+    }
+
+    /// This scenario with the dotted `field` set to `value` (as a study's
+    /// `[set]` or a notebook's override does), checked as the file is. A bad
+    /// value of `field` itself is named without a line: it is not in the file.
+    pub fn with_field(&self, field: &str, value: toml::Value) -> Result<Self, ScenarioError> {
+        let file = self.path.display().to_string();
+        let invalid = |problem: String| ScenarioError::Invalid {
+            file: file.clone(),
+            field: field.to_string(),
+            line: None,
+            problem,
+        };
+        let mut table: toml::Table =
+            toml::from_str(&self.text).map_err(|e| ScenarioError::Parse {
+                file: file.clone(),
+                message: e.to_string().trim_end().to_string(),
+            })?;
+        set_field(&mut table, field, value).map_err(&invalid)?;
+        let text = toml::to_string(&table).map_err(|e| invalid(e.to_string()))?;
+        let mut s = Self::from_toml_str(&text, &file).map_err(|e| match e {
+            ScenarioError::Invalid {
+                field: f, problem, ..
+            } if f == field => invalid(problem),
+            ScenarioError::Parse { message, .. } => invalid(message),
+            other => other,
+        })?;
+        s.path = self.path.clone();
         Ok(s)
     }
 

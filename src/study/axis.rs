@@ -2,8 +2,9 @@
 //! evenly spaced steps), their common type, and the check that applies each
 //! value to the base scenario before any point runs.
 
-use super::file::{scenario_of, set_field, value_text};
+use super::file::{scenario_of, value_text};
 use crate::scenario::Scenario;
+use crate::scenario::set_field;
 use serde::Deserialize;
 
 /// An axis as written: a list of values, or a range.

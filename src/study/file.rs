@@ -6,7 +6,7 @@
 use super::Axis;
 use super::StudyError;
 use super::design::{self, DesignKind, MAX_POINTS, Point};
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, set_field};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -51,31 +51,6 @@ pub struct Study {
     seed: u64,
     targets: Option<usize>,
     trials: usize,
-}
-
-/// `value` at the dotted `field` of `table`, creating tables on the way.
-pub(crate) fn set_field(
-    table: &mut toml::Table,
-    field: &str,
-    value: toml::Value,
-) -> Result<(), String> {
-    let mut keys: Vec<&str> = field.split('.').collect();
-    let last = keys
-        .pop()
-        .filter(|k| !k.is_empty())
-        .ok_or("an empty field name")?;
-    let mut node = table;
-    for k in keys {
-        let entry = node
-            .entry(k.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        node = match entry {
-            toml::Value::Table(t) => t,
-            _ => return Err(format!("'{k}' is a value, not a section")),
-        };
-    }
-    node.insert(last.to_string(), value);
-    Ok(())
 }
 
 /// A value as a user reads it: a string without its quotes.

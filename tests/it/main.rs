@@ -15,6 +15,7 @@ mod frames;
 mod fuzz;
 mod inputs;
 mod kinematics;
+mod library;
 mod model;
 mod reach;
 mod record;

@@ -1,0 +1,283 @@
+"""The Python package against the command line: every function's answer
+equals what `needle-twin --json` answers for the same input, to 1e-9 mm,
+and bad input raises the command line's message."""
+
+import csv
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import needle_twin as nt
+from conftest import ASSETS, ROOT
+
+TOL = 1e-9  # mm (and degrees): the issue's bound; both sides print f64 exactly
+
+
+def close(a, b, tol=TOL):
+    np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float), rtol=0, atol=tol)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return nt.Scenario.load()
+
+
+@pytest.fixture(scope="module")
+def robot(scenario):
+    return scenario.robot
+
+
+# Targets in the robot frame around the gland (centre about (32, 0, 31) mm
+# in the default scenario): inside, at the edge, far out, behind the end
+# effector, so every verdict and reason appears.
+ROBOT_TARGETS = [
+    [32.0, 0.0, 31.0],
+    [40.0, 10.0, 25.0],
+    [20.0, -12.0, 40.0],
+    [10.0, 0.0, 5.0],
+    [0.0, 0.0, 0.0],
+    [80.0, 30.0, -10.0],
+    [35.0, 3.0, 120.0],
+]
+MRI_TARGETS = [[2.0, 19.9, -31.0], [0.0, 0.0, -60.0], [10.0, 5.0, -40.0], [-15.0, 25.0, -45.0]]
+
+
+def test_fk_batch_equals_cli(robot, cli):
+    q = np.array([[0.0, 0.0, 0.0], [10.0, 30.0, 50.0], [-5.5, -120.0, 80.25], [200.0, 0.0, 10.0]])
+    fk = robot.fk(q)
+    assert fk["tip_mm"].shape == (4, 3)
+    for i, (t, r, d) in enumerate(q):
+        want = cli("fk", "--translation-mm", t, "--rotation-deg", r, "--insertion-mm", d)
+        close(fk["tip_mm"][i], want["tip_mm"])
+        assert fk["within_limits"][i] == want["within_limits"], i
+    # The single report too.
+    assert robot.fk_report(10.0, 30.0, 50.0)["tip_mm"] == cli(
+        "fk", "--translation-mm", 10, "--rotation-deg", 30, "--insertion-mm", 50
+    )["tip_mm"]
+
+
+def test_fk_by_hand():
+    # At translation 0 and rotation 0 the needle leaves the pivot at 45
+    # degrees in the x-z plane: 50 mm of insertion is 50/sqrt(2) along x and z.
+    tip = nt.Robot.load().fk([0.0, 0.0, 50.0])["tip_mm"][0]
+    close(tip, [50 / math.sqrt(2), 0.0, 50 / math.sqrt(2)], 1e-9)
+
+
+def reasons_of(report):
+    return sorted({r["constraint"] for r in report["reasons"]})
+
+
+@pytest.mark.parametrize("frame,targets", [("robot", ROBOT_TARGETS), ("mri", MRI_TARGETS)])
+def test_ik_batch_equals_cli(robot, cli, frame, targets):
+    ik = robot.ik(targets, frame=frame)
+    assert len(ik) == len(targets)
+    seen = set()
+    for i, t in enumerate(targets):
+        want = cli("ik", "--frame", frame, "--", *t)
+        close(ik.target_robot_mm[i], want["target_robot_mm"])
+        close(ik.joints[i], [want["translation_mm"], want["rotation_deg"], want["insertion_mm"]])
+        assert ik.reachable[i] == want["reachable"], (i, t)
+        assert ik.in_gland[i] == want["in_gland"], (i, t)
+        assert ik.would_run[i] == want["would_run"], (i, t)
+        assert sorted(ik.reasons(i)) == reasons_of(want), (i, t)
+        seen.update(ik.reasons(i))
+        seen.add("reachable" if want["reachable"] else "refused")
+    if frame == "robot":
+        # The targets were chosen to show both verdicts.
+        assert {"reachable", "refused"} <= seen, seen
+
+
+def test_ik_single_report_equals_cli(robot, cli):
+    assert robot.ik_report([2.0, 19.9, -31.0], frame="MRI") == cli("ik", "--frame", "mri", "--", 2.0, 19.9, -31.0)
+
+
+def test_ik_many_targets_is_one_call(robot):
+    # 10^5 gland targets: the batch answers each as the single call does
+    # (checked on a sample of them against the per-target report).
+    rng = np.random.default_rng(7)
+    centre = np.array([32.0, 0.0, 31.0])
+    pts = centre + rng.uniform(-15.0, 15.0, size=(100_000, 3))
+    ik = robot.ik(pts)
+    assert ik.joints.shape == (100_000, 3)
+    for i in rng.choice(len(pts), size=5, replace=False):
+        one = robot.ik_report(pts[i])
+        close(ik.joints[i], [one["translation_mm"], one["rotation_deg"], one["insertion_mm"]])
+        assert ik.reachable[i] == one["reachable"]
+
+
+def test_rom_and_reach_equal_cli(robot, cli):
+    assert robot.rom() == cli("rom")
+    mine = robot.reach(samples=20_000, seed=3)
+    theirs = cli("reach", "--samples", 20000, "--seed", 3)
+    mine.pop("wall_s", None), theirs.pop("wall_s", None)
+    assert mine == theirs
+
+
+def scenario_file(tmp_path: Path, **fields) -> Path:
+    """assets/scenario.toml with its URDF made absolute and `fields`
+    (`markers__noise_mm=2.0` for markers.noise_mm) edited in its text."""
+    text = (ASSETS / "scenario.toml").read_text()
+    text = text.replace('urdf = "../urdf/needle_guide.urdf"', f'urdf = "{ROOT / "urdf" / "needle_guide.urdf"}"')
+    for name, value in fields.items():
+        key = name.split("__")[-1]
+        text, n = re.subn(rf"(?m)^{key} = .*$", f"{key} = {value!r}", text, count=1)
+        assert n == 1, name
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    return path
+
+
+def read_csv(path: Path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def same_rows(table, rows):
+    """The package's results table equals the command line's CSV: the same
+    columns in the same order, each number to 1e-9, each word alike."""
+    assert table.column_names == list(rows[0].keys())
+    assert table.num_rows == len(rows)
+    for name in table.column_names:
+        col = table.column(name).to_pylist()
+        for mine, theirs in zip(col, (r[name] for r in rows)):
+            if theirs == "":
+                assert mine is None or mine == "", name
+            elif isinstance(mine, bool):
+                assert str(mine).lower() == theirs, name
+            elif isinstance(mine, (int, float)):
+                assert abs(float(mine) - float(theirs)) <= TOL, (name, mine, theirs)
+            else:
+                assert str(mine) == theirs, name
+
+
+def test_run_with_a_set_field_equals_cli_run_of_that_file(tmp_path, cli):
+    ran = nt.Scenario.load().set("markers.noise_mm", 2.0).run(targets=4, seed=11)
+    path = scenario_file(tmp_path, markers__noise_mm=2.0)
+    summary = cli("--scenario", path, "run", "--targets", 4, "--seed", 11, "--no-record", "--out", tmp_path / "out")
+    same_rows(ran.table, read_csv(Path(summary["results_csv"])))
+    for key in ("error_mm", "clinical", "calibration_fre_mm", "reached", "inserted"):
+        if key in summary:
+            assert ran.summary[key] == summary[key], key
+    # The set field changed the run: the calibration's FRE grows with the noise.
+    plain = nt.Scenario.load().run(targets=4, seed=11)
+    assert ran.summary["calibration_fre_mm"] > 1.5 * plain.summary["calibration_fre_mm"]
+
+
+def test_table_converts_to_pandas(scenario):
+    df = scenario.run(targets=2, seed=5).table.to_pandas()
+    assert "placement_error_mm" in df.columns and len(df) >= 2
+
+
+def test_simulate_equals_cli(scenario, cli):
+    mine = scenario.simulate(targets=[[32.0, 0.0, 31.0], [36.0, 4.0, 28.0]])
+    theirs = cli("simulate", "--target", "32,0,31", "--target", "36,4,28")
+    for r in (mine, theirs):
+        r.pop("wall_s", None)
+    assert mine == theirs
+
+
+def test_calibrate_from_a_dataframe_then_run_and_ik_with_it(tmp_path, scenario, robot, cli):
+    import pandas as pd
+
+    obs = pd.read_csv(ASSETS / "observations.csv")
+    reg = scenario.calibrate(obs)
+    want_file = tmp_path / "reg.json"
+    want = cli("calibrate", "--observations", ASSETS / "observations.csv", "--write-registration", want_file)
+    close(reg.matrix, want["mri_from_robot_mm"])
+    assert abs(reg.fre_mm - want["fre_mm"]) <= TOL
+    assert reg.residuals.num_rows == len(want["residuals"]) == len(obs)
+    # The same registration from an N x 8 array.
+    again = scenario.calibrate(obs.to_numpy())
+    close(again.matrix, want["mri_from_robot_mm"])
+    # ik and run accept it as they accept the file.
+    ik = robot.ik(MRI_TARGETS, frame="mri", registration=reg)
+    for i, t in enumerate(MRI_TARGETS):
+        one = cli("ik", "--frame", "mri", "--registration", want_file, "--", *t)
+        close(ik.target_robot_mm[i], one["target_robot_mm"])
+    ran = scenario.run(targets=3, registration=reg)
+    theirs = cli("run", "--targets", 3, "--registration", want_file, "--no-record", "--out", tmp_path / "out")
+    same_rows(ran.table, read_csv(Path(theirs["results_csv"])))
+
+
+def test_calibration_study_equals_cli(scenario, cli):
+    mine = scenario.calibrate(trials=200, seed=4, noise_mm=0.5)
+    theirs = cli("calibrate", "--trials", 200, "--seed", 4, "--noise-mm", 0.5)
+    for r in (mine, theirs):
+        r.pop("wall_s", None)
+    assert mine == theirs
+
+
+def test_bad_input_raises_the_cli_message(tmp_path, scenario, robot, cli):
+    # A scenario value out of its range, in a file: the same message.
+    bad = scenario_file(tmp_path, noise_mm=-2.0)
+    want, code = cli.fails("--scenario", bad, "rom")
+    assert code == 2
+    with pytest.raises(nt.InputError) as e:
+        nt.Scenario.load(bad)
+    assert str(e.value) == want["error"]
+    assert isinstance(e.value, ValueError)
+    # A flag's value out of range: the same message.
+    want, _ = cli.fails("simulate", "--target", "32,0,31", "--dt-ms", -1)
+    with pytest.raises(nt.InputError) as e:
+        scenario.simulate(targets=[[32, 0, 31]], dt_ms=-1.0)
+    assert str(e.value) == want["error"]
+    # A word the command line does not know: clap's message, as the command line says it.
+    want, _ = cli.fails("reach", "--sampling", "bogus")
+    with pytest.raises(nt.InputError) as e:
+        robot.reach(sampling="bogus")
+    assert str(e.value) == want["error"]
+    # A set field: named, without a line (it is not in the file).
+    with pytest.raises(nt.InputError, match=r"field 'markers.noise_mm': must be from 0 to 100 mm"):
+        nt.Scenario.load().set("markers.noise_mm", -2.0)
+    with pytest.raises(nt.InputError, match="markers.no_such_field"):
+        nt.Scenario.load().set("markers.no_such_field", 1.0)
+    # Arrays of the wrong shape, and non-finite values, name the argument.
+    with pytest.raises(nt.InputError, match="points"):
+        robot.ik(np.zeros((4, 2)))
+    with pytest.raises(nt.InputError, match=r"argument points: row 1, column 2: NaN"):
+        robot.ik([[0, 0, 0], [0, 0, float("nan")]])
+    with pytest.raises(nt.InputError, match="frame"):
+        robot.ik([[0, 0, 0]], frame="lps")
+
+
+def test_recording_gives_the_time_series(tmp_path, scenario, cli):
+    rrd = tmp_path / "s.rrd"
+    report = scenario.simulate(targets=[[32.0, 0.0, 31.0]], record=rrd)
+    rec = nt.Recording.open(rrd)
+    assert "plots/tissue" in rec.entities and "events" in rec.entities
+    force = rec.table("plots/tissue", "scalars")
+    assert force.num_rows > 10 and force.column_names[0] == "sim_time_s"
+    times = force.column("sim_time_s").to_numpy()
+    assert np.all(np.diff(times) >= 0)
+    # Where the tip landed is where the report says it settled (the
+    # recording holds f32, so to 1e-3 mm), and the moving tip's trail ends
+    # back at the pivot once the needle is retracted.
+    landed = rec.table("world/robot/targets/t001/landed")
+    close([landed.column(c)[0].as_py() for c in ("x_mm", "y_mm", "z_mm")], report["results"][0]["tip_mm"], 1e-3)
+    tip = rec.table("world/robot/tip")
+    assert tip.num_rows == force.num_rows
+    # The force on the needle rises above 0 while it is in tissue.
+    assert max(force.column("value_0").to_pylist()) > 0.1
+    events = rec.events.column("text").to_pylist()
+    assert any("puncture" in e for e in events), events
+    # inspect reads the same file as the command line does.
+    assert nt.inspect(rrd)["entities"] == cli("inspect", rrd)["entities"]
+
+
+def test_sweep_tables_equal_the_cli_study(tmp_path, cli):
+    study = tmp_path / "study.toml"
+    study.write_text(
+        f'scenario = "{ASSETS / "scenario.toml"}"\ntargets = 3\n[set]\n"targets.notes_cases" = false\n'
+        '[axes]\n"markers.noise_mm" = [0.5, 2.0]\n'
+    )
+    mine = nt.sweep(study, out=tmp_path / "py")
+    theirs = cli("sweep", study, "--out", tmp_path / "cli")
+    assert mine.targets.num_rows == 2 * 3
+    for name in ("targets", "points"):
+        other = pq.read_table(tmp_path / "cli" / f"study.{name}.parquet")
+        assert mine.tables[name].equals(other), name
+    assert len(mine.report["summary"]) == len(theirs["summary"]) == 2

@@ -9,8 +9,8 @@
 //! Layers, listed so that each uses only those listed before it (the
 //! imports say so; `ARCHITECTURE.md` draws it):
 //! - [`limits`], [`geometry`], [`frames`], [`files`], [`csv_input`],
-//!   [`tissue`], [`igtl`]: the range of every number a user gives, f64 math, named rigid transforms (`a_from_b`), atomic file
-//!   writes, the targets CSV, the needle-tissue forces as plain math, and
+//!   [`slicer`], [`tissue`], [`igtl`]: the range of every number a user gives, f64 math, named rigid transforms (`a_from_b`), atomic file
+//!   writes, the targets CSV, 3D Slicer's point lists (markups, LPS or RAS), the needle-tissue forces as plain math, and
 //!   the OpenIGTLink codec (the only module that knows the wire);
 //! - [`model`]: the URDF, validated into a [`model::RobotModel`];
 //! - [`kinematics`]: closed-form FK and IK with joint-limit checks;
@@ -63,5 +63,6 @@ pub mod rom;
 pub mod scenario;
 pub mod serve;
 pub mod sim;
+pub mod slicer;
 pub mod study;
 pub mod tissue;

@@ -29,9 +29,12 @@ pub struct RunRequest {
     /// Logged steps per simulated second in the recording (default: the scenario's).
     #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub record_hz: Option<f64>,
-    /// The robot's registration from a file (`calibrate --write-registration`) instead of calibrating from simulated markers; the scenario's stays the truth.
+    /// The robot's registration from a file (`calibrate --write-registration`, or a 3D Slicer `.tfm`) instead of calibrating from simulated markers; the scenario's stays the truth.
     #[arg(long, value_name = "FILE")]
     pub registration: Option<PathBuf>,
+    /// Also write where each inserted target's tip landed as a 3D Slicer point list (NAME.tips.mrk.json beside the CSV, LPS as Slicer writes), to overlay on the scan.
+    #[arg(long)]
+    pub markups: bool,
 }
 
 /// Runs the main job. Every input is checked before any output is written:
@@ -57,6 +60,10 @@ pub fn run(
     })?;
     // The CSV and the recording are renamed into place together, once both are complete.
     let mut staged = vec![crate::files::stage_csv(&out.csv, &ran.rows)?];
+    if let Some(path) = &out.markups {
+        let text = crate::slicer::markups_json(&landed_tips(&ran.rows));
+        staged.push(crate::files::stage_bytes(path, text.as_bytes())?);
+    }
     let mut recording = None;
     if out.record {
         let job = ran.job(&scenario, &model);
@@ -68,7 +75,18 @@ pub fn run(
     let mut summary = ran.summary(&scenario, started);
     summary.results_csv = Some(out.csv.display().to_string());
     summary.recording = recording;
+    summary.markups = out.markups.map(|p| p.display().to_string());
     Ok(summary)
+}
+
+/// Each inserted target's landed tip (MRI, mm), labelled by its target.
+fn landed_tips(rows: &[TargetRow]) -> Vec<(String, [f64; 3])> {
+    rows.iter()
+        .filter_map(|r| {
+            let tip = [r.tip_mri_x_mm?, r.tip_mri_y_mm?, r.tip_mri_z_mm?];
+            Some((r.label.clone(), tip))
+        })
+        .collect()
 }
 
 /// The main job's summary and results rows, as `run` computes them, with
@@ -229,6 +247,8 @@ struct Outputs {
     rrd: PathBuf,
     /// Whether the recording is written.
     record: bool,
+    /// The landed tips as a Slicer point list, when asked.
+    markups: Option<PathBuf>,
 }
 
 impl Outputs {
@@ -252,15 +272,22 @@ impl Outputs {
         let csv = dir.join(format!("{name}.csv"));
         let rrd = dir.join(format!("{name}.rrd"));
         let record = !req.no_record && scenario.output.record;
+        let markups = req
+            .markups
+            .then(|| dir.join(format!("{name}.tips.mrk.json")));
         crate::files::check_writable(&csv)?;
         if record {
             crate::files::check_writable(&rrd)?;
+        }
+        if let Some(m) = &markups {
+            crate::files::check_writable(m)?;
         }
         Ok(Self {
             dir,
             csv,
             rrd,
             record,
+            markups,
         })
     }
 }

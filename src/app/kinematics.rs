@@ -37,7 +37,7 @@ pub struct IkRequest {
     #[arg(allow_negative_numbers = true)]
     pub z: f64,
     /// The frame the target is given in (mri goes through --registration, else the scenario's mri_from_robot_true).
-    #[arg(long, value_enum, default_value_t = GivenFrame::Robot)]
+    #[arg(long, value_enum, ignore_case = true, default_value_t = GivenFrame::Robot)]
     pub frame: GivenFrame,
     /// The robot's registration (a file from `calibrate --write-registration`) for an MRI target; the scenario's stays the truth.
     #[arg(long, value_name = "FILE")]

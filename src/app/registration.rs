@@ -5,7 +5,9 @@
 //! `mri_from_robot_true` stays the truth it is judged against).
 //!
 //! The file is JSON: `mri_from_robot_mm` (4x4 by rows, translation in mm)
-//! is the only field a reader needs; the rest says where it came from.
+//! is the only field a reader needs; the rest says where it came from. A
+//! `.tfm` is an ITK transform file instead, as 3D Slicer saves a linear
+//! transform (from its parent, LPS: see [`crate::slicer::read_itk_transform`]).
 
 use super::AppError;
 use crate::frames::{Frame, Transform};
@@ -56,12 +58,26 @@ pub(crate) struct Belief {
     pub fre_mm: Option<f64>,
 }
 
-/// Writes the registration of `report` (from `method`) to `path`.
+/// Whether `path` names an ITK transform file (`.tfm`), as 3D Slicer saves
+/// and loads a linear transform.
+fn is_itk(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("tfm"))
+}
+
+/// Writes the registration of `report` (from `method`) to `path`: the
+/// twin's JSON, or for a `.tfm` the ITK transform file 3D Slicer loads as
+/// the node that places the robot in the scanner (the matrix alone).
 pub(crate) fn write(
     path: &Path,
     report: &ObservationsReport,
     method: crate::calibration::Method,
 ) -> Result<(), AppError> {
+    if is_itk(path) {
+        let text = crate::slicer::itk_transform(&report.mri_from_robot_mm);
+        crate::files::write_text(path, &text)?;
+        return Ok(());
+    }
     let file = RegistrationFile {
         format: FORMAT.into(),
         version: 1,
@@ -118,6 +134,18 @@ pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
     }
     let text = std::fs::read_to_string(path)
         .map_err(|e| bad(format!("cannot read the registration: {e}")))?;
+    if is_itk(path) {
+        // Made elsewhere (Slicer, a Z-frame registration): method given.
+        let m = crate::slicer::read_itk_transform(&text).map_err(&bad)?;
+        let mri_from_robot = Transform::from_matrix_mm(Frame::Mri, Frame::Robot, &m)
+            .map_err(|e| bad(format!("the ITK transform: {e}")))?;
+        return Ok(Belief {
+            mri_from_robot,
+            file,
+            method: crate::calibration::Method::of_file(None),
+            fre_mm: None,
+        });
+    }
     let loose: Loose = serde_json::from_str(&text).map_err(|e| {
         bad(format!(
             "not a registration file (JSON written by calibrate --write-registration): {e}"

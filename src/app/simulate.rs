@@ -30,11 +30,11 @@ pub struct SimulateRequest {
     /// A tip target, mm, as X,Y,Z in the --frame (repeatable).
     #[arg(long = "target", value_name = "X,Y,Z", allow_hyphen_values = true, value_parser = super::args::parse_triple)]
     pub targets: Vec<[f64; 3]>,
-    /// A CSV of tip targets: header x_mm,y_mm,z_mm, optional label and frame (robot or mri; rows without it are in the --frame).
+    /// A CSV of tip targets: header x_mm,y_mm,z_mm, optional label and frame (robot, mri or ras, lps; any case; rows without it are in the --frame); or a 3D Slicer point list (.mrk.json, .fcsv: MRI targets, LPS turned into RAS).
     #[arg(long, value_name = "FILE")]
     pub targets_csv: Option<PathBuf>,
     /// The frame of --target and of CSV rows without a frame column.
-    #[arg(long, value_enum, default_value_t = GivenFrame::Robot)]
+    #[arg(long, value_enum, ignore_case = true, default_value_t = GivenFrame::Robot)]
     pub frame: GivenFrame,
     /// The robot's registration for MRI targets (a file from `calibrate --write-registration`; default: the scenario's true one).
     #[arg(long, value_name = "FILE")]

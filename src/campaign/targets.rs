@@ -187,19 +187,56 @@ pub struct CsvTarget {
     pub point: Point3<f64>,
 }
 
+/// A Slicer point list's points as MRI targets, each named by its label
+/// (unlabelled ones by their place in the run); `at` is the control point's
+/// index or the fcsv's line.
+fn markups_targets(path: &Path) -> Result<Vec<CsvTarget>, String> {
+    let points = crate::slicer::read_points(path)?;
+    if points.len() > MAX_TARGETS {
+        return Err(format!(
+            "{} points; at most {MAX_TARGETS} are taken in one run (split the list)",
+            points.len()
+        ));
+    }
+    let mut labels: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    let mut out = Vec::with_capacity(points.len());
+    for p in points {
+        let label = (!p.label.is_empty()).then(|| p.label.clone());
+        if let Some(l) = &label
+            && let Some(first) = labels.insert(l.clone(), p.at)
+        {
+            return Err(format!(
+                "point {} is labelled '{l}', as point {first} is: labels name targets, so they must differ",
+                p.at
+            ));
+        }
+        out.push(CsvTarget {
+            line: p.at as u64,
+            label,
+            frame: Some(GivenFrame::Mri),
+            point: point_m(p.ras_mm),
+        });
+    }
+    Ok(out)
+}
+
 /// The columns of a targets CSV: `x_mm,y_mm,z_mm` required, `label` and
 /// `frame` (`robot` or `mri`) optional, in any order.
 pub(crate) const TARGET_COLUMNS: [&str; 3] = ["x_mm", "y_mm", "z_mm"];
 
-/// Reads a targets CSV (see [`crate::csv_input`] for what is allowed): at
-/// most [`MAX_TARGETS`] rows, refused past that before the rest is read;
-/// labels must be unique and not empty.
+/// Reads a targets CSV (see [`crate::csv_input`] for what is allowed), or
+/// a 3D Slicer point list (`.mrk.json`, `.fcsv`: MRI targets, LPS turned
+/// into RAS, see [`crate::slicer`]): at most [`MAX_TARGETS`] rows, refused
+/// past that before the rest is read; labels must be unique and not empty.
 pub fn read_targets_csv(path: &Path) -> Result<Vec<CsvTarget>, CampaignError> {
     let file = path.display().to_string();
     let err = |problem: String| CampaignError::Targets {
         file: file.clone(),
         problem,
     };
+    if crate::slicer::is_markups(path) {
+        return markups_targets(path).map_err(err);
+    }
     let mut input =
         crate::csv_input::Input::open(path, "targets", &TARGET_COLUMNS, &["label", "frame"])
             .map_err(err)?;
@@ -227,14 +264,23 @@ pub fn read_targets_csv(path: &Path) -> Result<Vec<CsvTarget>, CampaignError> {
                 Some(l.to_string())
             }
         };
-        let frame = match row.text("frame") {
-            None => None,
-            Some("robot") => Some(GivenFrame::Robot),
-            Some("mri") => Some(GivenFrame::Mri),
-            Some(f) => {
-                return Err(err(
-                    row.problem("frame", format!("'{f}' is not a frame: robot or mri"))
-                ));
+        // Frame words in any case; `lps` is the scanner's frame as DICOM
+        // and ITK write it, turned into the twin's RAS.
+        let frame_word = row.text("frame").map(str::to_ascii_lowercase);
+        let (frame, point) = match frame_word.as_deref() {
+            None => (None, point),
+            Some("robot") => (Some(GivenFrame::Robot), point),
+            Some("mri" | "ras") => (Some(GivenFrame::Mri), point),
+            Some("lps") => (
+                Some(GivenFrame::Mri),
+                Point3::new(-point.x, -point.y, point.z),
+            ),
+            Some(_) => {
+                let f = row.text("frame").unwrap_or_default();
+                return Err(err(row.problem(
+                    "frame",
+                    format!("'{f}' is not a frame: robot, mri (or ras), or lps"),
+                )));
             }
         };
         out.push(CsvTarget {

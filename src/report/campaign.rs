@@ -100,6 +100,9 @@ pub struct CampaignSummary {
     pub results_csv: Option<String>,
     /// The recording.
     pub recording: Option<String>,
+    /// The landed tips as a 3D Slicer point list (`run --markups`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub markups: Option<String>,
     /// The targets not inserted (outside the gland or unreachable), each with its reasons.
     pub not_inserted: Vec<(String, String)>,
 }
@@ -197,6 +200,7 @@ impl CampaignSummary {
             wall_s,
             results_csv: None,
             recording: None,
+            markups: None,
             not_inserted: rows
                 .iter()
                 .filter(|r| !r.inserted)
@@ -268,6 +272,12 @@ impl CampaignSummary {
         );
         if let Some(c) = &self.results_csv {
             let _ = writeln!(s, "results: {c}");
+        }
+        if let Some(m) = &self.markups {
+            let _ = writeln!(
+                s,
+                "landed tips for 3D Slicer: {m} (drag it into Slicer over the scan)"
+            );
         }
         if let Some(r) = &self.recording {
             let _ = writeln!(s, "recording: {r} (open with: rerun {r})");

@@ -17,7 +17,8 @@ pub enum GivenFrame {
     /// The robot's home frame (translation 0).
     #[default]
     Robot,
-    /// The MRI scanner frame, through the true registration.
+    /// The MRI scanner frame (RAS), through the true registration.
+    #[value(alias = "ras")]
     Mri,
 }
 

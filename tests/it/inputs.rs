@@ -130,8 +130,8 @@ fn a_targets_csv_takes_comments_blank_lines_labels_and_frames() {
             "line 3, column label: 'a' is already the label of line 2",
         ),
         (
-            "frame,x_mm,y_mm,z_mm\nras,50,0,64\n",
-            "line 2, column frame: 'ras' is not a frame: robot or mri",
+            "frame,x_mm,y_mm,z_mm\nworld,50,0,64\n",
+            "line 2, column frame: 'world' is not a frame: robot, mri (or ras), or lps",
         ),
         ("# nothing\n\n", "is empty"),
     ] {

@@ -22,6 +22,7 @@ mod record;
 mod rom;
 mod serve;
 mod sim;
+mod slicer;
 mod sweep;
 mod tissue;
 mod viewer;

@@ -13,6 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 
 import needle_twin as nt
@@ -46,7 +47,8 @@ ax.set_xlabel("marker noise, mm (1 sigma)")
 ax.set_ylabel("error at the gland, mm")
 ax.set_title("needle-twin: error against marker noise (default scenario, clinical tissue)")
 ax.grid(alpha=0.3)
-ax.legend(fontsize=8)
+ax.legend(fontsize=8, loc="upper left")
+ax.set_ylim(0, None)
 fig.tight_layout()
 fig.savefig(args.out)
 print(f"figure: {args.out}")
@@ -58,7 +60,7 @@ observations = pd.read_csv("assets/observations.csv")
 registration = scenario.calibrate(observations)
 print(f"registration from {len(observations)} observations: FRE {registration.fre_mm:.3f} mm, "
       f"{registration.outliers.num_rows} outliers")
-print(registration.matrix.round(3))
+print(np.array2string(registration.matrix, precision=3, suppress_small=True))
 run = scenario.run(targets=20, registration=registration)
 print(f"run with it: {run.summary['inserted']} inserted, mean placement error "
       f"{run.table.to_pandas()['placement_error_mm'].mean():.3f} mm")

@@ -34,6 +34,7 @@ __all__ = [
     "Robot",
     "RunResult",
     "Scenario",
+    "SimulateResult",
     "StudyResult",
     "REASONS",
     "inspect",
@@ -295,6 +296,20 @@ class RunResult:
         return f"RunResult({self.table.num_rows} targets)"
 
 
+class SimulateResult:
+    """``simulate``'s answer: the report ``simulate --json`` prints, its
+    summary, and its per-target results as a table (nested fields as
+    struct columns)."""
+
+    def __init__(self, report: Dict[str, Any]):
+        self.report: Dict[str, Any] = report
+        self.summary: Dict[str, Any] = report["summary"]
+        self.table: pa.Table = pa.Table.from_pylist(report["results"]) if report["results"] else pa.table({})
+
+    def __repr__(self) -> str:
+        return f"SimulateResult({len(self.report['results'])} targets)"
+
+
 class Scenario:
     """A scenario file, read and checked, with fields set by dotted name."""
 
@@ -380,8 +395,8 @@ class Scenario:
         stiffness: Optional[float] = None,
         dt_ms: Optional[float] = None,
         solver_iterations: Optional[int] = None,
-    ) -> Dict[str, Any]:
-        """IK solutions executed in the physics (``needle-twin simulate --json``):
+    ) -> "SimulateResult":
+        """IK solutions executed in the physics (``needle-twin simulate``):
         ``targets`` (N x 3 mm in ``frame``), ``random`` gland targets, or raw
         ``joints`` setpoints (N x 3: mm, deg, mm)."""
         args = ["simulate", "--frame", frame.lower()]
@@ -400,7 +415,7 @@ class Scenario:
         _opt(args, "--stiffness", stiffness)
         _opt(args, "--dt-ms", dt_ms)
         _opt(args, "--solver-iterations", solver_iterations)
-        return self._json(args)
+        return SimulateResult(self._json(args))
 
     def calibrate(
         self,

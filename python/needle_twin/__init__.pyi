@@ -64,6 +64,11 @@ class RunResult:
     summary: Dict[str, Any]
     table: pa.Table
 
+class SimulateResult:
+    report: Dict[str, Any]
+    summary: Dict[str, Any]
+    table: pa.Table
+
 class Scenario:
     @classmethod
     def load(cls, path: Optional[_Path] = None, urdf: Optional[_Path] = None) -> "Scenario": ...
@@ -90,7 +95,7 @@ class Scenario:
         stiffness: Optional[float] = None,
         dt_ms: Optional[float] = None,
         solver_iterations: Optional[int] = None,
-    ) -> Dict[str, Any]: ...
+    ) -> SimulateResult: ...
     def calibrate(
         self,
         observations: Any = None,

@@ -279,10 +279,10 @@ impl Twin {
     )> {
         let frame = match frame.to_ascii_lowercase().as_str() {
             "robot" => GivenFrame::Robot,
-            "mri" => GivenFrame::Mri,
+            "mri" | "ras" => GivenFrame::Mri,
             other => {
                 return Err(InputError::new_err(format!(
-                    "argument frame: '{other}' is not a frame: robot or mri"
+                    "argument frame: '{other}' is not a frame: robot, or mri (ras)"
                 )));
             }
         };

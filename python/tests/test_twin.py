@@ -173,11 +173,14 @@ def test_table_converts_to_pandas(scenario):
 
 
 def test_simulate_equals_cli(scenario, cli):
-    mine = scenario.simulate(targets=[[32.0, 0.0, 31.0], [36.0, 4.0, 28.0]])
+    got = scenario.simulate(targets=[[32.0, 0.0, 31.0], [36.0, 4.0, 28.0]])
+    mine = got.report
     theirs = cli("simulate", "--target", "32,0,31", "--target", "36,4,28")
     for r in (mine, theirs):
         r.pop("wall_s", None)
     assert mine == theirs
+    assert got.table.num_rows == 2
+    assert got.table.column("tip_deviation_mm").to_pylist() == [r["tip_deviation_mm"] for r in theirs["results"]]
 
 
 def test_calibrate_from_a_dataframe_then_run_and_ik_with_it(tmp_path, scenario, robot, cli):
@@ -246,7 +249,7 @@ def test_bad_input_raises_the_cli_message(tmp_path, scenario, robot, cli):
 
 def test_recording_gives_the_time_series(tmp_path, scenario, cli):
     rrd = tmp_path / "s.rrd"
-    report = scenario.simulate(targets=[[32.0, 0.0, 31.0]], record=rrd)
+    report = scenario.simulate(targets=[[32.0, 0.0, 31.0]], record=rrd).report
     rec = nt.Recording.open(rrd)
     assert "plots/tissue" in rec.entities and "events" in rec.entities
     force = rec.table("plots/tissue", "scalars")
@@ -281,3 +284,47 @@ def test_sweep_tables_equal_the_cli_study(tmp_path, cli):
         other = pq.read_table(tmp_path / "cli" / f"study.{name}.parquet")
         assert mine.tables[name].equals(other), name
     assert len(mine.report["summary"]) == len(theirs["summary"]) == 2
+
+
+def test_a_long_call_releases_the_gil():
+    # While the main job runs on one Python thread, another keeps running:
+    # with the GIL held it could not take a single step until the job ended.
+    import threading
+
+    done = threading.Event()
+    answer = {}
+
+    def job():
+        answer["run"] = nt.Scenario.load().run(targets=40, seed=3)
+        done.set()
+
+    steps = 0
+    t = threading.Thread(target=job)
+    t.start()
+    while not done.is_set():
+        steps += 1
+        done.wait(0.001)
+    t.join()
+    assert answer["run"].table.num_rows >= 40
+    assert steps > 50, f"the other thread took {steps} steps while the job ran"
+
+
+def test_ctrl_c_interrupts_a_long_call(tmp_path):
+    # A main job of 2,000 targets takes a minute; SIGINT one second in
+    # raises KeyboardInterrupt in the caller long before it would end.
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = "import needle_twin as nt\nprint('started', flush=True)\nnt.Scenario.load().run(targets=2000)\nprint('finished')\n"
+    p = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "started"
+    time.sleep(1.0)
+    sent = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    waited = time.monotonic() - sent
+    assert "KeyboardInterrupt" in err, err
+    assert "finished" not in out
+    assert waited < 10.0, f"the call returned {waited:.1f} s after Ctrl-C"

@@ -121,8 +121,9 @@ pub fn ik_batch(
                 GivenFrame::Robot => given,
                 GivenFrame::Mri => robot_from_mri.apply(&given),
             };
-            let j = JointsUser::from(&kin.ik(&p).joints);
-            let stops = scene.classify(from, &p);
+            let sol = kin.ik(&p);
+            let j = JointsUser::from(&sol.joints);
+            let stops = scene.classify_solved(from, &p, &sol);
             *robot = point_mm(&p);
             *joints = [j.translation_mm, j.rotation_deg, j.insertion_mm];
             *inside = (p - gland.centre).norm() - gland.radius <= 0.0;

@@ -268,7 +268,17 @@ impl Scene {
     /// Agrees with [`Scene::assess_target`].
     #[inline]
     pub fn classify(&self, from_translation: f64, p: &Point3<f64>) -> Constraints {
-        let sol = self.kin.ik(p);
+        self.classify_solved(from_translation, p, &self.kin.ik(p))
+    }
+
+    /// [`Scene::classify`] of `p` whose IK `sol` is already solved.
+    #[inline]
+    pub fn classify_solved(
+        &self,
+        from_translation: f64,
+        p: &Point3<f64>,
+        sol: &crate::kinematics::IkSolution,
+    ) -> Constraints {
         let mut out = self.geometric_constraints(from_translation, p, &sol.joints);
         for v in sol.limits.violations() {
             out.insert(Constraint::of_joint(v.joint));

@@ -156,7 +156,7 @@ fn parse(args: Vec<String>) -> PyResult<Command> {
 /// Rows of three `f64` read in place from their native-endian bytes (a
 /// copy only if the bytes are not aligned for `f64`).
 fn triples<'a>(arg: &str, bytes: &'a [u8]) -> PyResult<std::borrow::Cow<'a, [[f64; 3]]>> {
-    if bytes.len() % 24 != 0 {
+    if !bytes.len().is_multiple_of(24) {
         return Err(InputError::new_err(format!(
             "argument {arg}: {} bytes are not rows of three float64",
             bytes.len()

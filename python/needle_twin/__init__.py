@@ -112,8 +112,16 @@ class Registration:
 
     def __init__(self, path: PathLike, report: Optional[Dict[str, Any]] = None, _keep: Any = None):
         self.path = os.fspath(path)
-        with open(self.path, encoding="utf-8") as f:
-            self.file: Dict[str, Any] = json.load(f)
+        self.file: Dict[str, Any]
+        if self.path.lower().endswith(".tfm"):
+            # An ITK transform (Slicer's): the library reads it where it is
+            # used; made here, its matrix is the calibration's.
+            self.file = {"method": "given"}
+            if report is not None:
+                self.file = {"method": "least-squares", "mri_from_robot_mm": report["mri_from_robot_mm"], "fre_mm": report["fre_mm"]}
+        else:
+            with open(self.path, encoding="utf-8") as f:
+                self.file = json.load(f)
         #: The calibration's report (residuals, outliers), when it was made here.
         self.report = report
         self._keep = _keep  # the temporary folder a registration made here lives in
@@ -126,6 +134,8 @@ class Registration:
     @property
     def matrix(self) -> np.ndarray:
         """``mri_from_robot``, 4 x 4, translation in mm."""
+        if "mri_from_robot_mm" not in self.file:
+            raise InputError(f"{self.path}: an ITK transform's matrix is read by the library where it is used (run, simulate, ik), not here")
         return np.array(self.file["mri_from_robot_mm"], dtype=np.float64)
 
     @property

@@ -201,6 +201,11 @@ def test_calibrate_from_a_dataframe_then_run_and_ik_with_it(tmp_path, scenario, 
     for i, t in enumerate(MRI_TARGETS):
         one = cli("ik", "--frame", "mri", "--registration", want_file, "--", *t)
         close(ik.target_robot_mm[i], one["target_robot_mm"])
+    # Written as Slicer's .tfm instead, it places the robot alike.
+    tfm = scenario.calibrate(obs, write_registration=tmp_path / "reg.tfm")
+    close(tfm.matrix, want["mri_from_robot_mm"])
+    again = robot.ik(MRI_TARGETS, frame="mri", registration=tmp_path / "reg.tfm")
+    close(again.target_robot_mm, ik.target_robot_mm)
     ran = scenario.run(targets=3, registration=reg)
     theirs = cli("run", "--targets", 3, "--registration", want_file, "--no-record", "--out", tmp_path / "out")
     same_rows(ran.table, read_csv(Path(theirs["results_csv"])))

@@ -45,41 +45,21 @@ impl Recording {
             values: rows.into_iter().map(|r| r.1).collect(),
             text: Vec::new(),
         };
-        let temporal = |t: &Option<f64>| t.is_some();
+        let first_points = self
+            .points(entity)
+            .into_iter()
+            .filter_map(|(t, v)| v.first().map(|p| (t, *p)))
+            .collect();
         let mut out = vec![
             of("scalars", self.scalar_rows(entity)),
-            of(
-                "translation",
-                self.translations(entity)
-                    .into_iter()
-                    .filter(|r| temporal(&r.0))
-                    .map(|(t, v)| (t, v.iter().map(|&x| f64::from(x)).collect()))
-                    .collect(),
-            ),
-            of(
-                "rotation",
-                self.rotations(entity)
-                    .into_iter()
-                    .filter(|r| temporal(&r.0))
-                    .map(|(t, v)| (t, v.iter().map(|&x| f64::from(x)).collect()))
-                    .collect(),
-            ),
-            of(
-                "points",
-                self.points(entity)
-                    .into_iter()
-                    .filter(|r| temporal(&r.0))
-                    .filter_map(|(t, v)| {
-                        v.first()
-                            .map(|p| (t, p.iter().map(|&x| f64::from(x)).collect()))
-                    })
-                    .collect(),
-            ),
+            of("translation", widened(self.translations(entity))),
+            of("rotation", widened(self.rotations(entity))),
+            of("points", widened(first_points)),
         ];
         let log: Vec<_> = self
             .text_log(entity)
             .into_iter()
-            .filter(|r| temporal(&r.0))
+            .filter(|r| r.0.is_some())
             .collect();
         out.push(Series {
             entity: entity.to_string(),
@@ -113,4 +93,13 @@ impl Recording {
         rows.retain(|r| r.0.is_some());
         rows
     }
+}
+
+/// The temporal rows of `rows` (static ones left out), their f32 numbers
+/// widened to f64.
+fn widened<const N: usize>(rows: Vec<(Option<f64>, [f32; N])>) -> Vec<(Option<f64>, Vec<f64>)> {
+    rows.into_iter()
+        .filter(|r| r.0.is_some())
+        .map(|(t, v)| (t, v.iter().map(|&x| f64::from(x)).collect()))
+        .collect()
 }

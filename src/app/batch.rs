@@ -3,7 +3,7 @@
 //! the one-target commands give it (the same joints, the same verdict and
 //! reasons), without the per-target report.
 
-use super::{AppError, Inputs, argument, registration};
+use super::{AppError, Inputs, argument, counts, registration};
 use crate::collision::{Constraint, Scene};
 use crate::geometry::{point_m, point_mm};
 use crate::kinematics::{JointValues, Kinematics};
@@ -12,9 +12,6 @@ use crate::scenario::GivenFrame;
 use nalgebra::Point3;
 use rayon::prelude::*;
 use std::path::Path;
-
-/// Targets a batch takes at most (10^8: 2.4 GB in, more out).
-pub const MAX_BATCH: usize = 100_000_000;
 
 /// `fk` of many joint values.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -134,8 +131,11 @@ pub fn ik_batch(
 }
 
 fn check_len(arg: &str, n: usize) -> Result<(), AppError> {
-    if n > MAX_BATCH {
-        return Err(argument(arg, format!("at most {MAX_BATCH} rows, got {n}")));
+    if n > counts::BATCH {
+        return Err(argument(
+            arg,
+            format!("at most {} rows, got {n}", counts::BATCH),
+        ));
     }
     Ok(())
 }

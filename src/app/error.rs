@@ -128,6 +128,10 @@ pub(crate) mod counts {
     /// `reach --samples`: streamed in chunks, so bounded in time only
     /// (10^9 samples take about a minute on 2 cores).
     pub const SAMPLES: usize = 1_000_000_000;
+    /// Rows of one `fk` or `ik` batch (the Python package's `Robot.fk` and
+    /// `Robot.ik`): 24 bytes in and about 51 out each, so 10^8 rows hold
+    /// some 7.5 GB at once.
+    pub const BATCH: usize = 100_000_000;
 }
 
 /// `value` of argument `name` within `1..=max`.

@@ -20,7 +20,7 @@ mod sweep;
 mod validate;
 
 pub use crate::report::PLOT_PANEL;
-pub use batch::{FkBatch, IkBatch, MAX_BATCH, fk_batch, ik_batch};
+pub use batch::{FkBatch, IkBatch, fk_batch, ik_batch};
 pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, results, run};
 pub use error::AppError;

@@ -78,6 +78,9 @@ pub struct CalibrateRequest {
     /// Record the calibration to this Rerun file (.rrd).
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
+    /// Stream the recording to a viewer as it is written.
+    #[command(flatten)]
+    pub live: super::LiveViewer,
 }
 
 /// What `calibrate` produced.
@@ -113,8 +116,10 @@ pub fn calibrate(
     {
         crate::files::check_writable(p)?;
     }
+    let viewer = req.live.viewer()?;
+    let recorded = (req.record.as_deref(), viewer.as_ref());
     if let Some(path) = &req.observations {
-        return from_file(&scenario, &model, path, req);
+        return from_file(&scenario, &model, path, req, recorded);
     }
     refuse_file_flags(req)?;
     let methods = req.methods.unwrap_or(Methods::Both);
@@ -159,7 +164,7 @@ pub fn calibrate(
         noisy_list.clone(),
         step_mm,
     );
-    if let Some(path) = &req.record {
+    if recorded.0.is_some() || recorded.1.is_some() {
         let settings = serde_json::json!({
             "trials": req.trials,
             "seed": seed,
@@ -170,8 +175,8 @@ pub fn calibrate(
             "gland_targets": req.gland_targets,
             "method": methods,
         });
-        let rec = open(&scenario, &model, path, "calibrate", &settings)?;
-        report.recording = Some(record_study(rec, &model, &truth, &config, &study)?);
+        let rec = open(&scenario, &model, recorded, "calibrate", &settings)?;
+        report.recording = record_study(rec, &model, &truth, &config, &study)?;
     }
     Ok(CalibrateResult::Study(Box::new(report)))
 }
@@ -205,20 +210,21 @@ fn refuse_file_flags(req: &CalibrateRequest) -> Result<(), AppError> {
 }
 
 /// Records the study onto `rec`: its first trial's observations with both
-/// registrations of them, then the study's results; returns the file.
+/// registrations of them, then the study's results; returns the file (if
+/// one).
 fn record_study(
     mut rec: Recorder,
     model: &RobotModel,
     truth: &Transform,
     config: &StudyConfig,
     study: &Study,
-) -> Result<String, AppError> {
+) -> Result<Option<String>, AppError> {
     let obs = trial_observations(model, truth, config, 0);
     let sw = stepwise(model, &obs, config.step).ok();
     let ls = least_squares(model, &obs).ok();
     record::calibration::observations(&mut rec, &obs, sw.as_ref(), ls.as_ref());
     record::calibration::study(&mut rec, study, &config.targets);
-    Ok(rec.finish()?.display().to_string())
+    Ok(rec.finish()?.map(|p| p.display().to_string()))
 }
 
 /// The marker settings of a study: the command line's, else the scenario's.
@@ -351,6 +357,7 @@ fn from_file(
     model: &RobotModel,
     path: &std::path::Path,
     req: &CalibrateRequest,
+    recorded: Recorded,
 ) -> Result<CalibrateResult, AppError> {
     if let Some(m @ (Methods::Stepwise | Methods::Both)) = req.methods {
         return Err(argument(
@@ -417,26 +424,38 @@ fn from_file(
         super::registration::write(out, &report, crate::calibration::Method::LeastSquares)?;
         report.registration_file = Some(out.display().to_string());
     }
-    if let Some(rrd) = &req.record {
+    if recorded.0.is_some() || recorded.1.is_some() {
         let settings = serde_json::json!({ "observations": path.display().to_string() });
-        let mut rec = open(scenario, model, rrd, "calibrate-observations", &settings)?;
+        let mut rec = open(
+            scenario,
+            model,
+            recorded,
+            "calibrate-observations",
+            &settings,
+        )?;
         record::calibration::observations(&mut rec, &obs, None, Some(&reg));
-        report.recording = Some(rec.finish()?.display().to_string());
+        report.recording = rec.finish()?.map(|p| p.display().to_string());
     }
     Ok(CalibrateResult::Observations(Box::new(report)))
 }
+
+/// Where a calibration is recorded: a file, a viewer, both or neither.
+type Recorded<'a> = (
+    Option<&'a std::path::Path>,
+    Option<&'a crate::record::Viewer>,
+);
 
 /// Opens a calibration recording with its provenance and the true frames.
 fn open(
     scenario: &Scenario,
     model: &RobotModel,
-    path: &std::path::Path,
+    (path, viewer): Recorded,
     kind: &str,
     settings: &serde_json::Value,
 ) -> Result<Recorder, AppError> {
     let provenance = Provenance::new(scenario, model);
     let id = provenance.recording_id(kind, &to_compact(settings)?);
-    let mut rec = Recorder::create(path, &id)?;
+    let mut rec = Recorder::open(path, &id, viewer)?;
     rec.layout(
         crate::record::Layout::Calibration,
         &id,

@@ -35,6 +35,9 @@ pub struct RunRequest {
     /// Also write where each inserted target's tip landed as a 3D Slicer point list (NAME.tips.mrk.json beside the CSV, LPS as Slicer writes), to overlay on the scan.
     #[arg(long)]
     pub markups: bool,
+    /// Stream the recording to a viewer as it is written.
+    #[command(flatten)]
+    pub live: super::LiveViewer,
 }
 
 /// Runs the main job. Every input is checked before any output is written:
@@ -51,7 +54,8 @@ pub fn run(
     let hz = record_hz(req.record_hz, &scenario)?;
     check_random(req, &scenario)?;
     let out = Outputs::checked(req, &scenario, seed)?;
-    let ran = Ran::new(&scenario, &model, req, seed, out.record.then_some(hz), bar)?;
+    let streamed = out.record || out.viewer.is_some();
+    let ran = Ran::new(&scenario, &model, req, seed, streamed.then_some(hz), bar)?;
 
     // Outputs, now that everything ran.
     std::fs::create_dir_all(&out.dir).map_err(|e| AppError::Output {
@@ -65,11 +69,13 @@ pub fn run(
         staged.push(crate::files::stage_bytes(path, text.as_bytes())?);
     }
     let mut recording = None;
-    if out.record {
+    if out.record || out.viewer.is_some() {
         let job = ran.job(&scenario, &model);
-        let rrd_staged = stage_recording(&job, &out.rrd, &ran.outcomes, hz)?;
-        recording = Some(rrd_staged.path().display().to_string());
-        staged.push(rrd_staged);
+        let file = out.record.then_some(out.rrd.as_path());
+        if let Some(rrd) = stage_recording(&job, file, out.viewer.as_ref(), &ran.outcomes, hz)? {
+            recording = Some(rrd.path().display().to_string());
+            staged.push(rrd);
+        }
     }
     crate::files::commit_all(staged)?;
     let mut summary = ran.summary(&scenario, started);
@@ -247,6 +253,8 @@ struct Outputs {
     rrd: PathBuf,
     /// Whether the recording is written.
     record: bool,
+    /// The viewer the recording streams to, if any.
+    viewer: Option<crate::record::Viewer>,
     /// The landed tips as a Slicer point list, when asked.
     markups: Option<PathBuf>,
 }
@@ -282,31 +290,34 @@ impl Outputs {
         if let Some(m) = &markups {
             crate::files::check_writable(m)?;
         }
+        let viewer = req.live.viewer()?;
         Ok(Self {
             dir,
             csv,
             rrd,
             record,
+            viewer,
             markups,
         })
     }
 }
 
 /// Records the job's outcomes to `path`, staged (not yet renamed into
-/// place), under an id made of its provenance.
+/// place), and to `viewer`, under an id made of its provenance.
 fn stage_recording(
     job: &campaign::Job,
-    path: &std::path::Path,
+    path: Option<&std::path::Path>,
+    viewer: Option<&crate::record::Viewer>,
     outcomes: &[TargetOutcome],
     hz: f64,
-) -> Result<crate::files::Staged, AppError> {
+) -> Result<Option<crate::files::Staged>, AppError> {
     let (scenario, model) = (job.scenario, job.model);
     let plan: Vec<_> = outcomes.iter().map(TargetOutcome::planned).collect();
     let base = Provenance::new(scenario, model);
     let provenance = base.simulation(job.seed, &job.config, &job.control, &plan, true);
     let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, job.seed, hz))?;
     let id = base.recording_id("run", &id_inputs);
-    let mut rec = Recorder::create(path, &id)?;
+    let mut rec = Recorder::open(path, &id, viewer)?;
     rec.layout(
         crate::record::Layout::Simulation,
         &id,

@@ -47,6 +47,9 @@ pub struct ServeRequest {
     /// Start every session calibrated with this registration file (`calibrate --write-registration`); a CALIBRATION message replaces it.
     #[arg(long, value_name = "FILE")]
     pub registration: Option<PathBuf>,
+    /// Stream each session to a viewer the moment it ends.
+    #[command(flatten)]
+    pub live: super::LiveViewer,
 }
 
 /// What a `serve` run did.
@@ -105,6 +108,7 @@ pub fn serve(inputs: &Inputs, req: &ServeRequest) -> Result<ServeReport, AppErro
         crate::files::check_writable(p)?;
     }
     let config = serve_config(req, &scenario)?;
+    let viewer = req.live.viewer()?;
     let port = req.port.unwrap_or(scenario.serve.port);
     let listener = TcpListener::bind((req.bind.as_str(), port)).map_err(|e| {
         argument(
@@ -113,16 +117,34 @@ pub fn serve(inputs: &Inputs, req: &ServeRequest) -> Result<ServeReport, AppErro
         )
     })?;
     let address = announce(&listener);
+    let live = match &viewer {
+        Some(v) => Some(std::sync::Mutex::new(
+            crate::record::session::LiveSessions::open(
+                v,
+                &address,
+                &model,
+                &scenario.sim_config(),
+                &scenario.mri_from_robot_true(),
+            )?,
+        )),
+        None => None,
+    };
     let logs = std::sync::Mutex::new(Vec::new());
     let transcript = req.transcript;
     let done = |log: SessionLog| {
         print_session(&log, transcript);
+        if let Some(Ok(mut l)) = live.as_ref().map(|l| l.lock()) {
+            l.add(&log);
+        }
         if let Ok(mut l) = logs.lock() {
             l.push(log);
         }
     };
     crate::serve::serve(listener, &model, &scenario, &config, &done)
         .map_err(|e| AppError::Internal(format!("the server stopped: {e}")))?;
+    if let Some(l) = live.and_then(|l| l.into_inner().ok()) {
+        l.close()?;
+    }
     let sessions = logs.into_inner().unwrap_or_default();
     let recording = match &req.record {
         Some(path) => {

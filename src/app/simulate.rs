@@ -63,6 +63,9 @@ pub struct SimulateRequest {
     /// Steps logged per simulated second in the recording (at least the physics rate: every step; default: the scenario's `[output]`, 100).
     #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub record_hz: Option<f64>,
+    /// Stream the recording to a viewer as the physics runs.
+    #[command(flatten)]
+    pub live: super::LiveViewer,
 }
 
 /// A target as given: its label, its frame and the point in that frame.
@@ -73,6 +76,7 @@ type Given = (Option<String>, GivenFrame, Point3<f64>);
 pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, AppError> {
     let (scenario, model) = inputs.load()?;
     let hz = check_outputs(req, &scenario)?;
+    let viewer = req.live.viewer()?;
     let belief = req
         .registration
         .as_deref()
@@ -107,15 +111,15 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     let (assessed, mut plan) = plan_targets(&scene, &Kinematics::new(&model), &tip_targets, &raw);
     bend_insertions(&config, seed, &mut plan);
     check_recordable(req, plan.len())?;
-    let (runs, simulated_s, recording) = match &req.record {
-        None => {
+    let (runs, simulated_s, recording) = match (&req.record, &viewer) {
+        (None, None) => {
             let (runs, t) = run_plan(&model, config, control, &plan, &mut |_, _, _| {})?;
             (runs, t, None)
         }
-        Some(path) => {
+        (path, viewer) => {
             let annotations = (notes(&assessed, &plan), labels(&given, plan.len()));
             let (runs, t, path) = record_run(
-                path,
+                (path.as_deref(), viewer.as_ref()),
                 (&scenario, &model),
                 seed,
                 (config, control),
@@ -123,7 +127,7 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
                 annotations,
                 hz,
             )?;
-            (runs, t, Some(path))
+            (runs, t, path)
         }
     };
     let at = Landing {
@@ -163,9 +167,16 @@ fn check_outputs(
 
 /// Refuses a recording of more entries than one recording holds.
 fn check_recordable(req: &SimulateRequest, entries: usize) -> Result<(), AppError> {
-    if req.record.is_some() && entries > counts::RECORDED_TARGETS {
+    let streamed = req.live.connect.is_some() || req.live.spawn;
+    if (req.record.is_some() || streamed) && entries > counts::RECORDED_TARGETS {
         return Err(argument(
-            "--record",
+            if req.record.is_some() {
+                "--record"
+            } else if req.live.spawn {
+                "--spawn"
+            } else {
+                "--connect"
+            },
             format!(
                 "{} targets: one recording holds at most {} (docs/limits.md); record fewer",
                 entries,
@@ -295,22 +306,23 @@ fn labels(given: &[Given], n: usize) -> Vec<String> {
         .collect()
 }
 
-/// Runs `plan` recorded to `path`, under an id made of its provenance;
-/// returns the runs, the simulated time and the recording's path.
+/// Runs `plan` recorded to a file, a viewer or both, under an id made of
+/// its provenance; returns the runs, the simulated time and the
+/// recording's path (if a file).
 fn record_run(
-    path: &std::path::Path,
+    (path, viewer): (Option<&std::path::Path>, Option<&crate::record::Viewer>),
     (scenario, model): (&crate::scenario::Scenario, &RobotModel),
     seed: u64,
     (config, control): (SimConfig, crate::sim::ControlConfig),
     plan: &[Planned],
     annotations: (Vec<Vec<String>>, Vec<String>),
     hz: f64,
-) -> Result<(Vec<Option<TargetRun>>, f64, String), AppError> {
+) -> Result<(Vec<Option<TargetRun>>, f64, Option<String>), AppError> {
     let base = Provenance::new(scenario, model);
     let provenance = base.simulation(seed, &config, &control, plan, false);
     let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, provenance.seed, hz))?;
     let id = base.recording_id("simulate", &id_inputs);
-    let mut rec = Recorder::create(path, &id)?;
+    let mut rec = Recorder::open(path, &id, viewer)?;
     rec.layout(
         crate::record::Layout::Simulation,
         &id,
@@ -326,7 +338,8 @@ fn record_run(
         hz,
         &provenance,
     )?;
-    Ok((runs, t, rec.finish()?.display().to_string()))
+    let file = rec.finish()?.map(|p| p.display().to_string());
+    Ok((runs, t, file))
 }
 
 /// What landing a run's tip needs: the scenario's truth and the seed of

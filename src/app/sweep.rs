@@ -31,6 +31,9 @@ pub struct SweepRequest {
     /// Write CSV copies of the tables beside the Parquet files.
     #[arg(long)]
     pub csv: bool,
+    /// Stream each point to a viewer as it ends (its measures on the `point` sequence).
+    #[command(flatten)]
+    pub live: super::LiveViewer,
 }
 
 /// What `merge` is asked.
@@ -105,8 +108,22 @@ pub fn sweep(
     let picture = shard.is_none().then(|| files.picture());
     check_writable(&files, picture.as_deref())?;
     let mine = shard_points(study.point_count(), shard);
+    let mut live = match req.live.viewer()? {
+        Some(v) => Some(crate::record::study::LiveStudy::open(
+            &v,
+            &shard_stem(&req.study, shard),
+        )?),
+        None => None,
+    };
     bar.set_length((mine.len() * study.trials()) as u64);
-    let runs = run_points(inputs, &study, &mine, bar)?;
+    let runs = run_points(inputs, &study, &mine, bar, &mut |run| {
+        if let Some(l) = live.as_mut() {
+            stream_point(l, &study, run);
+        }
+    })?;
+    if let Some(l) = live {
+        l.close()?;
+    }
     bar.finish_and_clear();
     let meta = Meta {
         study: Some(study.provenance(&super::program())),
@@ -156,6 +173,7 @@ fn run_points(
     study: &Study,
     points: &[usize],
     bar: &indicatif::ProgressBar,
+    done: &mut dyn FnMut(&Run),
 ) -> Result<Vec<Run>, AppError> {
     let mut runs = Vec::new();
     for &p in points {
@@ -183,10 +201,34 @@ fn run_points(
                 summary: PointRow::of(&rows, simulated_s),
                 rows,
             });
+            if let Some(r) = runs.last() {
+                done(r);
+            }
             bar.inc(1);
         }
     }
     Ok(runs)
+}
+
+/// Sends one finished point and trial to the live viewer: the reach
+/// fraction beside the error's mean, p95 and parts.
+fn stream_point(live: &mut crate::record::study::LiveStudy, study: &Study, run: &Run) {
+    let s = &run.summary;
+    let reached = (s.targets > 0).then(|| s.reached as f64 / s.targets as f64);
+    live.point(
+        run.point,
+        run.trial,
+        &study.point_text(run.point as usize),
+        &[
+            ("reached_fraction", reached),
+            ("error_total_mean_mm", s.error_total_mean_mm),
+            ("error_total_p95_mm", s.error_total_p95_mm),
+            ("error_registration_mean_mm", s.error_registration_mean_mm),
+            ("error_control_mean_mm", s.error_control_mean_mm),
+            ("error_deflection_mean_mm", s.error_deflection_mean_mm),
+            ("error_gland_motion_mean_mm", s.error_gland_motion_mean_mm),
+        ],
+    );
 }
 
 /// The study plot of `tables`, one panel for each of `axes`, for `path`.

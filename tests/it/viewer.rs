@@ -247,3 +247,85 @@ fn the_needle_bent_at_its_pivot_is_drawn_as_it_is() {
         "{length} mm against {straight} mm"
     );
 }
+
+/// A port on this machine that nothing listens on (bound, then let go).
+fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
+/// `--connect` to an address where no viewer listens is refused before any
+/// work, naming the flag, exit 2, nothing written; so is an address that is
+/// not a viewer's proxy, and `--connect` beside `--spawn`. (The stream
+/// itself is checked against the real `rerun` by tests/interop/live.sh.)
+#[test]
+fn a_viewer_that_is_not_there_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let rrd = dir.path().join("x.rrd");
+    let rrd = rrd.to_str().unwrap();
+    let url = format!("rerun+http://127.0.0.1:{}/proxy", free_port());
+    let cases: [&[&str]; 4] = [
+        &["run", "--targets", "2", "--out", out, "--connect", &url],
+        &[
+            "simulate",
+            "--target",
+            "50,0,64.142",
+            "--record",
+            rrd,
+            "--connect",
+            &url,
+        ],
+        &[
+            "calibrate",
+            "--trials",
+            "2",
+            "--record",
+            rrd,
+            "--connect",
+            &url,
+        ],
+        &[
+            "serve",
+            "--port",
+            "0",
+            "--sessions",
+            "1",
+            "--record",
+            rrd,
+            "--connect",
+            &url,
+        ],
+    ];
+    for args in cases {
+        common::assert_fails(args, 2, &["--connect", "no Rerun viewer listens at", &url]);
+    }
+    common::assert_fails(
+        &[
+            "run",
+            "--targets",
+            "2",
+            "--out",
+            out,
+            "--connect",
+            "rerun+http://127.0.0.1:9876/catalog",
+        ],
+        2,
+        &["--connect", "/proxy"],
+    );
+    common::assert_fails(
+        &[
+            "run",
+            "--targets",
+            "2",
+            "--out",
+            out,
+            "--connect",
+            "--spawn",
+        ],
+        2,
+        &["--connect", "--spawn"],
+    );
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert!(left.is_empty(), "nothing is written: {left:?}");
+}

@@ -321,6 +321,76 @@ pub const RANGES: &[Range] = &[
         positive(1e6),
         "logged steps per simulated second: the smallest step (0.001 ms) makes 1e6 steps a second, and more logs nothing new",
     ),
+    r(
+        "robot.needle_angle_deg",
+        &[],
+        "deg",
+        closed(10.0, 80.0),
+        "the needle's angle to the end-effector axis: below 10 deg it runs almost along the axis and reaches only the gland straight ahead; above 80 deg it leaves almost square to the axis and no insertion clears the rectal wall's side",
+    ),
+    r(
+        "robot.end_effector_radius_mm",
+        &[],
+        "mm",
+        closed(5.0, 50.0),
+        "a transrectal end effector: below 5 mm no needle guide fits inside it, above 50 mm no rectum takes it",
+    ),
+    r(
+        "robot.end_effector_length_mm",
+        &[],
+        "mm",
+        closed(30.0, 500.0),
+        "from the needle's exit to the far end: shorter than 30 mm leaves no room for the pivot and the markers, longer than 500 mm is no longer a probe",
+    ),
+    r(
+        "robot.translation_mm",
+        &[],
+        "mm",
+        closed(-500.0, 500.0),
+        "the translation's range [lower, upper]: a probe's stroke along its axis is centimetres; 500 mm each way bounds a typo",
+    ),
+    r(
+        "robot.rotation_deg",
+        &[],
+        "deg",
+        closed(-180.0, 180.0),
+        "the rotation's range [lower, upper]: a turn each way is every direction there is",
+    ),
+    r(
+        "robot.insertion_mm",
+        &[],
+        "mm",
+        closed(0.0, 500.0),
+        "the insertion's range [lower, upper]: the needle cannot go behind its pivot, and a biopsy needle is at most a few hundred millimetres",
+    ),
+    r(
+        "robot.translation_effort_n",
+        &[],
+        "N",
+        positive(1e4),
+        "the translation's largest force: above zero (a motor that pushes), at most 10 kN",
+    ),
+    r(
+        "robot.rotation_effort_nm",
+        &[],
+        "N m",
+        positive(1e3),
+        "the rotation's largest torque: above zero, at most 1 kN m",
+    ),
+    r(
+        "robot.insertion_effort_n",
+        &[],
+        "N",
+        positive(1e4),
+        "the insertion's largest force: above zero (needle insertion forces are a few newtons), at most 10 kN",
+    ),
+    r(
+        "robot.marker_*_mm",
+        &[],
+        "mm",
+        closed(-500.0, 500.0),
+        "a marker's position in its link's frame: a fiducial on the probe is within centimetres of its axis",
+    ),
 ];
 
 /// The range of `name` (a scenario field; a tissue layer's field by
@@ -330,6 +400,10 @@ pub fn range(name: &str) -> Option<&'static Range> {
         ["tissue", "rectal_wall" | "periprostatic" | "gland", field] => {
             Some(format!("tissue.*.{field}"))
         }
+        [
+            "robot",
+            "marker_1_mm" | "marker_2_mm" | "marker_3_mm" | "marker_4_mm",
+        ] => Some("robot.marker_*_mm".to_string()),
         _ => None,
     };
     RANGES

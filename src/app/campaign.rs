@@ -68,6 +68,12 @@ pub fn run(
         let text = crate::slicer::markups_json(&landed_tips(&ran.rows));
         staged.push(crate::files::stage_bytes(path, text.as_bytes())?);
     }
+    // The overridden robot, so that the run can be made again from its files.
+    let robot_urdf =
+        (!scenario.robot.is_empty()).then(|| out.dir.join(format!("{}.urdf", out.name)));
+    if let Some(path) = &robot_urdf {
+        staged.push(crate::files::stage_bytes(path, model.urdf_text.as_bytes())?);
+    }
     let mut recording = None;
     if out.record || out.viewer.is_some() {
         let job = ran.job(&scenario, &model);
@@ -82,6 +88,7 @@ pub fn run(
     summary.results_csv = Some(out.csv.display().to_string());
     summary.recording = recording;
     summary.markups = out.markups.map(|p| p.display().to_string());
+    summary.robot_urdf = robot_urdf.map(|p| p.display().to_string());
     Ok(summary)
 }
 
@@ -257,6 +264,8 @@ struct Outputs {
     viewer: Option<crate::record::Viewer>,
     /// The landed tips as a Slicer point list, when asked.
     markups: Option<PathBuf>,
+    /// The files' common name, `<scenario>-seed<S>`.
+    name: String,
 }
 
 impl Outputs {
@@ -298,6 +307,7 @@ impl Outputs {
             record,
             viewer,
             markups,
+            name,
         })
     }
 }

@@ -34,11 +34,14 @@ impl Inputs {
         Ok(Scenario::from_file(path)?)
     }
 
-    /// The URDF given with `--urdf`, or the default scenario's.
+    /// The URDF given with `--urdf`, or the scenario's; with a scenario
+    /// given, its `[robot]` overrides applied.
     pub fn model(&self) -> Result<RobotModel, AppError> {
         match &self.urdf {
-            Some(p) => Ok(RobotModel::from_file(p)?),
-            None => self.model_for(&self.scenario()?),
+            Some(p) if self.scenario.is_none() && self.loaded.is_none() => {
+                Ok(RobotModel::from_file(p)?)
+            }
+            _ => self.model_for(&self.scenario()?),
         }
     }
 
@@ -46,6 +49,12 @@ impl Inputs {
     /// cannot be read is reported with the scenario's field and line and the
     /// path it resolved to (a copied scenario keeps its relative `urdf`).
     pub fn model_for(&self, scenario: &Scenario) -> Result<RobotModel, AppError> {
+        let model = self.urdf_model(scenario)?;
+        Ok(model.with_design(&scenario.robot)?)
+    }
+
+    /// The URDF as written: `--urdf`, else the scenario's.
+    fn urdf_model(&self, scenario: &Scenario) -> Result<RobotModel, AppError> {
         if let Some(p) = &self.urdf {
             return Ok(RobotModel::from_file(p)?);
         }

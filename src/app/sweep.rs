@@ -237,8 +237,8 @@ fn draw(tables: &Tables, axes: &[String], path: &Path) -> Result<Vec<u8>, AppErr
         file: path.display().to_string(),
         problem: format!("cannot draw the plot: {e}"),
     };
-    let (axes, error_mm) = tables.plot_columns(axes).map_err(fail)?;
-    crate::report::plot(&axes, &error_mm).map_err(fail)
+    let (axes, series) = tables.plot_columns(axes).map_err(fail)?;
+    crate::report::plot(&axes, &series).map_err(fail)
 }
 
 /// The shards of one study, read and checked as they come.

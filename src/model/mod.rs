@@ -9,7 +9,10 @@ use rapier3d_urdf::urdf_rs;
 use std::path::Path;
 use validate::Validator;
 
+mod design;
 mod validate;
+
+pub use design::Design;
 
 /// Tolerance for "exactly along an axis" and "exactly zero" checks on URDF numbers.
 const AXIS_TOL: f64 = 1e-9;

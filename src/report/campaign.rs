@@ -103,6 +103,10 @@ pub struct CampaignSummary {
     /// The landed tips as a 3D Slicer point list (`run --markups`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub markups: Option<String>,
+    /// The robot as the scenario's `[robot]` overrides made it, as a URDF
+    /// written beside the results (none without overrides).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot_urdf: Option<String>,
     /// The targets not inserted (outside the gland or unreachable), each with its reasons.
     pub not_inserted: Vec<(String, String)>,
 }
@@ -201,6 +205,7 @@ impl CampaignSummary {
             results_csv: None,
             recording: None,
             markups: None,
+            robot_urdf: None,
             not_inserted: rows
                 .iter()
                 .filter(|r| !r.inserted)
@@ -278,6 +283,9 @@ impl CampaignSummary {
                 s,
                 "landed tips for 3D Slicer: {m} (drag it into Slicer over the scan)"
             );
+        }
+        if let Some(u) = &self.robot_urdf {
+            let _ = writeln!(s, "robot with the scenario's [robot] overrides: {u}");
         }
         if let Some(r) = &self.recording {
             let _ = writeln!(s, "recording: {r} (open with: rerun {r})");

@@ -24,7 +24,7 @@ pub use check::{CheckJoint, CheckReport};
 pub use collision::CollisionUser;
 pub use inspect::{InspectReport, ReplayReport, TargetLanding, TimelineUser};
 pub use kinematics::{FkReport, FramePose, IkReport, RomReport, RomRow};
-pub use plot::{AxisValues, PLOT_PANEL, PlotAxis, plot};
+pub use plot::{AxisValues, PLOT_PANEL, PlotAxis, PlotSeries, plot};
 pub use reach::{ConstraintRow, RangeUser, ReachReport};
 pub use simulate::{SimEventUser, SimReport, SimSummary, SimTargetReport, SimTissueUser};
 pub use stats::Stats;

@@ -1,8 +1,11 @@
-//! The study's plot: one panel per axis, the mean |tip - target| of every
-//! point and trial (dots) against the axis' value, and the mean over the
-//! points at each value (line), as PNG. It is drawn from plain columns
-//! named by the study's axes (the tables hand them over), so a merged study
-//! draws what its unsharded run draws.
+//! The study's plot: one column of panels per axis. Above, the mean
+//! |tip - target| of every point and trial (dots) against the axis' value,
+//! the mean over the points at each value (line) and their 95th percentile
+//! (line); below, the fraction of the targets reached, so that a design that
+//! reaches fewer targets cannot look better by its mean alone (the mean is
+//! over the reached). As PNG, drawn from plain columns named by the study's
+//! axes (the tables hand them over), so a merged study draws what its
+//! unsharded run draws.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -30,6 +33,20 @@ const ON_RANK: f64 = 1e-9;
 const DOT: (RGBColor, u32) = (RGBColor(31, 119, 180), 4);
 /// The mean line's colour (matplotlib's red) and width, pixels.
 const LINE: (RGBColor, u32) = (RGBColor(214, 39, 40), 2);
+/// The p95 line's colour (matplotlib's orange) and width, pixels.
+const P95_LINE: (RGBColor, u32) = (RGBColor(255, 127, 14), 2);
+
+/// What the plot draws at each point and trial, in the point table's row
+/// order (none where no target was reached, or none planned).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlotSeries {
+    /// Mean |tip - target| over the reached, mm.
+    pub mean_mm: Vec<Option<f64>>,
+    /// Its 95th percentile, mm.
+    pub p95_mm: Vec<Option<f64>>,
+    /// Targets reached over targets planned.
+    pub reached_fraction: Vec<Option<f64>>,
+}
 
 /// An axis' value at each point and trial, in the point table's row order.
 #[derive(Clone, Debug, PartialEq)]
@@ -61,23 +78,43 @@ struct Panel {
     labels: Vec<String>,
 }
 
-/// The study's picture as PNG bytes: one panel per axis of `axes`, each
-/// drawing `error_mm` (the mean |tip - target| of each point and trial,
-/// none where no target was reached) against the axis' values.
-pub fn plot(axes: &[PlotAxis], error_mm: &[Option<f64>]) -> Result<Vec<u8>, String> {
+/// The study's picture as PNG bytes: for each axis of `axes`, a panel of
+/// the error (`series`' mean, with its p95 as a second line) and below it a
+/// panel of the reached fraction, each against the axis' values.
+pub fn plot(axes: &[PlotAxis], series: &PlotSeries) -> Result<Vec<u8>, String> {
     register_font();
     let (w, h) = PLOT_PANEL;
-    let width = w * axes.len().max(1) as u32;
-    let mut buf = vec![255u8; (width * h * 3) as usize];
+    let columns = axes.len().max(1) as u32;
+    let (width, height) = (w * columns, 2 * h);
+    let mut buf = vec![255u8; (width * height * 3) as usize];
     {
-        let root = BitMapBackend::with_buffer(&mut buf, (width, h)).into_drawing_area();
-        let panels = root.split_evenly((1, axes.len().max(1)));
-        for (area, axis) in panels.iter().zip(axes) {
-            draw_panel(area, &axis.name, &Panel::of(&axis.values, error_mm))?;
+        let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
+        let panels = root.split_evenly((2, axes.len().max(1)));
+        let (top, bottom) = panels.split_at(axes.len().max(1));
+        for ((up, down), axis) in top.iter().zip(bottom).zip(axes) {
+            let error = Panel::of(&axis.values, &series.mean_mm);
+            let p95 = Panel::of(&axis.values, &series.p95_mm);
+            draw_panel(
+                up,
+                &axis.name,
+                "|tip - target|, mm: mean (red), p95 (orange)",
+                &error,
+                Some(&p95.line),
+                Some(0.0),
+            )?;
+            let reached = Panel::of(&axis.values, &series.reached_fraction);
+            draw_panel(
+                down,
+                &axis.name,
+                "fraction of the targets reached",
+                &reached,
+                None,
+                Some(0.0),
+            )?;
         }
         root.present().map_err(|e| e.to_string())?;
     }
-    png_of(buf, width, h)
+    png_of(buf, width, height)
 }
 
 /// The built-in font, registered once for the process.
@@ -167,16 +204,20 @@ fn tick_label(x: &f64, labels: &[String]) -> String {
     }
 }
 
-/// One panel: its caption, the mesh (the error axis from 0), the dots and
-/// the mean line.
+/// One panel: its caption, the mesh (the y axis from `floor` if given),
+/// the dots, the mean line and an `extra` line.
 fn draw_panel(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     caption: &str,
+    y_desc: &str,
     panel: &Panel,
+    extra: Option<&[(f64, f64)]>,
+    floor: Option<f64>,
 ) -> Result<(), String> {
+    let extra = extra.unwrap_or(&[]);
     let (x0, x1) = span(panel.dots.iter().map(|d| d.0));
-    let (y0, y1) = span(panel.dots.iter().map(|d| d.1));
-    let y0 = y0.min(0.0);
+    let (y0, y1) = span(panel.dots.iter().chain(extra).map(|d| d.1));
+    let y0 = floor.map_or(y0, |f| y0.min(f));
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 17))
         .margin(12)
@@ -188,7 +229,7 @@ fn draw_panel(
     chart
         .configure_mesh()
         .light_line_style(WHITE.mix(0.0))
-        .y_desc("mean |tip - target|, mm")
+        .y_desc(y_desc)
         .x_label_formatter(&label_of)
         .label_style(("sans-serif", 13))
         .draw()
@@ -202,13 +243,14 @@ fn draw_panel(
                 .map(|p| Circle::new(*p, radius, dot.mix(0.6).filled())),
         )
         .map_err(|e| e.to_string())?;
-    let (colour, width) = LINE;
-    chart
-        .draw_series(LineSeries::new(
-            panel.line.iter().copied(),
-            colour.stroke_width(width),
-        ))
-        .map_err(|e| e.to_string())?;
+    for (line, (colour, width)) in [(&panel.line[..], LINE), (extra, P95_LINE)] {
+        chart
+            .draw_series(LineSeries::new(
+                line.iter().copied(),
+                colour.stroke_width(width),
+            ))
+            .map_err(|e| e.to_string())?;
+    }
     Ok(())
 }
 

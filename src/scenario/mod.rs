@@ -207,6 +207,9 @@ pub struct Scenario {
     /// The robot server.
     #[serde(default)]
     pub serve: ServeSection,
+    /// Design overrides of the URDF (none: the URDF as written).
+    #[serde(default)]
+    pub robot: crate::model::Design,
     /// The text as read (not a TOML field).
     #[serde(skip)]
     pub text: String,
@@ -305,6 +308,9 @@ impl Scenario {
         for (field, values) in self.numbers() {
             crate::limits::check(field, &values).map_err(|p| bad(field, p))?;
         }
+        self.robot
+            .check_ranges()
+            .map_err(|(field, p)| bad(field, p))?;
         self.registration
             .mri_from_robot_true
             .checked(Frame::Mri, Frame::Robot, "registration.mri_from_robot_true")
@@ -366,6 +372,9 @@ impl Scenario {
             ("serve.stream_hz", vec![self.serve.stream_hz]),
             ("output.record_hz", vec![self.output.record_hz]),
         ]
+        .into_iter()
+        .chain(self.robot.numbers())
+        .collect()
     }
 
     /// The motion sequence's settings: the defaults, with the insertion

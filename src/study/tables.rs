@@ -238,21 +238,41 @@ impl Tables {
     pub fn plot_columns(
         &self,
         axes: &[String],
-    ) -> Result<(Vec<PlotAxis>, Vec<Option<f64>>), String> {
+    ) -> Result<(Vec<PlotAxis>, crate::report::PlotSeries), String> {
         use arrow_array::Array;
         let column = |name: &str| {
             self.points
                 .column_by_name(name)
                 .ok_or_else(|| format!("the point table has no '{name}' column"))
         };
-        let y = column("error_total_mean_mm")?;
-        let y = y
-            .as_any()
-            .downcast_ref::<Float64Array>()
-            .ok_or("the point table's 'error_total_mean_mm' is not a number column")?;
-        let error_mm = (0..y.len())
-            .map(|i| (!y.is_null(i)).then(|| y.value(i)))
-            .collect();
+        let numbers = |name: &str| -> Result<Vec<Option<f64>>, String> {
+            let c = column(name)?;
+            let any = c.as_any();
+            if let Some(y) = any.downcast_ref::<Float64Array>() {
+                return Ok((0..y.len())
+                    .map(|i| (!y.is_null(i)).then(|| y.value(i)))
+                    .collect());
+            }
+            if let Some(y) = any.downcast_ref::<arrow_array::UInt64Array>() {
+                return Ok((0..y.len())
+                    .map(|i| (!y.is_null(i)).then(|| y.value(i) as f64))
+                    .collect());
+            }
+            Err(format!("the point table's '{name}' is not a number column"))
+        };
+        let (reached, targets) = (numbers("reached")?, numbers("targets")?);
+        let series = crate::report::PlotSeries {
+            mean_mm: numbers("error_total_mean_mm")?,
+            p95_mm: numbers("error_total_p95_mm")?,
+            reached_fraction: reached
+                .iter()
+                .zip(&targets)
+                .map(|(r, t)| match (r, t) {
+                    (Some(r), Some(t)) if *t > 0.0 => Some(r / t),
+                    _ => None,
+                })
+                .collect(),
+        };
         let mut out = Vec::new();
         for name in axes {
             out.push(PlotAxis {
@@ -260,7 +280,7 @@ impl Tables {
                 values: axis_values(column(name)?),
             });
         }
-        Ok((out, error_mm))
+        Ok((out, series))
     }
 }
 

@@ -70,16 +70,22 @@ fn a_point_of_the_study_is_the_main_job_with_that_value_and_the_registration_err
     // registration error; the second order is of relative size noise /
     // marker spread, at most 2 / 30 here (1.98 measured: 5 % allowed). An
     // axis that did not reach the scenario would give 1.
-    // The picture: one panel for the one axis, the mean line drawn in red
-    // over its three values, the dots in blue.
+    // The picture: one column for the one axis, the error panel above the
+    // reached fraction's; the mean lines drawn in red over its three
+    // values, the error's p95 in orange, the dots in blue.
     let png = image::open(out.join("study.png")).unwrap().to_rgb8();
-    assert_eq!(png.dimensions(), needle_twin::app::PLOT_PANEL);
+    let (w, h) = needle_twin::app::PLOT_PANEL;
+    assert_eq!(png.dimensions(), (w, 2 * h));
     let count = |c: [u8; 3]| png.pixels().filter(|p| p.0 == c).count();
-    assert!(
-        count([214, 39, 40]) > 200,
-        "red line pixels: {}",
-        count([214, 39, 40])
-    );
+    for (name, colour) in [("red", [214, 39, 40]), ("orange", [255, 127, 14])] {
+        assert!(count(colour) > 200, "{name} line pixels: {}", count(colour));
+    }
+    // Red in both panels: the reached fraction's line is drawn too.
+    let red_rows_below = png
+        .enumerate_pixels()
+        .filter(|(_, y, p)| *y >= h && p.0 == [214, 39, 40])
+        .count();
+    assert!(red_rows_below > 100, "red below: {red_rows_below}");
     let white = count([255, 255, 255]);
     assert!(white > png.pixels().len() / 2 && white < png.pixels().len() - 2000);
     let reg: Vec<f64> = points
@@ -222,5 +228,138 @@ fn bad_study_files_exit_2_naming_the_axis_and_its_line_and_write_nothing() {
         &["sweep", &study],
         2,
         &["2000000 trials: at most 1000000 runs"],
+    );
+}
+
+/// The robot as a design axis (issue 30): a study over the needle angle
+/// reaches, at each angle, the fraction of the gland `reach` finds on the
+/// same overridden robot. With exact markers (noise 0) the study plans in
+/// the true frame, as `reach` does; its 200 targets are a binomial sample
+/// of reach's fraction p, so they agree within 4 sqrt(p (1 - p) / 200)
+/// (and reach's own 200,000 samples, 0.005). At 35 degrees about a fifth of
+/// the gland is out of reach: a study or a `reach` that ignored the
+/// override would report all of it.
+#[test]
+fn a_study_over_the_needle_angle_reaches_what_reach_finds_on_each_robot() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = common::rigid_scenario_text(&[("notes_cases = true", "notes_cases = false")]);
+    std::fs::write(dir.path().join("base.toml"), &base).unwrap();
+    let study = dir.path().join("angle.toml");
+    std::fs::write(
+        &study,
+        "scenario = \"base.toml\"\ntargets = 200\nseed = 11\n\n[set]\n\"markers.noise_mm\" = 0.0\n\n\
+         [axes]\n\"robot.needle_angle_deg\" = [35.0, 40.0, 55.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    run_ok(&[
+        "sweep",
+        study.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--csv",
+    ]);
+    let points = csv_rows(&out.join("angle.points.csv"));
+    assert_eq!(points.len(), 3);
+    let mut fractions = Vec::new();
+    for p in &points {
+        let angle = &p["robot.needle_angle_deg"];
+        let targets: f64 = p["targets"].parse().unwrap();
+        let inserted: f64 = p["inserted"].parse().unwrap();
+        let scenario = dir.path().join(format!("a{angle}.toml"));
+        std::fs::write(
+            &scenario,
+            format!("{base}\n[robot]\nneedle_angle_deg = {angle}\n"),
+        )
+        .unwrap();
+        let v: serde_json::Value = serde_json::from_slice(
+            &run_ok(&[
+                "--scenario",
+                scenario.to_str().unwrap(),
+                "reach",
+                "--samples",
+                "200000",
+                "--json",
+            ])
+            .stdout,
+        )
+        .unwrap();
+        let reach = v["fraction"]["value"].as_f64().unwrap();
+        let study = inserted / targets;
+        let tol = 4.0 * (reach * (1.0 - reach) / targets).sqrt() + 0.005;
+        assert!(
+            (study - reach).abs() <= tol,
+            "{angle} deg: the study inserted {study} of its targets, reach finds {reach} (tolerance {tol})"
+        );
+        fractions.push(reach);
+    }
+    // The override bites: the narrower needle angle loses part of the gland.
+    assert!(fractions[0] < 0.9 && fractions[2] > 0.99, "{fractions:?}");
+}
+
+/// A run of an overridden robot writes that robot beside its results, and
+/// the file makes the run again: the same scenario without `[robot]` but
+/// with `--urdf` set to it gives the same CSV byte for byte.
+#[test]
+fn a_run_writes_its_overridden_robot_and_that_urdf_makes_the_run_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = common::rigid_scenario_text(&[]);
+    let with = dir.path().join("with.toml");
+    std::fs::write(
+        &with,
+        format!("{base}\n[robot]\nneedle_angle_deg = 40.0\nend_effector_radius_mm = 14.0\n"),
+    )
+    .unwrap();
+    let out = dir.path().join("a");
+    let v: serde_json::Value = serde_json::from_slice(
+        &run_ok(&[
+            "--scenario",
+            with.to_str().unwrap(),
+            "run",
+            "--targets",
+            "3",
+            "--no-record",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    let urdf = v["robot_urdf"]
+        .as_str()
+        .expect("the overridden robot's URDF")
+        .to_string();
+    let check = String::from_utf8(run_ok(&["check", &urdf]).stdout).unwrap();
+    assert!(
+        check.contains("needle angle 40.000 deg")
+            && check.contains("end effector diameter 28.000 mm"),
+        "{check}"
+    );
+    // The same run from the written URDF, the scenario without [robot]: the
+    // files are named by the scenario, so it gets one of the same stem.
+    let again_dir = dir.path().join("b");
+    std::fs::create_dir(&again_dir).unwrap();
+    let plain = again_dir.join("with.toml");
+    std::fs::write(&plain, &base).unwrap();
+    let out_b = dir.path().join("b-out");
+    run_ok(&[
+        "--scenario",
+        plain.to_str().unwrap(),
+        "--urdf",
+        &urdf,
+        "run",
+        "--targets",
+        "3",
+        "--no-record",
+        "--out",
+        out_b.to_str().unwrap(),
+    ]);
+    let a = std::fs::read(out.join("with-seed20231118.csv")).unwrap();
+    let b = std::fs::read(out_b.join("with-seed20231118.csv")).unwrap();
+    assert!(a == b, "the run from the written URDF differs");
+    assert!(
+        !out_b.join("with-seed20231118.urdf").exists(),
+        "no overrides, no URDF written"
     );
 }

@@ -62,6 +62,9 @@ enum Command {
     Inspect {
         /// The recording.
         file: PathBuf,
+        /// Also write its time series as Parquet tables in this folder (NAME.scalars, NAME.motion, NAME.events; docs/recordings.md).
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
     },
     /// Re-run what a recording recorded and say whether the physics reproduces it exactly.
     Replay {
@@ -178,7 +181,11 @@ fn run(cli: Cli) -> Exit {
             |r| r.render(),
         ),
         Command::Merge(req) => emit(json, &app::merge(&req)?, |r| r.render()),
-        Command::Inspect { file } => emit(json, &app::inspect(&file)?, |r| r.render()),
+        Command::Inspect { file, export } => {
+            emit(json, &app::inspect(&file, export.as_deref())?, |r| {
+                r.render()
+            })
+        }
         Command::Replay { file } => replay(json, &file),
         Command::Check { file } => emit(json, &app::check(&file)?, |r| r.render()),
         Command::Limits => emit(json, &needle_twin::limits::RANGES, |_| {

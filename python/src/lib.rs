@@ -57,6 +57,8 @@ enum Command {
     Sweep(SweepRequest),
     Inspect {
         file: PathBuf,
+        #[arg(long)]
+        export: Option<PathBuf>,
     },
     Validate(ValidateRequest),
 }
@@ -106,7 +108,7 @@ fn answer(inputs: &Inputs, command: Command) -> Result<String, AppError> {
         },
         Command::Simulate(req) => json(&app::simulate(inputs, &req)?),
         Command::Sweep(req) => json(&app::sweep(inputs, &req, &bar)?),
-        Command::Inspect { file } => json(&app::inspect(&file)?),
+        Command::Inspect { file, export } => json(&app::inspect(&file, export.as_deref())?),
         Command::Validate(req) => json(&app::validate(inputs, &req)?),
     }
 }

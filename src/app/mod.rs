@@ -7,6 +7,7 @@ mod batch;
 mod calibrate;
 mod campaign;
 mod error;
+mod export;
 mod inputs;
 mod kinematics;
 mod live;

@@ -10,11 +10,19 @@ use crate::sim::{Planned, TargetRun, simulate};
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
 
-/// `inspect`: what a recording holds.
-pub fn inspect(file: &Path) -> Result<InspectReport, AppError> {
+/// `inspect`: what a recording holds; with `export`, its time series
+/// written there as Parquet tables (`app::export`).
+pub fn inspect(file: &Path, export: Option<&Path>) -> Result<InspectReport, AppError> {
     let recording = read(file)?;
     let bytes = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
-    Ok(InspectReport::new(&recording, bytes))
+    let mut report = InspectReport::new(&recording, bytes);
+    if let Some(dir) = export {
+        report.exported = super::export::export(&recording, dir)?
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect();
+    }
+    Ok(report)
 }
 
 /// Re-runs the simulation a recording describes and compares its tips with the recorded ones.

@@ -53,6 +53,9 @@ pub struct InspectReport {
     pub targets: Vec<TargetLanding>,
     /// A `serve` recording's messages in and out, with their wall time, s.
     pub messages: Vec<(Option<f64>, String)>,
+    /// The Parquet tables `--export` wrote (docs/recordings.md).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub exported: Vec<String>,
 }
 
 impl InspectReport {
@@ -123,6 +126,7 @@ impl InspectReport {
             timelines,
             targets,
             messages: recording.text_log_on(crate::record::session::MESSAGES, "wall_time"),
+            exported: Vec::new(),
         }
     }
 
@@ -179,6 +183,9 @@ impl InspectReport {
             for (t, text) in &self.messages {
                 let _ = writeln!(s, "  {:9.3} s  {text}", t.unwrap_or(0.0));
             }
+        }
+        for f in &self.exported {
+            let _ = writeln!(s, "table: {f}");
         }
         s
     }

@@ -10,7 +10,7 @@ mod axis;
 mod design;
 mod error;
 mod file;
-mod parquet;
+pub(crate) mod parquet;
 mod shards;
 mod tables;
 

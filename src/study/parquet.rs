@@ -46,12 +46,21 @@ impl Meta {
 /// `batch` as Parquet bytes: one row group, Snappy, `meta` as key-value
 /// metadata.
 pub(crate) fn parquet_of(batch: &RecordBatch, meta: &Meta) -> Result<Vec<u8>, String> {
+    parquet_with(batch, meta.pairs())
+}
+
+/// `batch` as Parquet bytes: one row group, Snappy, `pairs` as key-value
+/// metadata.
+pub(crate) fn parquet_with(
+    batch: &RecordBatch,
+    pairs: Vec<parquet::file::metadata::KeyValue>,
+) -> Result<Vec<u8>, String> {
     use parquet::arrow::ArrowWriter;
     use parquet::file::properties::WriterProperties;
     let props = WriterProperties::builder()
         .set_compression(parquet::basic::Compression::SNAPPY)
         .set_max_row_group_row_count(Some(batch.num_rows().max(1)))
-        .set_key_value_metadata(Some(meta.pairs()))
+        .set_key_value_metadata(Some(pairs))
         .build();
     let mut bytes = Vec::new();
     let mut w =

@@ -715,3 +715,99 @@ fn a_recording_path_that_is_not_utf8_is_recorded_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(file.exists());
 }
+
+/// The rows of a Parquet table, as Arrow.
+fn parquet_rows(path: &Path) -> (arrow_array::RecordBatch, Option<String>) {
+    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+    let b = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(path).unwrap()).unwrap();
+    let id = b
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .and_then(|kv| kv.iter().find(|k| k.key == "needle-twin.recording"))
+        .and_then(|k| k.value.clone());
+    let batches: Vec<_> = b.build().unwrap().map(|r| r.unwrap()).collect();
+    (
+        arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap(),
+        id,
+    )
+}
+
+/// `inspect --export DIR` (issue 30): the series as three Parquet tables
+/// that agree with what the run reported: target 1's landing row is where
+/// simulate said its tip landed (to the f32 of the recording, 1e-4 mm), the event table holds the events inspect counts,
+/// every table names the recording's id; a folder that cannot be made
+/// leaves no table and exits 2.
+#[test]
+fn inspect_exports_the_series_as_parquet_tables_that_agree_with_the_run() {
+    use arrow_array::{Array, Float64Array, StringArray};
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("small.rrd");
+    let sim = record_small(&rrd);
+    let out = dir.path().join("tables");
+    let v: Value = serde_json::from_slice(
+        &common::run_ok(&[
+            "inspect",
+            rrd.to_str().unwrap(),
+            "--export",
+            out.to_str().unwrap(),
+            "--json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    assert_eq!(v["exported"].as_array().unwrap().len(), 3);
+    let id = v["recording_id"].as_str().unwrap().to_string();
+    let (motion, mid) = parquet_rows(&out.join("small.motion.parquet"));
+    assert_eq!(mid.as_deref(), Some(id.as_str()));
+    let col = |b: &arrow_array::RecordBatch, n: &str| b.column_by_name(n).unwrap().clone();
+    let entity = col(&motion, "entity");
+    let entity = entity.as_any().downcast_ref::<StringArray>().unwrap();
+    let (x, y, z) = (col(&motion, "x"), col(&motion, "y"), col(&motion, "z"));
+    let f = |c: &arrow_array::ArrayRef| c.as_any().downcast_ref::<Float64Array>().unwrap().clone();
+    let (x, y, z) = (f(&x), f(&y), f(&z));
+    // Target 1's landing point (robot frame, under world/robot) is where
+    // simulate said its tip landed.
+    let landed_entity = format!("{}/landed", target_path(0));
+    let row = (0..motion.num_rows())
+        .find(|&i| entity.value(i) == landed_entity)
+        .expect("target 1's landing in the motion table");
+    let tip = sim["results"][0]["tip_mm"].as_array().unwrap();
+    for (k, c) in [&x, &y, &z].iter().enumerate() {
+        let want = tip[k].as_f64().unwrap();
+        assert!(
+            (c.value(row) - want).abs() < 1e-4,
+            "tip {k}: {} vs {want}",
+            c.value(row)
+        );
+    }
+    assert!(
+        (0..motion.num_rows()).any(|i| entity.value(i) == TIP),
+        "the tip's trail"
+    );
+    let (events, eid) = parquet_rows(&out.join("small.events.parquet"));
+    assert_eq!(eid.as_deref(), Some(id.as_str()));
+    let logged = v["entities"][EVENTS]["temporal_rows"].as_u64().unwrap();
+    let ev_entity = col(&events, "entity");
+    let ev_entity = ev_entity.as_any().downcast_ref::<StringArray>().unwrap();
+    let n = (0..events.num_rows())
+        .filter(|&i| ev_entity.value(i) == EVENTS)
+        .count();
+    assert_eq!(n as u64, logged);
+    let (scalars, _) = parquet_rows(&out.join("small.scalars.parquet"));
+    assert!(scalars.num_rows() > 100 && col(&scalars, "value").null_count() == 0);
+    // A folder under a file cannot be made: exit 2, nothing written.
+    let blocked = dir.path().join("file");
+    std::fs::write(&blocked, "x").unwrap();
+    let bad = blocked.join("sub");
+    common::assert_fails(
+        &[
+            "inspect",
+            rrd.to_str().unwrap(),
+            "--export",
+            bad.to_str().unwrap(),
+        ],
+        2,
+        &["export folder"],
+    );
+}

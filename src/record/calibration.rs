@@ -16,9 +16,10 @@ fn frame(rec: &mut Recorder, entity: &str, mri_from_robot: &Transform, axis_mm: 
     rec.log_static(entity, &rerun::TransformAxes3D::new(axis_mm));
 }
 
-/// The scanner, the true robot frame and the gland in it.
+/// The scanner, the true robot frame and the gland in it. (The scanner's
+/// view coordinates come with the robot, [`robot`], logged once: a static
+/// row logged twice is one row to the viewer but two in the file.)
 pub fn truth(rec: &mut Recorder, truth: &Transform, gland: &Gland) {
-    rec.log_static(WORLD, &rerun::ViewCoordinates::RIGHT_HAND_Z_UP());
     rec.log_static(WORLD, &rerun::TransformAxes3D::new(50.0));
     frame(rec, TRUE_ROBOT, truth, 30.0);
     let r = (gland.radius * 1e3) as f32;

@@ -306,6 +306,10 @@ fn labels(given: &[Given], n: usize) -> Vec<String> {
         .collect()
 }
 
+/// What a recorded plan gave: each entry's run, the simulated time and the
+/// recording's path (if a file).
+type Recorded = (Vec<Option<TargetRun>>, f64, Option<String>);
+
 /// Runs `plan` recorded to a file, a viewer or both, under an id made of
 /// its provenance; returns the runs, the simulated time and the
 /// recording's path (if a file).
@@ -317,7 +321,7 @@ fn record_run(
     plan: &[Planned],
     annotations: (Vec<Vec<String>>, Vec<String>),
     hz: f64,
-) -> Result<(Vec<Option<TargetRun>>, f64, Option<String>), AppError> {
+) -> Result<Recorded, AppError> {
     let base = Provenance::new(scenario, model);
     let provenance = base.simulation(seed, &config, &control, plan, false);
     let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, provenance.seed, hz))?;

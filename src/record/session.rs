@@ -115,7 +115,7 @@ impl LiveSessions {
         Ok(Self {
             rec,
             model: model.clone(),
-            config: config.clone(),
+            config: *config,
             truth: *truth,
             sessions: 0,
             offset: 0.0,

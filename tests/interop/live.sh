@@ -39,7 +39,7 @@ same() {
 }
 
 # Stops the server, so that it closes its file.
-done_receiving() { kill -INT "$rx"; wait "$rx" || true; }
+done_receiving() { kill -INT "$rx"; { wait "$rx" || true; } 2> /dev/null; }
 
 echo "-- run --connect: the stream equals the file"
 receive "$out/run-received.rrd"

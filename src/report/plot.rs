@@ -1,11 +1,15 @@
-//! The study's plot: one column of panels per axis. Above, the mean
-//! |tip - target| of every point and trial (dots) against the axis' value,
-//! the mean over the points at each value (line) and their 95th percentile
-//! (line); below, the fraction of the targets reached, so that a design that
-//! reaches fewer targets cannot look better by its mean alone (the mean is
-//! over the reached). As PNG, drawn from plain columns named by the study's
-//! axes (the tables hand them over), so a merged study draws what its
-//! unsharded run draws.
+//! The study's plot: one column of panels per axis, against the axis'
+//! value. Top: the mean |tip - target| of every point and trial (dots),
+//! the mean over the dots at each value (line) with its Monte Carlo
+//! standard error (bars: s / sqrt(n) of the n dots at that value, its
+//! trials and, in a grid, the other axes' points) and the error's 95th
+//! percentile (line). Middle: the error's parts (registration,
+//! control, deflection, gland motion), each its mean line and bars. Bottom:
+//! the fraction of the targets reached, so that a design that reaches fewer
+//! targets cannot look better by its mean alone (the mean is over the
+//! reached). As PNG, drawn from plain columns named by the study's axes
+//! (the tables hand them over), so a merged study draws what its unsharded
+//! run draws.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -35,6 +39,16 @@ const DOT: (RGBColor, u32) = (RGBColor(31, 119, 180), 4);
 const LINE: (RGBColor, u32) = (RGBColor(214, 39, 40), 2);
 /// The p95 line's colour (matplotlib's orange) and width, pixels.
 const P95_LINE: (RGBColor, u32) = (RGBColor(255, 127, 14), 2);
+/// The error parts' colours, in [`PlotSeries::parts`]' order (matplotlib's
+/// green, purple, brown, grey).
+const PART_COLOURS: [RGBColor; 4] = [
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(127, 127, 127),
+];
+/// Half the width of an error bar's cap, as a fraction of the x range.
+const CAP_FRACTION: f64 = 0.012;
 
 /// What the plot draws at each point and trial, in the point table's row
 /// order (none where no target was reached, or none planned).
@@ -44,6 +58,9 @@ pub struct PlotSeries {
     pub mean_mm: Vec<Option<f64>>,
     /// Its 95th percentile, mm.
     pub p95_mm: Vec<Option<f64>>,
+    /// The error's parts' means, mm, by name (registration, control,
+    /// deflection, gland motion).
+    pub parts: Vec<(String, Vec<Option<f64>>)>,
     /// Targets reached over targets planned.
     pub reached_fraction: Vec<Option<f64>>,
 }
@@ -74,47 +91,97 @@ struct Panel {
     dots: Vec<(f64, f64)>,
     /// The mean of the dots at each axis value, in increasing value.
     line: Vec<(f64, f64)>,
+    /// At each axis value with two or more dots: (value, mean - standard
+    /// error, mean + standard error), the standard error s / sqrt(n) of
+    /// the n dots' mean (s with n - 1).
+    bars: Vec<(f64, f64, f64)>,
     /// A labelled axis' distinct values, sorted (empty for a number axis).
     labels: Vec<String>,
 }
 
-/// The study's picture as PNG bytes: for each axis of `axes`, a panel of
-/// the error (`series`' mean, with its p95 as a second line) and below it a
-/// panel of the reached fraction, each against the axis' values.
+/// The study's picture as PNG bytes: for each axis of `axes` a column of
+/// three panels (the error, its parts, the reached fraction; see the module
+/// docs), each against the axis' values.
 pub fn plot(axes: &[PlotAxis], series: &PlotSeries) -> Result<Vec<u8>, String> {
     register_font();
     let (w, h) = PLOT_PANEL;
-    let columns = axes.len().max(1) as u32;
-    let (width, height) = (w * columns, 2 * h);
+    let columns = axes.len().max(1);
+    let (width, height) = (w * columns as u32, 3 * h);
     let mut buf = vec![255u8; (width * height * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
-        let panels = root.split_evenly((2, axes.len().max(1)));
-        let (top, bottom) = panels.split_at(axes.len().max(1));
-        for ((up, down), axis) in top.iter().zip(bottom).zip(axes) {
-            let error = Panel::of(&axis.values, &series.mean_mm);
-            let p95 = Panel::of(&axis.values, &series.p95_mm);
-            draw_panel(
-                up,
-                &axis.name,
-                "|tip - target|, mm: mean (red), p95 (orange)",
-                &error,
-                Some(&p95.line),
-                Some(0.0),
-            )?;
-            let reached = Panel::of(&axis.values, &series.reached_fraction);
-            draw_panel(
-                down,
-                &axis.name,
-                "fraction of the targets reached",
-                &reached,
-                None,
-                Some(0.0),
-            )?;
+        let panels = root.split_evenly((3, columns));
+        for (k, axis) in axes.iter().enumerate() {
+            let of = |ys: &[Option<f64>]| Panel::of(&axis.values, ys);
+            let (dot, _) = DOT;
+            let error = [
+                Layer::new(of(&series.mean_mm), LINE, "mean", Some(dot)),
+                Layer::new(of(&series.p95_mm), P95_LINE, "p95", None),
+            ];
+            let parts: Vec<Layer> = series
+                .parts
+                .iter()
+                .zip(PART_COLOURS)
+                .map(|((name, ys), c)| Layer::new(of(ys), (c, LINE.1), name, None))
+                .collect();
+            let reached = [Layer::new(
+                of(&series.reached_fraction),
+                LINE,
+                "reached",
+                Some(dot),
+            )];
+            // The parts' legend sits between the gland's part (largest)
+            // and the others.
+            let rows: [(&str, &[Layer], SeriesLabelPosition); 3] = [
+                (
+                    "|tip - target|, mm",
+                    &error,
+                    SeriesLabelPosition::LowerRight,
+                ),
+                (
+                    "mean part of the error, mm",
+                    &parts,
+                    SeriesLabelPosition::MiddleRight,
+                ),
+                (
+                    "fraction of the targets reached",
+                    &reached,
+                    SeriesLabelPosition::LowerRight,
+                ),
+            ];
+            for (row, (y_desc, layers, legend)) in rows.into_iter().enumerate() {
+                draw_panel(
+                    &panels[row * columns + k],
+                    &axis.name,
+                    y_desc,
+                    layers,
+                    legend,
+                )?;
+            }
         }
         root.present().map_err(|e| e.to_string())?;
     }
     png_of(buf, width, height)
+}
+
+/// One series of a panel: its points, its colour and line width, its name
+/// in the legend, and the colour of its dots if they are drawn.
+struct Layer<'a> {
+    panel: Panel,
+    line: (RGBColor, u32),
+    name: &'a str,
+    dots: Option<RGBColor>,
+}
+
+impl<'a> Layer<'a> {
+    fn new(panel: Panel, line: (RGBColor, u32), name: &'a str, dots: Option<RGBColor>) -> Self {
+        Self {
+            panel,
+            line,
+            name,
+            dots,
+        }
+    }
 }
 
 /// The built-in font, registered once for the process.
@@ -134,7 +201,13 @@ impl Panel {
             .filter_map(|(i, x)| Some(((*x)?, error_mm.get(i).copied().flatten()?)))
             .collect();
         let line = mean_line(&dots);
-        Panel { dots, line, labels }
+        let bars = error_bars(&dots);
+        Panel {
+            dots,
+            line,
+            bars,
+            labels,
+        }
     }
 }
 
@@ -168,6 +241,31 @@ fn mean_line(dots: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let mut line: Vec<(f64, f64)> = by_x.values().map(|(x, s, n)| (*x, s / *n as f64)).collect();
     line.sort_by(|a, b| a.0.total_cmp(&b.0));
     line
+}
+
+/// The mean of `dots` at each distinct x with two or more, plus and minus
+/// its standard error, in increasing x.
+fn error_bars(dots: &[(f64, f64)]) -> Vec<(f64, f64, f64)> {
+    let mut by_x: BTreeMap<u64, (f64, Vec<f64>)> = BTreeMap::new();
+    for (x, v) in dots {
+        by_x.entry(x.to_bits())
+            .or_insert((*x, Vec::new()))
+            .1
+            .push(*v);
+    }
+    let mut bars: Vec<(f64, f64, f64)> = by_x
+        .values()
+        .filter(|(_, vs)| vs.len() >= 2)
+        .map(|(x, vs)| {
+            let n = vs.len() as f64;
+            let mean = vs.iter().sum::<f64>() / n;
+            let var = vs.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            let se = (var / n).sqrt();
+            (*x, mean - se, mean + se)
+        })
+        .collect();
+    bars.sort_by(|a, b| a.0.total_cmp(&b.0));
+    bars
 }
 
 /// The drawn range of `values`: their span padded on each side, one unit
@@ -204,28 +302,38 @@ fn tick_label(x: &f64, labels: &[String]) -> String {
     }
 }
 
-/// One panel: its caption, the mesh (the y axis from `floor` if given),
-/// the dots, the mean line and an `extra` line.
+/// One panel: its caption, the mesh (the y axis from 0), then each layer's
+/// dots, error bars and mean line, and a legend naming the layers at
+/// `legend`.
 fn draw_panel(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     caption: &str,
     y_desc: &str,
-    panel: &Panel,
-    extra: Option<&[(f64, f64)]>,
-    floor: Option<f64>,
+    layers: &[Layer],
+    legend: SeriesLabelPosition,
 ) -> Result<(), String> {
-    let extra = extra.unwrap_or(&[]);
-    let (x0, x1) = span(panel.dots.iter().map(|d| d.0));
-    let (y0, y1) = span(panel.dots.iter().chain(extra).map(|d| d.1));
-    let y0 = floor.map_or(y0, |f| y0.min(f));
+    let xs = layers.iter().flat_map(|l| l.panel.dots.iter().map(|d| d.0));
+    let (x0, x1) = span(xs);
+    let ys = layers.iter().flat_map(|l| {
+        let p = &l.panel;
+        p.dots
+            .iter()
+            .map(|d| d.1)
+            .chain(p.bars.iter().flat_map(|b| [b.1, b.2]))
+    });
+    let (y0, y1) = span(ys);
+    let labels = layers
+        .first()
+        .map(|l| l.panel.labels.clone())
+        .unwrap_or_default();
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 17))
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(56)
-        .build_cartesian_2d(x0..x1, y0..y1)
+        .build_cartesian_2d(x0..x1, y0.min(0.0)..y1)
         .map_err(|e| e.to_string())?;
-    let label_of = |x: &f64| tick_label(x, &panel.labels);
+    let label_of = |x: &f64| tick_label(x, &labels);
     chart
         .configure_mesh()
         .light_line_style(WHITE.mix(0.0))
@@ -234,23 +342,50 @@ fn draw_panel(
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| e.to_string())?;
-    let (dot, radius) = DOT;
-    chart
-        .draw_series(
-            panel
-                .dots
-                .iter()
-                .map(|p| Circle::new(*p, radius, dot.mix(0.6).filled())),
-        )
-        .map_err(|e| e.to_string())?;
-    for (line, (colour, width)) in [(&panel.line[..], LINE), (extra, P95_LINE)] {
+    let (_, radius) = DOT;
+    for layer in layers {
+        let p = &layer.panel;
+        if let Some(dot) = layer.dots {
+            chart
+                .draw_series(
+                    p.dots
+                        .iter()
+                        .map(|d| Circle::new(*d, radius, dot.mix(0.6).filled())),
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        let (colour, width) = layer.line;
+        // Each bar: its stem from lo to hi and a cap at each end.
+        let cap = (x1 - x0) * CAP_FRACTION;
+        let bar_paths = p.bars.iter().flat_map(|(x, lo, hi)| {
+            [
+                vec![(*x, *lo), (*x, *hi)],
+                vec![(x - cap, *lo), (x + cap, *lo)],
+                vec![(x - cap, *hi), (x + cap, *hi)],
+            ]
+        });
+        chart
+            .draw_series(bar_paths.map(|path| PathElement::new(path, colour.stroke_width(1))))
+            .map_err(|e| e.to_string())?;
         chart
             .draw_series(LineSeries::new(
-                line.iter().copied(),
+                p.line.iter().copied(),
                 colour.stroke_width(width),
             ))
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| e.to_string())?
+            .label(layer.name)
+            .legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(width))
+            });
     }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 12))
+        .position(legend)
+        .draw()
+        .map_err(|e| e.to_string())?;
     Ok(())
 }
 
@@ -288,5 +423,22 @@ mod tests {
         assert_eq!(tick_label(&0.250, &[]), "0.25");
         let unreached = Panel::of(&AxisValues::Numbers(vec![1.0, 2.0]), &[None, Some(4.0)]);
         assert_eq!(unreached.dots, [(2.0, 4.0)]);
+    }
+
+    /// By hand: 1 and 3 at x = 1 have mean 2, s = sqrt(2), standard error
+    /// s / sqrt(2) = 1; a value seen once has no bar.
+    #[test]
+    fn a_bar_is_the_mean_plus_and_minus_its_standard_error_over_the_trials() {
+        let panel = Panel::of(
+            &AxisValues::Numbers(vec![1.0, 1.0, 2.0]),
+            &[Some(1.0), Some(3.0), Some(5.0)],
+        );
+        assert_eq!(panel.bars.len(), 1);
+        let (x, lo, hi) = panel.bars[0];
+        assert_eq!(x, 1.0);
+        assert!(
+            (lo - 1.0).abs() < 1e-12 && (hi - 3.0).abs() < 1e-12,
+            "{lo} {hi}"
+        );
     }
 }

@@ -264,6 +264,15 @@ impl Tables {
         let series = crate::report::PlotSeries {
             mean_mm: numbers("error_total_mean_mm")?,
             p95_mm: numbers("error_total_p95_mm")?,
+            parts: [
+                ("registration", "error_registration_mean_mm"),
+                ("control", "error_control_mean_mm"),
+                ("deflection", "error_deflection_mean_mm"),
+                ("gland motion", "error_gland_motion_mean_mm"),
+            ]
+            .into_iter()
+            .map(|(name, column)| Ok((name.to_string(), numbers(column)?)))
+            .collect::<Result<_, String>>()?,
             reached_fraction: reached
                 .iter()
                 .zip(&targets)

@@ -70,21 +70,27 @@ fn a_point_of_the_study_is_the_main_job_with_that_value_and_the_registration_err
     // registration error; the second order is of relative size noise /
     // marker spread, at most 2 / 30 here (1.98 measured: 5 % allowed). An
     // axis that did not reach the scenario would give 1.
-    // The picture: one column for the one axis, the error panel above the
-    // reached fraction's; the mean lines drawn in red over its three
-    // values, the error's p95 in orange, the dots in blue.
+    // The picture: one column for the one axis, the error panel above its
+    // parts' and the reached fraction's; the mean lines drawn in red over
+    // its three values, the error's p95 in orange, the dots in blue.
     let png = image::open(out.join("study.png")).unwrap().to_rgb8();
     let (w, h) = needle_twin::app::PLOT_PANEL;
-    assert_eq!(png.dimensions(), (w, 2 * h));
+    assert_eq!(png.dimensions(), (w, 3 * h));
     let count = |c: [u8; 3]| png.pixels().filter(|p| p.0 == c).count();
     for (name, colour) in [("red", [214, 39, 40]), ("orange", [255, 127, 14])] {
         assert!(count(colour) > 200, "{name} line pixels: {}", count(colour));
     }
-    // Red in both panels: the reached fraction's line is drawn too.
+    // Red in the bottom panel too: the reached fraction's line; and the
+    // registration part's green in the middle one.
     let red_rows_below = png
         .enumerate_pixels()
-        .filter(|(_, y, p)| *y >= h && p.0 == [214, 39, 40])
+        .filter(|(_, y, p)| *y >= 2 * h && p.0 == [214, 39, 40])
         .count();
+    let green_middle = png
+        .enumerate_pixels()
+        .filter(|(_, y, p)| (h..2 * h).contains(y) && p.0 == [44, 160, 44])
+        .count();
+    assert!(green_middle > 100, "green in the middle: {green_middle}");
     assert!(red_rows_below > 100, "red below: {red_rows_below}");
     let white = count([255, 255, 255]);
     assert!(white > png.pixels().len() / 2 && white < png.pixels().len() - 2000);

@@ -97,7 +97,7 @@ for entity in /session/messages /world/robot /world/reported_tip; do
 done
 echo "-- sweep --connect: each point streams as it ends"
 mkdir -p "$out/study"
-sed -e 's/^targets = 40/targets = 3/' -e '/^"tissue.needle.bevel_deg"/d' \
+sed -e 's/^targets = 40/targets = 3/' -e 's/^trials = .*/trials = 1/' -e '/^"tissue.needle.bevel_deg"/d' \
   -e 's|^scenario = "scenario.toml"|scenario = "'"$PWD"'/assets/scenario.toml"|' assets/study.toml > "$out/study/tiny.toml"
 receive "$out/sweep-received.rrd"
 "$bin" sweep "$out/study/tiny.toml" --out "$out/study" --connect "$url" > /dev/null

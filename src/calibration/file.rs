@@ -1,7 +1,12 @@
 //! Marker observations as a CSV file, one row per marker per pose:
 //! `pose,translation_mm,rotation_deg,insertion_mm,marker,x_mm,y_mm,z_mm`
 //! (pose an integer label, the joint values of that pose, the marker 1..4 and
-//! where the scanner saw it, MRI frame, mm).
+//! where the scanner saw it, MRI frame, mm); or one row per pose,
+//! `pose,translation_mm,rotation_deg,insertion_mm,markups`, naming a 3D
+//! Slicer point list (`.mrk.json` or `.fcsv`, beside the CSV or at a path
+//! from it) whose points are the markers seen at that pose, labelled by
+//! their number (`1`, `M1`, `marker 1`, ...) and in the file's own
+//! coordinate system (LPS turned into the MRI frame's RAS).
 
 use super::Observation;
 use crate::geometry::{mm, point_m};
@@ -61,16 +66,57 @@ pub const OBSERVATION_COLUMNS: [&str; 8] = [
     "z_mm",
 ];
 
-/// Reads and checks an observations file (at most [`MAX_OBSERVATIONS`]
-/// rows; comments, blank lines and any column order as
-/// [`crate::csv_input`] allows).
+/// The column of a per-pose observations file naming its point list.
+pub const MARKUPS_COLUMN: &str = "markups";
+
+/// Reads and checks an observations file, a row per marker or a row per
+/// pose with its point list (at most [`MAX_OBSERVATIONS`] observations;
+/// comments, blank lines and any column order as [`crate::csv_input`]
+/// allows).
 pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsError> {
     let file = path.display().to_string();
-    let mut input = crate::csv_input::Input::open(path, "observations", &OBSERVATION_COLUMNS, &[])
-        .map_err(|problem| ObservationsError::File {
-            file: file.clone(),
-            problem,
-        })?;
+    let mut input = crate::csv_input::Input::open(
+        path,
+        "observations",
+        &OBSERVATION_COLUMNS[..4],
+        &[&OBSERVATION_COLUMNS[4..], &[MARKUPS_COLUMN]].concat(),
+    )
+    .map_err(|problem| ObservationsError::File {
+        file: file.clone(),
+        problem,
+    })?;
+    let per_marker: Vec<&str> = OBSERVATION_COLUMNS[4..]
+        .iter()
+        .copied()
+        .filter(|c| input.has(c))
+        .collect();
+    let per_pose = input.has(MARKUPS_COLUMN);
+    let header_problem = match (per_marker.len(), per_pose) {
+        (4, false) => None,
+        (0, true) => {
+            return read_pose_rows(path, &file, &mut input);
+        }
+        (0, false) => Some(format!(
+            "the header has neither {} (a row per marker seen) nor {MARKUPS_COLUMN} (a row per pose naming a Slicer point list of its markers)",
+            OBSERVATION_COLUMNS[4..].join(",")
+        )),
+        (_, true) => Some(format!(
+            "the header has both {MARKUPS_COLUMN} and {}: a file gives its markers as rows or as point lists, not both",
+            per_marker.join(",")
+        )),
+        (_, false) => Some(format!(
+            "column {} is missing: the header is {}",
+            OBSERVATION_COLUMNS[4..]
+                .iter()
+                .find(|c| !per_marker.contains(c))
+                .copied()
+                .unwrap_or_default(),
+            OBSERVATION_COLUMNS.join(",")
+        )),
+    };
+    if let Some(problem) = header_problem {
+        return Err(ObservationsError::File { file, problem });
+    }
     let row_err = |line: u64, problem: String| ObservationsError::Row {
         file: file.clone(),
         line: line as usize,
@@ -147,6 +193,95 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsEr
     Ok(out)
 }
 
+/// The observations of a per-pose file: each row a pose, its joint values
+/// and the point list of the markers seen there.
+fn read_pose_rows(
+    path: &Path,
+    file: &str,
+    input: &mut crate::csv_input::Input,
+) -> Result<Vec<Observation>, ObservationsError> {
+    let said = |problem: String| ObservationsError::File {
+        file: file.to_string(),
+        problem,
+    };
+    let folder = path.parent().unwrap_or(Path::new(""));
+    let mut out: Vec<Observation> = Vec::new();
+    let mut poses: std::collections::HashMap<u64, u64> = std::collections::HashMap::new();
+    while let Some(r) = input.next_row().map_err(said)? {
+        let pose = r.whole("pose").map_err(said)?;
+        if let Some(first) = poses.insert(pose, r.line) {
+            return Err(said(r.problem(
+                "pose",
+                format!("pose {pose} appears twice (first on line {first}): a row per pose"),
+            )));
+        }
+        let mut v = [0.0; 3];
+        for (k, name) in OBSERVATION_COLUMNS[1..4].iter().enumerate() {
+            v[k] = r.number(name).map_err(said)?;
+        }
+        let joints = JointValues::from_user(v[0], v[1], v[2]);
+        let named = r.text(MARKUPS_COLUMN).unwrap_or("");
+        if named.is_empty() {
+            return Err(said(r.problem(
+                MARKUPS_COLUMN,
+                "is empty: name the pose's point list".into(),
+            )));
+        }
+        let markups = folder.join(named);
+        let in_list = |problem: String| {
+            said(r.problem(MARKUPS_COLUMN, format!("{}: {problem}", markups.display())))
+        };
+        let points = crate::slicer::read_points(&markups).map_err(in_list)?;
+        if points.is_empty() {
+            return Err(in_list(
+                "no points: a pose's list holds the markers seen".into(),
+            ));
+        }
+        let mut seen: [Option<usize>; MARKER_COUNT] = [None; MARKER_COUNT];
+        for p in points {
+            let marker = marker_number(&p.label).ok_or_else(|| {
+                in_list(format!(
+                    "point {} is labelled '{}', not a marker 1..{MARKER_COUNT} ('1', 'M1', 'marker 1')",
+                    p.at, p.label
+                ))
+            })?;
+            if let Some(first) = seen[marker as usize - 1].replace(p.at) {
+                return Err(in_list(format!(
+                    "marker {marker} appears twice (points {first} and {})",
+                    p.at
+                )));
+            }
+            if out.len() == MAX_OBSERVATIONS {
+                return Err(in_list(format!(
+                    "more than {MAX_OBSERVATIONS} observations; at most {MAX_OBSERVATIONS} are read (a calibration session has tens)"
+                )));
+            }
+            out.push(Observation {
+                pose: pose as usize,
+                joints,
+                marker,
+                mri: point_m(p.ras_mm),
+            });
+        }
+    }
+    if out.is_empty() {
+        return Err(said("no poses".into()));
+    }
+    Ok(out)
+}
+
+/// The marker a point list's label names: its number, perhaps after `M`
+/// or `marker` and a space, `_` or `-`, in any case.
+fn marker_number(label: &str) -> Option<u8> {
+    let l = label.trim().to_ascii_lowercase();
+    let rest = l
+        .strip_prefix("marker")
+        .or_else(|| l.strip_prefix('m'))
+        .unwrap_or(&l);
+    let n: u8 = rest.trim_start_matches([' ', '_', '-']).parse().ok()?;
+    (1..=MARKER_COUNT as u8).contains(&n).then_some(n)
+}
+
 /// Writes observations in the same format, completely or not at all.
 pub fn write_observations(
     path: &Path,
@@ -165,4 +300,26 @@ pub fn write_observations(
             z_mm: mm(o.mri.z),
         }),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::marker_number;
+
+    #[test]
+    fn a_label_names_its_marker_by_number_in_the_usual_spellings() {
+        for (label, n) in [
+            ("1", 1),
+            ("M2", 2),
+            ("m3", 3),
+            ("marker 4", 4),
+            ("Marker_1", 1),
+            (" MARKER-2 ", 2),
+        ] {
+            assert_eq!(marker_number(label), Some(n), "{label}");
+        }
+        for label in ["", "M", "5", "M0", "target 1", "1.5", "marker"] {
+            assert_eq!(marker_number(label), None, "{label}");
+        }
+    }
 }

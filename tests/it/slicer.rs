@@ -242,3 +242,108 @@ fn run_writes_the_landed_tips_as_a_point_list_slicer_reads() {
         );
     }
 }
+
+/// The example observations, a point list per pose as Slicer saves them:
+/// LPS, even poses as `.mrk.json` and odd ones as `.fcsv`, the markers
+/// labelled `M1`..`M4`, listed in reverse so that order cannot matter, and
+/// a poses CSV naming them (`poses/` from the CSV's folder).
+fn observations_as_point_lists(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(common::root().join("assets/observations.csv")).unwrap();
+    // Each pose's joints (as the CSV writes them) and labelled points.
+    type Pose = (String, Vec<(String, [f64; 3])>);
+    let mut poses: std::collections::BTreeMap<u64, Pose> = Default::default();
+    for line in text.lines().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        let p: Vec<f64> = c[5..8].iter().map(|v| v.parse().unwrap()).collect();
+        let entry = poses
+            .entry(c[0].parse().unwrap())
+            .or_insert_with(|| (c[1..4].join(","), Vec::new()));
+        entry.1.push((format!("M{}", c[4]), [-p[0], -p[1], p[2]]));
+    }
+    std::fs::create_dir_all(dir.join("poses")).unwrap();
+    let mut csv = String::from("pose,translation_mm,rotation_deg,insertion_mm,markups\n");
+    for (pose, (joints, points)) in &poses {
+        let name = if pose % 2 == 0 {
+            let cps: Vec<String> = points
+                .iter()
+                .rev()
+                .map(|(l, p)| {
+                    format!(
+                        r#"{{"label": "{l}", "position": [{}, {}, {}]}}"#,
+                        p[0], p[1], p[2]
+                    )
+                })
+                .collect();
+            let name = format!("poses/pose{pose}.mrk.json");
+            std::fs::write(
+                dir.join(&name),
+                format!(
+                    r#"{{"markups": [{{"type": "Fiducial", "coordinateSystem": "LPS", "controlPoints": [{}]}}]}}"#,
+                    cps.join(",")
+                ),
+            )
+            .unwrap();
+            name
+        } else {
+            let mut f = String::from(
+                "# CoordinateSystem = LPS\n# columns = id,x,y,z,ow,ox,oy,oz,vis,sel,lock,label,desc,associatedNodeID\n",
+            );
+            for (i, (l, p)) in points.iter().rev().enumerate() {
+                f += &format!("{i},{},{},{},0,0,0,1,1,1,0,{l},,\n", p[0], p[1], p[2]);
+            }
+            let name = format!("poses/pose{pose}.fcsv");
+            std::fs::write(dir.join(&name), f).unwrap();
+            name
+        };
+        csv += &format!("{pose},{joints},{name}\n");
+    }
+    let path = dir.join("poses.csv");
+    std::fs::write(&path, csv).unwrap();
+    path
+}
+
+#[test]
+fn observations_from_a_point_list_per_pose_register_as_the_marker_rows_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let poses = observations_as_point_lists(dir.path());
+    let rows = json(&["calibrate", "--observations", "assets/observations.csv"]);
+    let lists = json(&["calibrate", "--observations", poses.to_str().unwrap()]);
+    assert_eq!(
+        (lists["observations"].as_u64(), lists["poses"].as_u64()),
+        (Some(12), Some(3))
+    );
+    let m = |v: &serde_json::Value| -> Vec<f64> {
+        v["mri_from_robot_mm"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+            .collect()
+    };
+    for (a, b) in m(&rows).iter().zip(m(&lists)) {
+        assert!((a - b).abs() < 1e-9, "{a} against {b}");
+    }
+    let fre = |v: &serde_json::Value| v["fre_mm"].as_f64().unwrap();
+    assert!((fre(&rows) - fre(&lists)).abs() < 1e-9);
+    assert!(
+        (fre(&rows) - 0.258374).abs() < 1e-6,
+        "the example's FRE, as docs/commands.md shows it"
+    );
+
+    // A point that names no marker is refused with its file and label.
+    let list = dir.path().join("poses/pose0.mrk.json");
+    let text = std::fs::read_to_string(&list)
+        .unwrap()
+        .replacen("\"M4\"", "\"tip\"", 1);
+    std::fs::write(&list, text).unwrap();
+    common::assert_fails(
+        &["calibrate", "--observations", poses.to_str().unwrap()],
+        2,
+        &[
+            "poses.csv",
+            "line 2, column markups",
+            "pose0.mrk.json",
+            "labelled 'tip', not a marker 1..4",
+        ],
+    );
+}

@@ -74,6 +74,11 @@ impl Staged {
         &self.path
     }
 
+    /// Where it is until it is committed.
+    pub fn partial(&self) -> &Path {
+        &self.partial
+    }
+
     /// Moves it to its name.
     pub fn commit(mut self) -> Result<PathBuf, std::io::Error> {
         std::fs::rename(&self.partial, &self.path)?;
@@ -245,10 +250,23 @@ pub(crate) fn stage_csv<T: serde::Serialize>(
     path: &Path,
     rows: impl IntoIterator<Item = T>,
 ) -> Result<Staged, WriteError> {
+    stage_commented_csv(path, "", rows)
+}
+
+/// Rows written as CSV to a partial file for `path`, after `comment` (whole
+/// `# ...` lines, or nothing).
+pub(crate) fn stage_commented_csv<T: serde::Serialize>(
+    path: &Path,
+    comment: &str,
+    rows: impl IntoIterator<Item = T>,
+) -> Result<Staged, WriteError> {
     let file = path.display().to_string();
     let partial = partial_path(path);
     let write = || -> Result<(), csv::Error> {
-        let mut w = csv::Writer::from_path(&partial)?;
+        use std::io::Write as _;
+        let mut f = std::fs::File::create(&partial)?;
+        f.write_all(comment.as_bytes())?;
+        let mut w = csv::Writer::from_writer(f);
         for r in rows {
             w.serialize(r)?;
         }

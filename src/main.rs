@@ -60,7 +60,7 @@ enum Command {
     Merge(MergeRequest),
     /// Summarise a recording: entities, timelines, final tip error per target.
     Inspect {
-        /// The recording.
+        /// The recording, or a run's results CSV (its run and whether its set of files matches its manifest).
         file: PathBuf,
         /// Also write its time series as Parquet tables in this folder (NAME.scalars, NAME.motion, NAME.events; docs/recordings.md).
         #[arg(long, value_name = "DIR")]
@@ -181,11 +181,7 @@ fn run(cli: Cli) -> Exit {
             |r| r.render(),
         ),
         Command::Merge(req) => emit(json, &app::merge(&req)?, |r| r.render()),
-        Command::Inspect { file, export } => {
-            emit(json, &app::inspect(&file, export.as_deref())?, |r| {
-                r.render()
-            })
-        }
+        Command::Inspect { file, export } => inspect(json, &file, export.as_deref()),
         Command::Replay { file } => replay(json, &file),
         Command::Check { file } => emit(json, &app::check(&file)?, |r| r.render()),
         Command::Limits => emit(json, &needle_twin::limits::RANGES, |_| {
@@ -236,6 +232,26 @@ fn replay(json: bool, file: &Path) -> Exit {
     }
     let message = format!(
         "{}: the physics did not reproduce the recorded tips",
+        file.display()
+    );
+    let mut v = serde_json::to_value(&report)
+        .map_err(|e| AppError::Internal(format!("the report cannot be serialised: {e}")))?;
+    v["error"] = serde_json::json!(message);
+    v["exit_code"] = serde_json::json!(1);
+    emit(json, &v, |_| report.render())?;
+    say_error(&message);
+    Err(Failure::Reported(1))
+}
+
+/// `inspect`: a file whose set does not match its manifest is reported
+/// and fails with exit code 1, as `replay`'s mismatch does.
+fn inspect(json: bool, file: &Path, export: Option<&Path>) -> Exit {
+    let report = app::inspect(file, export)?;
+    if report.matches() {
+        return emit(json, &report, |r| r.render());
+    }
+    let message = format!(
+        "{}: its set of files does not match its manifest (files of different runs, or changed)",
         file.display()
     );
     let mut v = serde_json::to_value(&report)

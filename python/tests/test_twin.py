@@ -132,8 +132,9 @@ def scenario_file(tmp_path: Path, **fields) -> Path:
 
 
 def read_csv(path: Path):
+    # A results CSV opens with a `# needle-twin run <id>` comment line.
     with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+        return list(csv.DictReader(line for line in f if not line.startswith("#")))
 
 
 def same_rows(table, rows):

@@ -4,6 +4,7 @@
 use super::error::counts;
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
+use super::run_set::{self, FileDigest, RegistrationSource, Role, RunInputs, SetNames};
 use super::{AppError, Inputs, Provenance, argument};
 use crate::campaign::{self, TargetOutcome};
 use crate::record::{self, Recorder};
@@ -53,43 +54,116 @@ pub fn run(
     let seed = req.seed.unwrap_or(scenario.seed);
     let hz = record_hz(req.record_hz, &scenario)?;
     check_random(req, &scenario)?;
-    let out = Outputs::checked(req, &scenario, seed)?;
+    let mut run_inputs = run_inputs(&scenario, &model, req, seed);
+    let run_id = run_inputs.run_id()?;
+    let out = Outputs::checked(req, &scenario, seed, &run_id)?;
     let streamed = out.record || out.viewer.is_some();
     let ran = Ran::new(&scenario, &model, req, seed, streamed.then_some(hz), bar)?;
+    run_inputs.registration.method = ran.calibration.method.name().to_string();
 
     // Outputs, now that everything ran.
-    std::fs::create_dir_all(&out.dir).map_err(|e| AppError::Output {
-        file: out.dir.display().to_string(),
+    std::fs::create_dir_all(&out.set.dir).map_err(|e| AppError::Output {
+        file: out.set.dir.display().to_string(),
         problem: format!("cannot create the output folder: {e}"),
     })?;
-    // The CSV and the recording are renamed into place together, once both are complete.
-    let mut staged = vec![crate::files::stage_csv(&out.csv, &ran.rows)?];
-    if let Some(path) = &out.markups {
+    // The set's files are renamed into place together, once all are complete.
+    let comment = run_set::csv_comment(&run_id, &run_inputs.program);
+    let mut staged = vec![(
+        Role::Results,
+        crate::files::stage_commented_csv(&out.set.path(Role::Results), &comment, &ran.rows)?,
+    )];
+    if out.markups {
         let text = crate::slicer::markups_json(&landed_tips(&ran.rows));
-        staged.push(crate::files::stage_bytes(path, text.as_bytes())?);
+        let path = out.set.path(Role::Tips);
+        staged.push((
+            Role::Tips,
+            crate::files::stage_bytes(&path, text.as_bytes())?,
+        ));
     }
     // The overridden robot, so that the run can be made again from its files.
-    let robot_urdf =
-        (!scenario.robot.is_empty()).then(|| out.dir.join(format!("{}.urdf", out.name)));
-    if let Some(path) = &robot_urdf {
-        staged.push(crate::files::stage_bytes(path, model.urdf_text.as_bytes())?);
+    if !scenario.robot.is_empty() {
+        let path = out.set.path(Role::Robot);
+        let urdf = crate::files::stage_bytes(&path, model.urdf_text.as_bytes())?;
+        staged.push((Role::Robot, urdf));
     }
-    let mut recording = None;
     if out.record || out.viewer.is_some() {
         let job = ran.job(&scenario, &model);
-        let file = out.record.then_some(out.rrd.as_path());
-        if let Some(rrd) = stage_recording(&job, file, out.viewer.as_ref(), &ran.outcomes, hz)? {
-            recording = Some(rrd.path().display().to_string());
-            staged.push(rrd);
+        let file = out.record.then(|| out.set.path(Role::Recording));
+        let recorded = stage_recording(
+            &job,
+            &run_id,
+            file.as_deref(),
+            out.viewer.as_ref(),
+            &ran.outcomes,
+            hz,
+        )?;
+        if let Some(rrd) = recorded {
+            staged.push((Role::Recording, rrd));
         }
     }
-    crate::files::commit_all(staged)?;
+    let listed: Vec<(Role, &crate::files::Staged)> = staged.iter().map(|(r, s)| (*r, s)).collect();
+    let manifest = out.set.stage_manifest(&run_id, &run_inputs, &listed)?;
+    let written: Vec<Role> = staged.iter().map(|(r, _)| *r).collect();
+    let mut files: Vec<crate::files::Staged> = staged.into_iter().map(|(_, s)| s).collect();
+    files.push(manifest);
+    crate::files::commit_all(files)?;
+    out.set.remove_stale(&written);
+    let path_of = |role: Role| {
+        written
+            .contains(&role)
+            .then(|| out.set.path(role).display().to_string())
+    };
     let mut summary = ran.summary(&scenario, started);
-    summary.results_csv = Some(out.csv.display().to_string());
-    summary.recording = recording;
-    summary.markups = out.markups.map(|p| p.display().to_string());
-    summary.robot_urdf = robot_urdf.map(|p| p.display().to_string());
+    summary.run_id = Some(run_id.clone());
+    summary.manifest = Some(out.set.path(Role::Manifest).display().to_string());
+    summary.results_csv = path_of(Role::Results);
+    summary.recording = path_of(Role::Recording);
+    summary.markups = path_of(Role::Tips);
+    summary.robot_urdf = path_of(Role::Robot);
     Ok(summary)
+}
+
+/// Everything the run's numbers depend on, digested: its id. A file that
+/// cannot be read is left out here; reading it for the run says why.
+fn run_inputs(
+    scenario: &crate::scenario::Scenario,
+    model: &crate::model::RobotModel,
+    req: &RunRequest,
+    seed: u64,
+) -> RunInputs {
+    let digest_of = |path: &std::path::Path| {
+        std::fs::read(path)
+            .ok()
+            .map(|b| FileDigest::of(path.display().to_string(), &b))
+    };
+    let registration = match &req.registration {
+        Some(path) => RegistrationSource {
+            source: "file".into(),
+            method: crate::calibration::Method::Given.name().into(),
+            file: digest_of(path),
+        },
+        None => RegistrationSource {
+            source: "simulated markers".into(),
+            method: scenario.calibration.method.name().into(),
+            file: None,
+        },
+    };
+    RunInputs {
+        program: super::provenance::program(),
+        scenario: FileDigest::of(
+            scenario.path.display().to_string(),
+            scenario.text.as_bytes(),
+        ),
+        urdf: FileDigest::of(model.source.clone(), model.urdf_text.as_bytes()),
+        targets_csv: scenario
+            .targets
+            .csv_mri
+            .as_ref()
+            .and_then(|c| digest_of(&scenario.resolve(c))),
+        registration,
+        seed,
+        targets: req.targets,
+    }
 }
 
 /// Each inserted target's landed tip (MRI, mm), labelled by its target.
@@ -252,29 +326,24 @@ fn check_recordable(
 
 /// Where the main job's outputs go.
 struct Outputs {
-    /// The folder.
-    dir: PathBuf,
-    /// The results CSV.
-    csv: PathBuf,
-    /// The recording.
-    rrd: PathBuf,
+    /// The run's set of files.
+    set: SetNames,
     /// Whether the recording is written.
     record: bool,
     /// The viewer the recording streams to, if any.
     viewer: Option<crate::record::Viewer>,
-    /// The landed tips as a Slicer point list, when asked.
-    markups: Option<PathBuf>,
-    /// The files' common name, `<scenario>-seed<S>`.
-    name: String,
+    /// Whether the landed tips are written as a Slicer point list.
+    markups: bool,
 }
 
 impl Outputs {
-    /// The outputs' paths, named by the scenario and the seed, checked
-    /// writable before any work (they are written at the end).
+    /// The outputs' paths, named by the scenario, the seed and the run id,
+    /// checked writable before any work (they are written at the end).
     fn checked(
         req: &RunRequest,
         scenario: &crate::scenario::Scenario,
         seed: u64,
+        run_id: &str,
     ) -> Result<Self, AppError> {
         let dir = req
             .out
@@ -285,29 +354,24 @@ impl Outputs {
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_else(|| "scenario".into());
-        let name = format!("{stem}-seed{seed}");
-        let csv = dir.join(format!("{name}.csv"));
-        let rrd = dir.join(format!("{name}.rrd"));
+        let set = SetNames {
+            dir,
+            name: format!("{stem}-seed{seed}-{run_id}"),
+        };
         let record = !req.no_record && scenario.output.record;
-        let markups = req
-            .markups
-            .then(|| dir.join(format!("{name}.tips.mrk.json")));
-        crate::files::check_writable(&csv)?;
-        if record {
-            crate::files::check_writable(&rrd)?;
-        }
-        if let Some(m) = &markups {
-            crate::files::check_writable(m)?;
+        let mut roles = vec![Role::Results, Role::Manifest];
+        roles.extend(record.then_some(Role::Recording));
+        roles.extend(req.markups.then_some(Role::Tips));
+        roles.extend((!scenario.robot.is_empty()).then_some(Role::Robot));
+        for role in roles {
+            crate::files::check_writable(&set.path(role))?;
         }
         let viewer = req.live.viewer()?;
         Ok(Self {
-            dir,
-            csv,
-            rrd,
+            set,
             record,
             viewer,
-            markups,
-            name,
+            markups: req.markups,
         })
     }
 }
@@ -316,6 +380,7 @@ impl Outputs {
 /// place), and to `viewer`, under an id made of its provenance.
 fn stage_recording(
     job: &campaign::Job,
+    run_id: &str,
     path: Option<&std::path::Path>,
     viewer: Option<&crate::record::Viewer>,
     outcomes: &[TargetOutcome],
@@ -324,7 +389,8 @@ fn stage_recording(
     let (scenario, model) = (job.scenario, job.model);
     let plan: Vec<_> = outcomes.iter().map(TargetOutcome::planned).collect();
     let base = Provenance::new(scenario, model);
-    let provenance = base.simulation(job.seed, &job.config, &job.control, &plan, true);
+    let mut provenance = base.simulation(job.seed, &job.config, &job.control, &plan, true);
+    provenance.run_id = Some(run_id.to_string());
     let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, job.seed, hz))?;
     let id = base.recording_id("run", &id_inputs);
     let mut rec = Recorder::open(path, &id, viewer)?;

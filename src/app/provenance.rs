@@ -67,6 +67,7 @@ impl Provenance {
             control: *control,
             plan: plan.iter().map(PlanEntry::from).collect(),
             separate_worlds,
+            run_id: None,
         }
     }
 

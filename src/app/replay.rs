@@ -1,5 +1,6 @@
 //! `replay` and `inspect`: a recording read back, and its simulation run again.
 
+use super::run_set::{self, ResultsReport, SetCheck};
 use super::{AppError, program};
 use crate::kinematics::{IkSolution, JointValues, Kinematics};
 use crate::model::RobotModel;
@@ -10,9 +11,75 @@ use crate::sim::{Planned, TargetRun, simulate};
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
 
-/// `inspect`: what a recording holds; with `export`, its time series
-/// written there as Parquet tables (`app::export`).
-pub fn inspect(file: &Path, export: Option<&Path>) -> Result<InspectReport, AppError> {
+/// What `inspect` found: a recording, or a run's results CSV, each with
+/// the set of files it belongs to checked against its manifest
+/// (`app::run_set`).
+#[derive(Clone, Debug, serde::Serialize)]
+#[serde(untagged)]
+pub enum Inspected {
+    /// A recording.
+    Recording {
+        /// What it holds.
+        #[serde(flatten)]
+        report: InspectReport,
+        /// The run it names (`run`'s recordings).
+        run_id: Option<String>,
+        /// Its set, checked, when a manifest lies beside it.
+        set: Option<SetCheck>,
+    },
+    /// A results CSV.
+    Results(ResultsReport),
+}
+
+impl Inspected {
+    /// Whether the file and its set agree (true without a manifest).
+    pub fn matches(&self) -> bool {
+        let set = match self {
+            Self::Recording { set, .. } => set,
+            Self::Results(r) => &r.set,
+        };
+        set.as_ref().is_none_or(|s| s.matches)
+    }
+
+    /// The report as text.
+    pub fn render(&self) -> String {
+        match self {
+            Self::Recording {
+                report,
+                run_id,
+                set,
+            } => {
+                let mut out = report.render();
+                if let Some(id) = run_id {
+                    out += &format!("run: {id}\n");
+                    out += &run_set::render_set(set.as_ref(), Some(id));
+                }
+                out
+            }
+            Self::Results(r) => r.render(),
+        }
+    }
+}
+
+/// `inspect`: what a recording holds, or a results CSV; with `export` (a
+/// recording's), its time series written there as Parquet tables
+/// (`app::export`).
+pub fn inspect(file: &Path, export: Option<&Path>) -> Result<Inspected, AppError> {
+    let is_csv = file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    if is_csv {
+        if export.is_some() {
+            return Err(super::argument(
+                "--export",
+                format!(
+                    "{} is a results CSV: --export writes a recording's time series",
+                    file.display()
+                ),
+            ));
+        }
+        return Ok(Inspected::Results(ResultsReport::of(file)?));
+    }
     let recording = read(file)?;
     let bytes = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
     let mut report = InspectReport::new(&recording, bytes);
@@ -22,7 +89,23 @@ pub fn inspect(file: &Path, export: Option<&Path>) -> Result<InspectReport, AppE
             .map(|p| p.display().to_string())
             .collect();
     }
-    Ok(report)
+    let run_id = run_id_of(&recording);
+    let set = match &run_id {
+        Some(id) => run_set::check_set(file, Some(id))?,
+        None => None,
+    };
+    Ok(Inspected::Recording {
+        report,
+        run_id,
+        set,
+    })
+}
+
+/// The run a recording names in its provenance, if it names one.
+pub(crate) fn run_id_of(recording: &crate::record::Recording) -> Option<String> {
+    let text = recording.document(PROVENANCE)?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    v["run_id"].as_str().map(str::to_string)
 }
 
 /// Re-runs the simulation a recording describes and compares its tips with the recorded ones.

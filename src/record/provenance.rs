@@ -117,6 +117,11 @@ pub struct SimProvenance {
     /// after another in one world (`simulate`).
     #[serde(default)]
     pub separate_worlds: bool,
+    /// The run whose set of files the recording belongs to (`run`'s
+    /// manifest), none for other commands and for recordings made before
+    /// runs had ids.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
 }
 
 /// What the run measured: per plan entry the simulated tip at the

@@ -96,6 +96,11 @@ pub struct CampaignSummary {
     pub simulated_s: f64,
     /// Wall time, s.
     pub wall_s: f64,
+    /// The run id: the digest of everything the numbers depend on, in the
+    /// names of the run's files.
+    pub run_id: Option<String>,
+    /// The run's manifest, listing its files.
+    pub manifest: Option<String>,
     /// The results file.
     pub results_csv: Option<String>,
     /// The recording.
@@ -202,6 +207,8 @@ impl CampaignSummary {
             stalled: rows.iter().filter_map(|r| r.stalled_at_mm).count(),
             simulated_s,
             wall_s,
+            run_id: None,
+            manifest: None,
             results_csv: None,
             recording: None,
             markups: None,
@@ -289,6 +296,9 @@ impl CampaignSummary {
         }
         if let Some(r) = &self.recording {
             let _ = writeln!(s, "recording: {r} (open with: rerun {r})");
+        }
+        if let (Some(id), Some(m)) = (&self.run_id, &self.manifest) {
+            let _ = writeln!(s, "run {id}: its files are listed in {m}");
         }
         s
     }

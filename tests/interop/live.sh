@@ -53,10 +53,10 @@ echo "-- run --connect: the stream equals the file"
 receive "$out/run-received.rrd"
 "$bin" run --targets 5 --seed 3 --out "$out/run" --connect "$url" > /dev/null
 done_receiving
-same "$out/run-received.rrd" "$out/run/scenario-seed3.rrd" \
+same "$out/run-received.rrd" "$out"/run/scenario-seed3-*.rrd \
   || { tail -20 "$out/compare.log"; echo "error: what the viewer received differs from the file"; exit 1; }
 "$bin" run --targets 4 --seed 3 --out "$out/other" > /dev/null
-if same "$out/run-received.rrd" "$out/other/scenario-seed3.rrd"; then
+if same "$out/run-received.rrd" "$out"/other/scenario-seed3-*.rrd; then
   echo "error: the comparison does not tell two runs apart"; exit 1
 fi
 
@@ -75,7 +75,9 @@ done_receiving
 receive "$out/norecord-received.rrd"
 "$bin" run --targets 2 --out "$out/cwd" --no-record --connect "$url" > /dev/null
 done_receiving
-[ "$(ls "$out/cwd")" = "scenario-seed20231118.csv" ] \
+# The run's CSV and its manifest, no recording.
+[ "$(ls "$out/cwd" | sed 's/-[0-9a-f]\{12\}\./-ID./')" = "scenario-seed20231118-ID.csv
+scenario-seed20231118-ID.manifest.json" ] \
   || { echo "error: a stream without a file wrote one: $(ls "$out/cwd")"; exit 1; }
 printed=$(rerun rrd print "$out/norecord-received.rrd" 2>/dev/null)
 grep -q "/world/robot" <<< "$printed" || { echo "error: run --no-record --connect streamed nothing"; exit 1; }

@@ -6,7 +6,7 @@ use crate::common::{self, run_ok, scenario_text};
 
 /// Reads the first data row of a CSV into (header, value) pairs.
 fn first_row(path: &std::path::Path) -> Vec<(String, String)> {
-    let mut r = csv::Reader::from_path(path).unwrap();
+    let mut r = crate::common::csv_reader(path);
     let header: Vec<String> = r.headers().unwrap().iter().map(str::to_string).collect();
     let row = r.records().next().unwrap().unwrap();
     header
@@ -133,7 +133,7 @@ fn the_csv_clinical_columns_keep_their_definitions() {
         .map(|e| e.unwrap().path())
         .find(|p| p.extension().is_some_and(|e| e == "csv"))
         .unwrap();
-    let mut r = csv::Reader::from_path(&csv).unwrap();
+    let mut r = crate::common::csv_reader(&csv);
     let header = r.headers().unwrap().clone();
     let mut checked = 0;
     for rec in r.records() {
@@ -206,7 +206,7 @@ fn validate_holds_the_calibration_set_and_its_numbers_are_its_runs() {
         let csv = dir
             .path()
             .join(format!("{}.csv", r["experiment"].as_str().unwrap()));
-        let mut reader = csv::Reader::from_path(&csv).unwrap();
+        let mut reader = crate::common::csv_reader(&csv);
         let at = reader
             .headers()
             .unwrap()
@@ -277,10 +277,10 @@ fn validate_measured_compares_tips_by_the_clinic_s_metrics() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let csv = out.join("three-seed20231118.csv");
+    let csv = common::only_file(&out, ".csv");
     let mut own = String::from("label,tip_x_mm,tip_y_mm,tip_z_mm\n");
     let mut twin_placement = Vec::new();
-    let mut reader = csv::Reader::from_path(&csv).unwrap();
+    let mut reader = crate::common::csv_reader(&csv);
     let headers = reader.headers().unwrap().clone();
     for rec in reader.records() {
         let rec = rec.unwrap();

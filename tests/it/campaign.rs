@@ -5,7 +5,7 @@
 
 use crate::common;
 
-use common::{assert_close, assert_point_mm, model, root, run, scenario_text};
+use common::{assert_close, assert_point_mm, model, root, run, run_ok, scenario_text};
 use nalgebra::Point3;
 use needle_twin::calibration::{least_squares, stepwise};
 use needle_twin::campaign;
@@ -15,11 +15,11 @@ use needle_twin::record::target_and_landing;
 use needle_twin::scenario::Scenario;
 use serde_json::Value;
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn rows(csv: &Path) -> Vec<HashMap<String, String>> {
-    let mut r = csv::Reader::from_path(csv).unwrap();
+    let mut r = crate::common::csv_reader(csv);
     r.deserialize().map(|x| x.unwrap()).collect()
 }
 
@@ -217,7 +217,7 @@ fn the_campaign_gives_the_same_numbers_on_any_thread_count() {
             .output()
             .unwrap();
         assert!(out.status.success());
-        std::fs::read_to_string(dir.path().join(sub).join("scenario-seed20231118.csv")).unwrap()
+        std::fs::read_to_string(crate::common::only_file(dir.path().join(sub), ".csv")).unwrap()
     };
     assert_eq!(go("1", "a"), go("2", "b"));
 }
@@ -547,10 +547,18 @@ fn a_gland_given_in_mri_coordinates_gives_the_same_campaign_as_in_robot_coordina
 fn a_run_leaves_all_its_outputs_or_none_and_two_runs_to_one_path_do_not_mix() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    std::fs::create_dir_all(out.join("scenario-seed20231118.rrd")).unwrap();
+    // The run's names, from a run without a recording; then a folder under
+    // its recording's name.
+    let args = ["run", "--targets", "1", "--out", out.to_str().unwrap()];
+    let first = run_ok(&[&args[..], &["--no-record", "--json"]].concat());
+    let summary: serde_json::Value = serde_json::from_slice(&first.stdout).unwrap();
+    let csv = PathBuf::from(summary["results_csv"].as_str().unwrap());
+    let rrd = csv.with_extension("rrd");
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::create_dir_all(&rrd).unwrap();
     // The recording's name is a folder: the run fails and its CSV, complete,
     // is not left behind either.
-    let o = run(&["run", "--targets", "1", "--out", out.to_str().unwrap()]);
+    let o = run(&args);
     assert_eq!(
         o.status.code(),
         Some(1),
@@ -558,25 +566,20 @@ fn a_run_leaves_all_its_outputs_or_none_and_two_runs_to_one_path_do_not_mix() {
         String::from_utf8_lossy(&o.stderr)
     );
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("scenario-seed20231118.rrd"), "{err}");
+    let rrd_name = rrd.file_name().unwrap().to_string_lossy().to_string();
+    assert!(err.contains(&rrd_name), "{err}");
     let left: Vec<_> = std::fs::read_dir(&out)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
         .collect();
-    assert_eq!(left, ["scenario-seed20231118.rrd"], "only the folder stays");
-    std::fs::remove_dir(out.join("scenario-seed20231118.rrd")).unwrap();
+    assert_eq!(left, [rrd_name], "only the folder stays");
+    std::fs::remove_dir(&rrd).unwrap();
     // Two runs at once to one path: each writes its own partial files, and
     // what ends under the final names is one complete run's.
     let go = || {
         Command::new(env!("CARGO_BIN_EXE_needle-twin"))
-            .args([
-                "run",
-                "--targets",
-                "1",
-                "--out",
-                out.to_str().unwrap(),
-                "--json",
-            ])
+            .args(args)
+            .arg("--json")
             .current_dir(root())
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::null())
@@ -591,9 +594,9 @@ fn a_run_leaves_all_its_outputs_or_none_and_two_runs_to_one_path_do_not_mix() {
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
         .collect();
     assert!(!names.iter().any(|n| n.ends_with(".partial")), "{names:?}");
-    let rec = read(&out.join("scenario-seed20231118.rrd")).unwrap();
+    let rec = read(&rrd).unwrap();
     assert!(!rec.entities().is_empty());
-    let rows = rows(&out.join("scenario-seed20231118.csv"));
+    let rows = rows(&csv);
     assert_eq!(rows.len(), 6);
 }
 

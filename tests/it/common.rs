@@ -132,3 +132,29 @@ pub fn rigid_scenario(dir: &std::path::Path) -> String {
     std::fs::write(&path, rigid_scenario_text(&[])).unwrap();
     path.display().to_string()
 }
+
+/// A CSV reader that skips `#` comment lines: a results CSV opens with one
+/// naming its run.
+pub fn csv_reader(path: impl AsRef<std::path::Path>) -> csv::Reader<std::fs::File> {
+    csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_path(path)
+        .unwrap()
+}
+
+/// The one file in `dir` whose name ends with `suffix` (a run's names carry
+/// its run id).
+pub fn only_file(dir: impl AsRef<std::path::Path>, suffix: &str) -> PathBuf {
+    let found: Vec<PathBuf> = std::fs::read_dir(dir.as_ref())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with(suffix))
+        .collect();
+    assert_eq!(
+        found.len(),
+        1,
+        "one *{suffix} in {}: {found:?}",
+        dir.as_ref().display()
+    );
+    found[0].clone()
+}

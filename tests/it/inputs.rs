@@ -247,7 +247,7 @@ fn a_measured_registration_is_written_and_becomes_the_robots_belief() {
         1e-9,
     );
     // Every reached target's registration part is T_true T_est^-1 p - p.
-    let mut rows = csv::Reader::from_path(v["results_csv"].as_str().unwrap()).unwrap();
+    let mut rows = crate::common::csv_reader(v["results_csv"].as_str().unwrap());
     let mut checked = 0;
     for row in rows.deserialize::<HashMap<String, String>>() {
         let row = row.unwrap();
@@ -531,7 +531,7 @@ fn reachable_means_the_same_in_ik_and_in_run_and_in_gland_is_apart() {
     assert_eq!(v["targets"], 5);
     assert_eq!(v["in_gland"], 1);
     assert_eq!(v["inserted"], 1);
-    let mut rows = csv::Reader::from_path(v["results_csv"].as_str().unwrap()).unwrap();
+    let mut rows = crate::common::csv_reader(v["results_csv"].as_str().unwrap());
     let rows: Vec<HashMap<String, String>> = rows.deserialize().map(|r| r.unwrap()).collect();
     for (i, row) in rows.iter().enumerate() {
         let n = |k: &str| row[k].parse::<f64>().unwrap();

@@ -205,8 +205,7 @@ fn the_main_job_without_files_gives_the_rows_run_writes() {
     )
     .unwrap();
     let csv = written.results_csv.clone().unwrap();
-    let read: Vec<TargetRow> = csv::Reader::from_path(&csv)
-        .unwrap()
+    let read: Vec<TargetRow> = crate::common::csv_reader(&csv)
         .deserialize()
         .map(Result::unwrap)
         .collect();

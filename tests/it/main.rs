@@ -17,6 +17,7 @@ mod inputs;
 mod kinematics;
 mod library;
 mod model;
+mod outputs;
 mod reach;
 mod record;
 mod rom;

@@ -222,9 +222,14 @@ fn run_writes_the_landed_tips_as_a_point_list_slicer_reads() {
         out.to_str().unwrap(),
     ]);
     let markups = std::path::PathBuf::from(summary["markups"].as_str().unwrap());
-    assert!(markups.ends_with("scenario-seed20231118.tips.mrk.json"));
+    let csv_path = summary["results_csv"].as_str().unwrap();
+    assert_eq!(
+        markups.display().to_string(),
+        csv_path.replace(".csv", ".tips.mrk.json"),
+        "the tips beside the CSV, of its run"
+    );
     let points = needle_twin::slicer::read_points(&markups).unwrap();
-    let mut csv = csv::Reader::from_path(summary["results_csv"].as_str().unwrap()).unwrap();
+    let mut csv = crate::common::csv_reader(summary["results_csv"].as_str().unwrap());
     let rows: Vec<needle_twin::report::TargetRow> = csv.deserialize().map(Result::unwrap).collect();
     let landed: Vec<_> = rows.iter().filter(|r| r.tip_mri_x_mm.is_some()).collect();
     assert_eq!(points.len(), landed.len());

@@ -25,7 +25,7 @@ fn write_study(dir: &Path, axes: &str) -> String {
 }
 
 fn csv_rows(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
-    let mut r = csv::Reader::from_path(path).unwrap();
+    let mut r = crate::common::csv_reader(path);
     r.deserialize().map(|x| x.unwrap()).collect()
 }
 
@@ -55,7 +55,7 @@ fn a_point_of_the_study_is_the_main_job_with_that_value_and_the_registration_err
         "--out",
         main.to_str().unwrap(),
     ]);
-    let reference = csv_rows(&main.join("base-seed7.csv"));
+    let reference = csv_rows(&crate::common::only_file(&main, ".csv"));
     let ours: Vec<_> = targets.iter().filter(|r| r["point"] == "1").collect();
     assert_eq!(ours.len(), reference.len());
     for (a, b) in ours.iter().zip(&reference) {
@@ -361,11 +361,25 @@ fn a_run_writes_its_overridden_robot_and_that_urdf_makes_the_run_again() {
         "--out",
         out_b.to_str().unwrap(),
     ]);
-    let a = std::fs::read(out.join("with-seed20231118.csv")).unwrap();
-    let b = std::fs::read(out_b.join("with-seed20231118.csv")).unwrap();
-    assert!(a == b, "the run from the written URDF differs");
+    // The rows, after the line naming the run (the two scenarios' texts
+    // differ, and so their run ids).
+    let rows = |dir: &std::path::Path| {
+        let text = std::fs::read_to_string(crate::common::only_file(dir, ".csv")).unwrap();
+        text.split_once('\n').unwrap().1.to_string()
+    };
     assert!(
-        !out_b.join("with-seed20231118.urdf").exists(),
-        "no overrides, no URDF written"
+        rows(&out) == rows(&out_b),
+        "the run from the written URDF differs"
     );
+    let urdfs = std::fs::read_dir(&out_b)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "urdf")
+        })
+        .count();
+    assert_eq!(urdfs, 0, "no overrides, no URDF written");
 }

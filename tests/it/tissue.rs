@@ -431,7 +431,7 @@ fn the_presets_land_in_the_published_accuracy_ranges() {
         // of published means, 1.8 mm (Susil et al. 2006) to 6.5 mm (Schouten
         // et al. 2012).
         ("assets/clinical.toml", "biopsy", 1.8, 6.5),
-        // No tissue: the rigid world's 0.9555 mm of needle-twin 0.1.
+        // No tissue: the rigid world's 0.9555 mm, the twin's first figure.
         ("assets/rigid.toml", "total", 0.9550, 0.9560),
     ] {
         let out = common::run_ok(&[

@@ -237,7 +237,7 @@ fn the_needle_bent_at_its_pivot_is_drawn_as_it_is() {
     // needle: d is the setpoint the CSV gives (the believed target's IK; the
     // drive settles within 0.1 mm of it), plus the tip's offset past the pivot.
     let model = common::model();
-    let mut csv = csv::Reader::from_path(v["results_csv"].as_str().unwrap()).unwrap();
+    let mut csv = crate::common::csv_reader(v["results_csv"].as_str().unwrap());
     let row: std::collections::HashMap<String, String> = csv.deserialize().nth(4).unwrap().unwrap();
     let setpoint: f64 = row["insertion_mm"].parse().unwrap();
     let length = d(needle[0], end);

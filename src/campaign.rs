@@ -31,7 +31,9 @@ use rayon::prelude::*;
 
 mod targets;
 
-pub use targets::{CsvTarget, MAX_TARGETS, TargetSource, TargetSpec, read_targets_csv, targets};
+pub use targets::{
+    CsvTarget, MAX_TARGETS, TargetSource, TargetSpec, check_units, read_targets_csv, targets,
+};
 
 /// Why a campaign cannot start.
 #[derive(Debug, thiserror::Error)]

@@ -19,6 +19,8 @@
 //!   and the part of the gland the robot reaches;
 //! - [`calibration`]: marker observations, the stepwise and least-squares
 //!   registrations, their predicted and measured errors;
+//! - [`units`]: inputs that look like another unit (metres for
+//!   millimetres), judged against the robot's own geometry;
 //! - [`sim`]: the URDF in Rapier, its motors and tissue, the motion
 //!   sequence, the planner of a sequence of targets;
 //! - [`accuracy`]: the error of one insertion as the clinic measures it
@@ -66,3 +68,4 @@ pub mod sim;
 pub mod slicer;
 pub mod study;
 pub mod tissue;
+pub mod units;

@@ -66,8 +66,8 @@ pub const RANGES: &[Range] = &[
         "gland.radius_mm",
         &[],
         "mm",
-        positive(100.0),
-        "a prostate is about 20 to 30 mm in radius (the default scenario's is 30), an enlarged one up to about 50 mm; 100 mm is larger than any gland",
+        closed(5.0, 100.0),
+        "a prostate is about 20 to 30 mm in radius (the default scenario's is 30), an enlarged one up to about 50 mm; 100 mm is larger than any gland, and under 5 mm is no gland (a radius in metres, 0.03, or centimetres, 3, lands there)",
     ),
     r(
         "gland.rectal_wall_gap_mm",
@@ -498,7 +498,7 @@ mod tests {
         assert!(dt.contains(0.001) && dt.contains(100.0));
         assert!(!dt.contains(0.000_999) && !dt.contains(100.000_1) && !dt.contains(f64::NAN));
         let radius = range("gland.radius_mm").unwrap();
-        assert!(!radius.contains(0.0) && radius.contains(1e-9) && radius.contains(100.0));
+        assert!(!radius.contains(4.999) && radius.contains(5.0) && radius.contains(100.0));
         assert!(!radius.contains(1e308));
         // A layer's field by its layer's name.
         assert_eq!(
@@ -507,7 +507,7 @@ mod tests {
         );
         assert_eq!(of_flag("--dt-ms").map(|r| r.name), Some("physics.dt_ms"));
         let e = radius.check(&[15.0, 1e308]).unwrap_err();
-        assert!(e.starts_with("must be in (0, 100] mm (a prostate"), "{e}");
+        assert!(e.starts_with("must be from 5 to 100 mm (a prostate"), "{e}");
         assert!(e.ends_with("got 1e308"), "{e}");
     }
 

@@ -69,9 +69,12 @@ pub struct CalibrateRequest {
     /// With --observations: a residual beyond this is reported as an outlier (default: 3 times the scenario's markers.noise_mm, at least 0.1 mm).
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub outlier_mm: Option<f64>,
-    /// With --observations: refuse the observations (exit 2, no registration written) if their FRE exceeds this.
+    /// With --observations: refuse the observations (exit 2, no registration written) if their FRE exceeds this (default: with --write-registration, 3 times the FRE the scenario's markers.noise_mm predicts, at least 0.1 mm).
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub max_fre_mm: Option<f64>,
+    /// With --write-registration: write the registration even if it fails its checks (FRE above --max-fre-mm or the bound the noise predicts); the report says why.
+    #[arg(long, requires = "write_registration")]
+    pub force: bool,
     /// Write one simulated observation set (the study's first trial) as CSV, and stop.
     #[arg(long, value_name = "FILE")]
     pub write_observations: Option<PathBuf>,
@@ -349,6 +352,29 @@ pub const MAX_OUTLIERS: usize = 20;
 /// rounding alone would make outliers of every residual.
 pub const MIN_OUTLIER_MM: f64 = 0.1;
 
+/// The FRE beyond which a registration fails its own check, mm, and where
+/// the bound came from: `--max-fre-mm`, else 3 times the RMS FRE that
+/// markers.noise_mm (the fiducial localisation error, RMS) predicts for `n`
+/// points, `FLE sqrt(1 - 2/n)` (Fitzpatrick, West and Maurer 1998), at
+/// least [`MIN_OUTLIER_MM`]. For Gaussian noise FRE^2 / (FLE^2 / 3) is
+/// chi-square with 3n - 6 degrees of freedom, so 3 times its RMS is beyond
+/// any chance value.
+fn fre_bound(given: Option<f64>, scenario: &Scenario, n: usize) -> (f64, String) {
+    if let Some(max) = given {
+        return (max, format!("--max-fre-mm {max} mm"));
+    }
+    let fle = scenario.markers.noise_mm;
+    let predicted = fle * (1.0 - 2.0 / n.max(3) as f64).sqrt();
+    let bound = (3.0 * predicted).max(MIN_OUTLIER_MM);
+    (
+        bound,
+        format!(
+            "{bound:.4} mm, 3 times the {predicted:.4} mm FRE that markers.noise_mm {fle} mm of {} predicts for {n} observations (at least {MIN_OUTLIER_MM} mm): the observations are noisier than the scenario says, or some are wrong",
+            scenario.path.display()
+        ),
+    )
+}
+
 /// A least-squares registration from an observations file, its outliers
 /// reported, refused beyond `--max-fre-mm`, and written as a registration
 /// file if asked.
@@ -384,6 +410,7 @@ fn from_file(
     positive("--outlier-mm", req.outlier_mm)?;
     positive("--max-fre-mm", req.max_fre_mm)?;
     let obs = read_observations(path)?;
+    crate::units::observations(model, &obs).map_err(|e| AppError::input(path.display(), e))?;
     let reg = least_squares(model, &obs).map_err(|e| AppError::input(path.display(), e))?;
     let mut report = ObservationsReport::new(&path.display().to_string(), &reg);
     let (threshold, basis) = match req.outlier_mm {
@@ -408,17 +435,23 @@ fn from_file(
     let found = crate::calibration::outliers(model, &obs, threshold / 1e3, MAX_OUTLIERS)
         .map_err(|e| AppError::input(path.display(), e))?;
     report.set_outliers(&found, threshold, &basis);
-    if let Some(max) = req.max_fre_mm
-        && report.fre_mm > max
-    {
-        return Err(AppError::input(
-            path.display(),
-            format!(
-                "FRE {:.4} mm exceeds --max-fre-mm {max} mm{}; no registration written",
-                report.fre_mm,
-                report.outlier_summary()
-            ),
-        ));
+    let (bound, bound_from) = fre_bound(req.max_fre_mm, scenario, obs.len());
+    if report.fre_mm > bound {
+        let why = format!(
+            "FRE {:.4} mm exceeds {bound_from}{}",
+            report.fre_mm,
+            report.outlier_summary()
+        );
+        // A bound the user set refuses outright; the default one refuses
+        // to write, and is reported otherwise.
+        let refused = req.max_fre_mm.is_some() || req.write_registration.is_some();
+        if refused && !req.force {
+            return Err(AppError::input(
+                path.display(),
+                format!("{why}; no registration written (--force writes it anyway)"),
+            ));
+        }
+        report.failed_check = Some(why);
     }
     if let Some(out) = &req.write_registration {
         super::registration::write(out, &report, crate::calibration::Method::LeastSquares)?;

@@ -438,10 +438,12 @@ pub(crate) fn calibration_for(
 
 /// The results rows of a run's outcomes, and the seconds simulated in all.
 pub(crate) fn rows_of(outcomes: &[TargetOutcome]) -> (Vec<TargetRow>, f64) {
+    // An empty f64 sum is -0.0, which would print as "-0.0 s".
     let simulated_s: f64 = outcomes
         .iter()
         .filter_map(|o| o.run.as_ref().map(|r| r.ended_at))
-        .sum();
+        .sum::<f64>()
+        + 0.0;
     let rows = outcomes
         .iter()
         .enumerate()

@@ -3,7 +3,8 @@
 //! pandas or polars without the viewer. Three tables, each a long table of
 //! every entity's temporal rows (docs/recordings.md gives their columns):
 //! `NAME.scalars.parquet`, `NAME.motion.parquet` and `NAME.events.parquet`,
-//! each with the recording's id in its metadata (`needle-twin.recording`).
+//! each with the recording's id in its metadata (`needle-twin.recording`)
+//! and, for a recording of `run`, its run id (`needle-twin.run`).
 //! Written together or not at all.
 
 use super::AppError;
@@ -15,6 +16,8 @@ use std::sync::Arc;
 
 /// The metadata key of the recording's id.
 const RECORDING_KEY: &str = "needle-twin.recording";
+/// The metadata key of the run id (`app::run_set`).
+const RUN_KEY: &str = "needle-twin.run";
 
 /// Writes `recording`'s series into `dir` as the three tables named after
 /// the recording's file; returns their paths.
@@ -29,10 +32,16 @@ pub(crate) fn export(recording: &Recording, dir: &Path) -> Result<Vec<PathBuf>, 
         ("motion", motion(&series)),
         ("events", events(&series)),
     ];
-    let pairs = vec![parquet::file::metadata::KeyValue::new(
+    let mut pairs = vec![parquet::file::metadata::KeyValue::new(
         RECORDING_KEY.to_string(),
         recording.recording_id.clone(),
     )];
+    if let Some(run_id) = super::replay::run_id_of(recording) {
+        pairs.push(parquet::file::metadata::KeyValue::new(
+            RUN_KEY.to_string(),
+            run_id,
+        ));
+    }
     std::fs::create_dir_all(dir).map_err(|e| {
         super::argument(
             "--export",

@@ -49,8 +49,9 @@ impl Inputs {
     /// cannot be read is reported with the scenario's field and line and the
     /// path it resolved to (a copied scenario keeps its relative `urdf`).
     pub fn model_for(&self, scenario: &Scenario) -> Result<RobotModel, AppError> {
-        let model = self.urdf_model(scenario)?;
-        Ok(model.with_design(&scenario.robot)?)
+        let model = self.urdf_model(scenario)?.with_design(&scenario.robot)?;
+        check_gland_units(scenario, &model)?;
+        Ok(model)
     }
 
     /// The URDF as written: `--urdf`, else the scenario's.
@@ -89,6 +90,37 @@ impl Inputs {
         let model = self.model_for(&scenario)?;
         Ok((scenario, model))
     }
+}
+
+/// Refuses a gland centre that encloses the end effector and would clear
+/// it read in another unit (`units::gland`), naming the field and line.
+fn check_gland_units(scenario: &Scenario, model: &RobotModel) -> Result<(), AppError> {
+    let truth = scenario.mri_from_robot_true();
+    let frame = scenario.gland.frame;
+    crate::units::gland(
+        model,
+        scenario.gland.centre_mm,
+        scenario.gland.radius_mm,
+        |p| match frame {
+            crate::scenario::GivenFrame::Robot => p,
+            crate::scenario::GivenFrame::Mri => truth.inverse().apply(&p),
+        },
+    )
+    .map_err(|problem| {
+        let line = crate::scenario::field_line(&scenario.text, "gland.centre_mm")
+            .map(|l| format!("line {l}: "))
+            .unwrap_or_default();
+        AppError::input(
+            scenario.path.display(),
+            format!(
+                "{line}field 'gland.centre_mm' (frame {}): {problem}",
+                match frame {
+                    crate::scenario::GivenFrame::Robot => "robot",
+                    crate::scenario::GivenFrame::Mri => "mri",
+                }
+            ),
+        )
+    })
 }
 
 /// Logged steps per simulated second: `given` on the command line, else the

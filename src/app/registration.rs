@@ -42,6 +42,9 @@ pub(crate) struct RegistrationFile {
     /// Per observation.
     #[serde(default)]
     pub residuals: Vec<ResidualUser>,
+    /// Why it fails its own check, when it was written anyway (`--force`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failed_check: Option<String>,
 }
 
 /// A registration as the robot believes it, read from a file.
@@ -93,6 +96,7 @@ pub(crate) fn write(
         fre_mm: Some(report.fre_mm),
         needle_angle_deg: report.needle_angle_deg,
         residuals: report.residuals.clone(),
+        failed_check: report.failed_check.clone(),
     };
     let fail = |e: serde_json::Error| {
         AppError::Internal(format!("the registration cannot be serialised: {e}"))

@@ -84,7 +84,7 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
         .transpose()?;
     let truth = scenario.mri_from_robot_true();
     let believed = belief.as_ref().map_or(truth, |b| b.mri_from_robot);
-    let given = given_targets(req)?;
+    let given = given_targets(req, &scenario)?;
     if belief.is_some() && !given.iter().any(|g| g.1 == GivenFrame::Mri) {
         return Err(argument(
             "--registration",
@@ -188,16 +188,25 @@ fn check_recordable(req: &SimulateRequest, entries: usize) -> Result<(), AppErro
 }
 
 /// The targets given with --target and --targets-csv, in that order.
-fn given_targets(req: &SimulateRequest) -> Result<Vec<Given>, AppError> {
+/// A targets file that looks like another unit is refused by name.
+fn given_targets(
+    req: &SimulateRequest,
+    scenario: &crate::scenario::Scenario,
+) -> Result<Vec<Given>, AppError> {
     let mut given: Vec<Given> = req
         .targets
         .iter()
         .map(|t| (None, req.frame, point_m(*t)))
         .collect();
     if let Some(path) = &req.targets_csv {
+        let mut rows = read_targets_csv(path)?;
+        for t in &mut rows {
+            t.frame = Some(t.frame.unwrap_or(req.frame));
+        }
+        crate::campaign::check_units(&rows, &scenario.mri_from_robot_true(), &scenario.gland())
+            .map_err(|e| AppError::input(path.display(), e))?;
         given.extend(
-            read_targets_csv(path)?
-                .into_iter()
+            rows.into_iter()
                 .map(|t| (t.label, t.frame.unwrap_or(req.frame), t.point)),
         );
     }

@@ -61,7 +61,7 @@ pub fn targets(
         .map(|c| scenario.resolve(c));
     let mut csv_rows: Vec<(usize, u64)> = Vec::new();
     if let Some(path) = &csv_path {
-        csv_rows = csv_targets(path, &truth, &mut out)?;
+        csv_rows = csv_targets(path, &truth, &scenario.gland(), &mut out)?;
     }
     if out.len() > MAX_TARGETS {
         return Err(CampaignError::Targets {
@@ -115,10 +115,16 @@ fn robot_targets(
 fn csv_targets(
     path: &Path,
     truth: &Transform,
+    gland: &crate::geometry::Gland,
     out: &mut Vec<TargetSpec>,
 ) -> Result<Vec<(usize, u64)>, CampaignError> {
     let mut csv_rows = Vec::new();
-    for t in read_targets_csv(path)? {
+    let rows = read_targets_csv(path)?;
+    check_units(&rows, truth, gland).map_err(|problem| CampaignError::Targets {
+        file: path.display().to_string(),
+        problem,
+    })?;
+    for t in rows {
         csv_rows.push((out.len(), t.line));
         out.push(TargetSpec {
             label: t.label.unwrap_or_default(),
@@ -132,6 +138,26 @@ fn csv_targets(
         });
     }
     Ok(csv_rows)
+}
+
+/// Refuses a targets file none of whose targets lies in the gland when
+/// half of them would, read in another unit (`units::targets`): each row
+/// scaled in its own frame.
+pub fn check_units(
+    rows: &[CsvTarget],
+    truth: &Transform,
+    gland: &crate::geometry::Gland,
+) -> Result<(), String> {
+    let to_robot = truth.inverse();
+    crate::units::targets(rows.len(), |k, scale| {
+        let t = &rows[k];
+        let p = Point3::from(t.point.coords * scale);
+        let robot = match t.frame.unwrap_or(GivenFrame::Mri) {
+            GivenFrame::Mri => to_robot.apply(&p),
+            GivenFrame::Robot => p,
+        };
+        (robot - gland.centre).norm() <= gland.radius
+    })
 }
 
 /// Unlabelled targets are t1, t2, ... by their place in the run; a CSV

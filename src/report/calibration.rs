@@ -321,6 +321,9 @@ pub struct ObservationsReport {
     pub outliers: Vec<ResidualUser>,
     /// The FRE without the outliers, mm (none without outliers).
     pub fre_without_outliers_mm: Option<f64>,
+    /// Why the registration fails its own check (its FRE above the bound),
+    /// when it does: written only with `--force`.
+    pub failed_check: Option<String>,
     /// The registration file written, when one was asked for.
     pub registration_file: Option<String>,
     /// The recording written, when one was asked for.
@@ -365,6 +368,7 @@ impl ObservationsReport {
             outlier_threshold_from: String::new(),
             outliers: Vec::new(),
             fre_without_outliers_mm: None,
+            failed_check: None,
             registration_file: None,
             recording: None,
         }
@@ -488,8 +492,16 @@ impl ObservationsReport {
                 self.fre_without_outliers_mm.unwrap_or(f64::NAN)
             );
         }
+        if let Some(why) = &self.failed_check {
+            let _ = writeln!(s, "FAILS ITS CHECK: {why}");
+        }
         if let Some(r) = &self.registration_file {
-            let _ = writeln!(s, "registration: {r} (use with --registration {r})");
+            let forced = if self.failed_check.is_some() {
+                ", written with --force despite the failed check"
+            } else {
+                ""
+            };
+            let _ = writeln!(s, "registration: {r} (use with --registration {r}){forced}");
         }
         if let Some(r) = &self.recording {
             let _ = writeln!(s, "recording: {r}");

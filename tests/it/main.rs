@@ -26,4 +26,5 @@ mod sim;
 mod slicer;
 mod sweep;
 mod tissue;
+mod units;
 mod viewer;

@@ -79,6 +79,31 @@ fn two_runs_into_one_folder_keep_their_sets_apart_and_a_run_made_again_replaces_
     .unwrap();
     assert_eq!(inspected["run_id"], ida);
     assert_eq!(inspected["set"]["matches"], true);
+    // And its tables, in their metadata.
+    let tables = tempfile::tempdir().unwrap();
+    let exported: serde_json::Value = serde_json::from_slice(
+        &run_ok(&[
+            "inspect",
+            a["recording"].as_str().unwrap(),
+            "--export",
+            tables.path().to_str().unwrap(),
+            "--json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    for table in exported["exported"].as_array().unwrap() {
+        let file = std::fs::File::open(table.as_str().unwrap()).unwrap();
+        let reader = parquet::file::reader::SerializedFileReader::new(file).unwrap();
+        use parquet::file::reader::FileReader as _;
+        let run = reader
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .and_then(|kv| kv.iter().find(|k| k.key == "needle-twin.run"))
+            .and_then(|k| k.value.clone());
+        assert_eq!(run.as_deref(), Some(ida), "{table}");
+    }
 
     // The first run made again without a recording: the same id, and its
     // set replaced as a set, its old recording gone.

@@ -72,6 +72,36 @@ pub struct Calibration {
     pub observations: Vec<Observation>,
     /// The registration file it was read from, if it was.
     pub file: Option<String>,
+    /// The registration's predicted TRE at the gland's centre, metres
+    /// ([`predicted_tre`]), none when a registration file gives no FRE.
+    pub predicted_tre: Option<f64>,
+}
+
+/// The TRE a registration is expected to make at the gland's centre,
+/// metres: Fitzpatrick, West and Maurer's eq. 46 over the markers at the
+/// calibration poses (docs/model.md S5) for a mean squared fiducial
+/// localisation error `fle2` (m^2).
+pub fn predicted_tre(model: &RobotModel, scenario: &Scenario, fle2: f64) -> Option<f64> {
+    let poses = s5_poses(model, scenario.markers.step_mm / 1e3);
+    let exact = observe(
+        model,
+        &scenario.mri_from_robot_true(),
+        &poses,
+        crate::calibration::Noise::None,
+        [false; crate::model::MARKER_COUNT],
+        &mut rng_stream(0, 0, 0),
+    );
+    let fiducials = crate::calibration::robot_points(model, &exact);
+    let config = crate::calibration::FiducialConfig::new(&fiducials).ok()?;
+    Some(config.tre2(fle2, &scenario.gland().centre).sqrt())
+}
+
+/// The mean squared fiducial localisation error the scenario states:
+/// markers.noise_mm squared over the noisy markers, none over the exact ones.
+pub fn stated_fle2(scenario: &Scenario) -> f64 {
+    let mk = &scenario.markers;
+    let noisy = mk.noisy_mask().iter().filter(|b| **b).count() as f64;
+    mk.noise_model.noise(mk.noise_mm).fle2() * noisy / crate::model::MARKER_COUNT as f64
 }
 
 /// Calibrates from one set of simulated observations (the scenario's noise).
@@ -107,6 +137,7 @@ pub fn calibrate(
         fre,
         observations,
         file: None,
+        predicted_tre: predicted_tre(model, scenario, stated_fle2(scenario)),
     })
 }
 

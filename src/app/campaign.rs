@@ -425,12 +425,14 @@ pub(crate) fn calibration_for(
             .map_err(|e| AppError::input(scenario.path.display(), e))?,
         Some(path) => {
             let b = super::registration::read(path)?;
+            let predicted_tre = b.predicted_tre(model, scenario);
             campaign::Calibration {
                 method: b.method,
                 estimate: b.mri_from_robot,
                 fre: b.fre_mm.map(|f| f / 1e3),
                 observations: Vec::new(),
                 file: Some(b.file),
+                predicted_tre,
             }
         }
     })

@@ -99,6 +99,16 @@ pub fn ik(inputs: &Inputs, req: &IkRequest) -> Result<IkReport, AppError> {
         (beyond > 0.0).then_some(beyond),
         &a,
     );
+    report.predicted_tre_mm = match &belief {
+        Some(b) => b.predicted_tre(&model, &scenario),
+        None => crate::campaign::predicted_tre(
+            &model,
+            &scenario,
+            crate::campaign::stated_fle2(&scenario),
+        ),
+    }
+    .map(mm);
+    report.fragile = report.predicted_tre_mm.map(|t| report.margin_mm.abs() < t);
     if frame == GivenFrame::Mri {
         report.registration = Some(match &belief {
             None => "the scenario's mri_from_robot_true".into(),

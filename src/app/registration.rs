@@ -59,6 +59,27 @@ pub(crate) struct Belief {
     pub method: crate::calibration::Method,
     /// Its FRE, mm.
     pub fre_mm: Option<f64>,
+    /// The observations its FRE is over, when it says.
+    pub observations: Option<usize>,
+}
+
+impl Belief {
+    /// Its predicted TRE at the gland's centre, metres
+    /// (`campaign::predicted_tre`), with the FLE its FRE implies,
+    /// `<FRE^2> = (1 - 2/N) <FLE^2>`; none without an FRE and its count.
+    pub fn predicted_tre(
+        &self,
+        model: &crate::model::RobotModel,
+        scenario: &crate::scenario::Scenario,
+    ) -> Option<f64> {
+        match (self.fre_mm, self.observations) {
+            (Some(fre), Some(n)) if n > 2 => {
+                let fle2 = (fre / 1e3).powi(2) / (1.0 - 2.0 / n as f64);
+                crate::campaign::predicted_tre(model, scenario, fle2)
+            }
+            _ => None,
+        }
+    }
 }
 
 /// Whether `path` names an ITK transform file (`.tfm`), as 3D Slicer saves
@@ -127,6 +148,7 @@ pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
         mri_from_robot_mm: Option<Vec<Vec<f64>>>,
         method: Option<String>,
         fre_mm: Option<f64>,
+        observations: Option<usize>,
     }
     let file = path.display().to_string();
     let bad = |problem: String| AppError::Input {
@@ -148,6 +170,7 @@ pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
             file,
             method: crate::calibration::Method::of_file(None),
             fre_mm: None,
+            observations: None,
         });
     }
     let loose: Loose = serde_json::from_str(&text).map_err(|e| {
@@ -172,5 +195,6 @@ pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
         file,
         method: crate::calibration::Method::of_file(loose.method.as_deref()),
         fre_mm: loose.fre_mm.filter(|v| v.is_finite()),
+        observations: loose.observations,
     })
 }

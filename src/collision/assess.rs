@@ -198,6 +198,9 @@ pub struct Assessment {
     /// The rectal wall gap it was held to, metres.
     pub gap: f64,
     reasons: [Option<Reason>; 5],
+    /// Each constraint's slack in [`Constraint::ALL`] order, metres:
+    /// positive while it holds, minus its excess when it is broken.
+    margins: [f64; 5],
 }
 
 impl Assessment {
@@ -209,6 +212,27 @@ impl Assessment {
     /// Every reason it is refused, in report order.
     pub fn reasons(&self) -> impl Iterator<Item = &Reason> {
         self.reasons.iter().flatten()
+    }
+
+    /// How far the verdict is from flipping, metres: the smallest slack of
+    /// any constraint. For a target nothing stops it is the slack of the
+    /// tightest one (>= 0); for a refused target it is minus the excess of
+    /// its worst violation (every violation must go for it to pass). The
+    /// joints' slacks are their own (mm of stroke); the rotation's is the
+    /// arc it sweeps at the tip's distance from the axis; the needle's is
+    /// the insertion past where the tip leaves the end effector; the
+    /// clearance's is the least clearance along the motion less the gap.
+    pub fn margin(&self) -> f64 {
+        self.margins.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// The constraint whose slack is [`Assessment::margin`], and each
+    /// constraint's slack, metres, in [`Constraint::ALL`] order.
+    pub fn margins(&self) -> (Constraint, [f64; 5]) {
+        let k = (0..5)
+            .min_by(|a, b| self.margins[*a].total_cmp(&self.margins[*b]))
+            .unwrap_or(0);
+        (Constraint::ALL[k], self.margins)
     }
 
     /// The constraints it violates.
@@ -249,13 +273,31 @@ impl Scene {
                 translation: swept.at_translation,
             });
         }
+        let emerges_at = collisions.needle_end_effector.exit_depth - self.tip_offset;
+        let margins = self.margins(q, emerges_at, swept.min);
         Assessment {
             solution: *solution,
             collisions,
             swept,
             gap: self.gap,
             reasons,
+            margins,
         }
+    }
+
+    /// Each constraint's slack at joints `q` (see [`Assessment::margin`]),
+    /// in [`Constraint::ALL`] order, metres.
+    fn margins(&self, q: &JointValues, emerges_at: f64, clearance: f64) -> [f64; 5] {
+        let slack = |v: f64, (lo, hi): (f64, f64)| (v - lo).min(hi - v);
+        let tip = self.kin.fk(q);
+        let lever = tip.x.hypot(tip.y);
+        [
+            slack(q.translation, self.limits[0]),
+            slack(q.rotation, self.limits[1]) * lever,
+            slack(q.insertion, self.limits[2]),
+            q.insertion - emerges_at,
+            clearance - self.gap,
+        ]
     }
 
     /// The IK of tip target `p` (robot frame, metres) assessed from `from`.

@@ -127,6 +127,9 @@ pub struct Scene {
     needle_radius: f64,
     ball: Ball,
     cylinder: Cylinder,
+    /// The joints' position limits (translation, rotation, insertion), for
+    /// the verdicts' margins.
+    limits: [(f64, f64); 3],
 }
 
 fn pvec(p: &Point3<f64>) -> PVec {
@@ -159,6 +162,8 @@ impl Scene {
             needle_radius: model.needle.radius,
             ball: Ball::new(gland.radius),
             cylinder: Cylinder::new(0.5 * ee.length, ee.radius),
+            limits: [&model.translation, &model.rotation, &model.insertion]
+                .map(|j| (j.limits.lower, j.limits.upper)),
         }
     }
 

@@ -49,6 +49,12 @@ pub struct CampaignSummary {
     pub seed: u64,
     /// Targets.
     pub targets: usize,
+    /// The registration's predicted TRE at the gland's centre, mm (none
+    /// when a registration file gives no FRE).
+    pub predicted_tre_mm: Option<f64>,
+    /// Targets whose reachability verdict lies closer to its limit than the
+    /// predicted TRE (`|margin_mm| < predicted_tre_mm`): refused and reachable.
+    pub fragile: Fragile,
     /// In the gland.
     pub in_gland: usize,
     /// Within the joint limits and every collision check.
@@ -114,6 +120,29 @@ pub struct CampaignSummary {
     pub robot_urdf: Option<String>,
     /// The targets not inserted (outside the gland or unreachable), each with its reasons.
     pub not_inserted: Vec<(String, String)>,
+}
+
+/// The verdicts a registration's own uncertainty could flip.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq, Eq)]
+pub struct Fragile {
+    /// Refused by less than the predicted TRE.
+    pub refused: usize,
+    /// Reachable by less than the predicted TRE.
+    pub reachable: usize,
+}
+
+impl Fragile {
+    /// The rows whose `|margin_mm|` is below `tre_mm`.
+    pub fn of(rows: &[TargetRow], tre_mm: Option<f64>) -> Self {
+        let Some(tre) = tre_mm else {
+            return Self::default();
+        };
+        let near = |r: &&TargetRow| r.margin_mm.abs() < tre;
+        Self {
+            refused: rows.iter().filter(near).filter(|r| !r.reachable).count(),
+            reachable: rows.iter().filter(near).filter(|r| r.reachable).count(),
+        }
+    }
 }
 
 /// The 3D error's parts over the reached targets.
@@ -184,6 +213,8 @@ impl CampaignSummary {
             scenario: scenario.to_string(),
             seed,
             targets: rows.len(),
+            predicted_tre_mm: calibration.predicted_tre.map(mm),
+            fragile: Fragile::of(rows, calibration.predicted_tre.map(mm)),
             in_gland: rows.iter().filter(|r| r.in_gland).count(),
             reachable: rows.iter().filter(|r| r.reachable).count(),
             inserted: rows.iter().filter(|r| r.inserted).count(),
@@ -329,6 +360,28 @@ impl CampaignSummary {
             "targets {}   in gland {}   reachable {}   inserted {}   reached {}",
             self.targets, self.in_gland, self.reachable, self.inserted, self.reached
         );
+        let f = self.fragile;
+        match self.predicted_tre_mm {
+            Some(tre) if f.refused + f.reachable > 0 => {
+                let _ = writeln!(
+                    s,
+                    "fragile: {} refused and {} reachable by less than the registration's predicted {tre:.3} mm TRE at the gland: a registration off by that much could flip them (margin_mm in the CSV)",
+                    f.refused, f.reachable
+                );
+            }
+            Some(tre) => {
+                let _ = writeln!(
+                    s,
+                    "fragile: none; every verdict is more than the registration's predicted {tre:.3} mm TRE from its limit"
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "fragile: not judged: the registration file gives no FRE to predict its TRE from"
+                );
+            }
+        }
     }
 
     /// The error table: the total and each of its parts.

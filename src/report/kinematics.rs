@@ -133,6 +133,17 @@ pub struct IkReport {
     pub reachable: bool,
     /// Every reason it cannot (empty when reachable).
     pub reasons: Vec<ReasonUser>,
+    /// How far the reachability verdict is from flipping, mm: the slack of
+    /// the tightest constraint when reachable, minus the excess of the worst
+    /// violation when not.
+    pub margin_mm: f64,
+    /// The constraint that margin is of.
+    pub margin_of: &'static str,
+    /// The registration's predicted TRE at the gland, mm (none when a
+    /// registration file gives no FRE).
+    pub predicted_tre_mm: Option<f64>,
+    /// Whether the verdict lies closer to its limit than that TRE.
+    pub fragile: Option<bool>,
     /// Whether `run` would insert towards it: in the gland and reachable.
     pub would_run: bool,
     /// The registration an MRI target went through: the scenario's
@@ -172,6 +183,10 @@ impl IkReport {
             outside_gland_mm: outside_gland.map(mm),
             reachable: a.ok(),
             reasons: assessment_reasons(a),
+            margin_mm: mm(a.margin()),
+            margin_of: a.margins().0.name(),
+            predicted_tre_mm: None,
+            fragile: None,
             would_run: outside_gland.is_none() && a.ok(),
             registration: None,
             true_target_robot_mm: None,
@@ -225,6 +240,31 @@ impl IkReport {
                 let _ = writeln!(s, "  {}", r.message);
             }
         }
+        let side = if self.reachable {
+            "reachable"
+        } else {
+            "refused"
+        };
+        let _ = write!(
+            s,
+            "margin: {side} by {:.3} mm ({})",
+            self.margin_mm.abs(),
+            self.margin_of
+        );
+        let _ = match (self.predicted_tre_mm, self.fragile) {
+            (Some(tre), Some(true)) => writeln!(
+                s,
+                ", less than the registration's predicted {tre:.3} mm TRE at the gland: FRAGILE, the registration's own uncertainty could flip it"
+            ),
+            (Some(tre), _) => writeln!(
+                s,
+                ", more than the registration's predicted {tre:.3} mm TRE at the gland"
+            ),
+            (None, _) => writeln!(
+                s,
+                " (no TRE to judge it by: the registration file gives no FRE)"
+            ),
+        };
         let _ = writeln!(
             s,
             "run would insert: {}",

@@ -40,6 +40,13 @@ pub struct TargetRow {
     pub inserted: bool,
     /// Why not (`; `-separated).
     pub reasons: String,
+    /// How far the reachability verdict is from flipping, mm: the slack of
+    /// the tightest constraint when reachable, minus the excess of the worst
+    /// violation when not (`collision::Assessment::margin`).
+    pub margin_mm: f64,
+    /// The constraint that margin is of (`translation`, `rotation`,
+    /// `insertion`, `needle_inside_end_effector`, `clearance`).
+    pub margin_of: String,
     /// Setpoint.
     pub translation_mm: f64,
     /// Setpoint.
@@ -161,6 +168,8 @@ impl TargetRow {
             reachable: o.reachable(),
             inserted: o.inserted(),
             reasons: o.reasons().join("; "),
+            margin_mm: mm(o.assessment.margin()),
+            margin_of: o.assessment.margins().0.name().to_string(),
             translation_mm: mm(q.translation),
             rotation_deg: q.rotation.to_degrees(),
             insertion_mm: mm(q.insertion),

@@ -11,6 +11,7 @@ mod cli;
 mod collision;
 mod corpus;
 mod docs;
+mod fragile;
 mod frames;
 mod fuzz;
 mod inputs;

@@ -102,9 +102,20 @@ pub(crate) struct RunInputs {
 
 impl RunInputs {
     /// The run id: the first [`ID_HEX`] hex digits of the SHA-256 of these
-    /// inputs as compact JSON.
+    /// inputs' contents as compact JSON (the files' digests, not their
+    /// names: the same scenario reached by another path is the same run).
     pub fn run_id(&self) -> Result<String, AppError> {
-        let text = super::provenance::to_compact(self)?;
+        let sha = |f: &Option<FileDigest>| f.as_ref().map(|f| f.sha256.clone());
+        let contents = serde_json::json!({
+            "program": self.program,
+            "scenario": self.scenario.sha256,
+            "urdf": self.urdf.sha256,
+            "targets_csv": sha(&self.targets_csv),
+            "registration": [&self.registration.source, sha(&self.registration.file)],
+            "seed": self.seed,
+            "targets": self.targets,
+        });
+        let text = super::provenance::to_compact(&contents)?;
         Ok(sha256_hex(text.as_bytes())[..ID_HEX].to_string())
     }
 }

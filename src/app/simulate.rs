@@ -169,17 +169,36 @@ fn check_outputs(
 fn check_recordable(req: &SimulateRequest, entries: usize) -> Result<(), AppError> {
     let streamed = req.live.connect.is_some() || req.live.spawn;
     if (req.record.is_some() || streamed) && entries > counts::RECORDED_TARGETS {
+        let recorder = if req.record.is_some() {
+            "--record"
+        } else if req.live.spawn {
+            "--spawn"
+        } else {
+            "--connect"
+        };
+        // Named by what set the count: the largest of the sources given.
+        let listed = req.targets.len() + req.random + req.joints.len();
+        let sources = [
+            ("--random", req.random),
+            ("--targets-csv", entries.saturating_sub(listed)),
+            ("--target", req.targets.len()),
+            ("--joints", req.joints.len()),
+        ];
+        let (flag, _) = sources
+            .iter()
+            .copied()
+            .max_by_key(|(_, n)| *n)
+            .unwrap_or(("--random", 0));
+        let given: Vec<String> = sources
+            .iter()
+            .filter(|(_, n)| *n > 0)
+            .map(|(f, n)| format!("{n} from {f}"))
+            .collect();
         return Err(argument(
-            if req.record.is_some() {
-                "--record"
-            } else if req.live.spawn {
-                "--spawn"
-            } else {
-                "--connect"
-            },
+            flag,
             format!(
-                "{} targets: one recording holds at most {} (docs/limits.md); record fewer",
-                entries,
+                "{entries} targets to record ({}): one recording holds at most {} (docs/limits.md); give fewer, or leave out {recorder}",
+                given.join(", "),
                 counts::RECORDED_TARGETS
             ),
         ));

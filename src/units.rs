@@ -34,12 +34,19 @@ pub fn unit_for_ratio(ratio: f64) -> Option<&'static str> {
 /// A rigid transform keeps every such distance, so the median is 1 to the
 /// noise; an outlier moves only the pairs it is in, and the median not.
 fn distance_ratio(pose: &[usize], seen: &[Point3<f64>], geometry: &[Point3<f64>]) -> Option<f64> {
+    // Grouped first: a file of a million rows has a few markers per pose.
+    let mut by_pose: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for (k, p) in pose.iter().enumerate() {
+        by_pose.entry(*p).or_default().push(k);
+    }
     let mut ratios = Vec::new();
-    for a in 0..seen.len() {
-        for b in a + 1..seen.len() {
-            let d = (geometry[a] - geometry[b]).norm();
-            if pose[a] == pose[b] && d > 0.0 {
-                ratios.push((seen[a] - seen[b]).norm() / d);
+    for rows in by_pose.values() {
+        for (i, &a) in rows.iter().enumerate() {
+            for &b in &rows[i + 1..] {
+                let d = (geometry[a] - geometry[b]).norm();
+                if d > 0.0 {
+                    ratios.push((seen[a] - seen[b]).norm() / d);
+                }
             }
         }
     }

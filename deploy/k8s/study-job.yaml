@@ -30,7 +30,7 @@ spec:
               value: "2"
           command: ["/bin/sh", "-c"]
           args:
-            - exec needle-twin sweep /study/study-1000.toml
+            - exec needle-twin sweep /study/deploy/study-1000.toml
               --shard "$((JOB_COMPLETION_INDEX + 1))/$SHARDS" --out /results
           volumeMounts:
             - { name: results, mountPath: /results }

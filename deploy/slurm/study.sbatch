@@ -11,4 +11,7 @@ out=${2:?usage: sbatch --array=1-N study.sbatch STUDY.toml OUT_DIR}
 bin=${NEEDLE_TWIN:-needle-twin}
 # rayon uses the CPUs Slurm gave the task, not the node's.
 export RAYON_NUM_THREADS=${SLURM_CPUS_PER_TASK:-1}
-exec "$bin" sweep "$study" --shard "${SLURM_ARRAY_TASK_ID}/${SLURM_ARRAY_TASK_COUNT}" --out "$out"
+# N is the array's size, or SHARDS when one task is submitted again alone
+# (deploy/README.md, "Preemption and resuming").
+n=${SHARDS:-${SLURM_ARRAY_TASK_COUNT}}
+exec "$bin" sweep "$study" --shard "${SLURM_ARRAY_TASK_ID}/${n}" --out "$out"

@@ -40,7 +40,7 @@ if podman run --rm --cgroups=disabled -v "$work/image:/results" needle-twin:ci \
      sweep /study/assets/study.toml --shard "$shard" --out /results > "$work/run.log" 2>&1; then
   echo "ran the shard with podman run"
 else
-  grep -q "setrlimit" "$work/run.log" || { cat "$work/run.log"; echo "error: podman run failed"; exit 1; }
+  grep -qE "setrlimit|cgroup" "$work/run.log" || { cat "$work/run.log"; echo "error: podman run failed"; exit 1; }
   # A container's own writable root filesystem, mounted, not started.
   container=$(podman create needle-twin:ci)
   m=$(podman mount "$container")

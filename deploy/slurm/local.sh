@@ -43,13 +43,32 @@ for _ in $(seq 30); do sinfo -h -o %t 2>/dev/null | grep -qE '^(idle|mix|alloc)'
 sinfo
 out=$(mktemp -d)
 cd "$out"
-"$root/deploy/slurm/submit.sh" "$study" 3 "$out"
+submitted=$("$root/deploy/slurm/submit.sh" "$study" 3 "$out")
+echo "$submitted"
+array=$(printf '%s\n' "$submitted" | sed -n 's/^shards: job \([0-9]*\).*/\1/p')
 stem=$(basename "$study" .toml)
-for _ in $(seq 600); do
+# Preemption, as a cluster does it: task 2 killed while it runs and put
+# back in the queue; it runs again and the merge still waits for it.
+requeued=no
+for _ in $(seq 3000); do
+  if [ "$requeued" = no ] && squeue -h -j "${array}_2" -o %T 2>/dev/null | grep -q RUNNING; then
+    scontrol requeue "${array}_2" && requeued=yes && echo "requeued: task 2 of job $array, killed while running"
+    # A requeued job waits out a begin time (about two minutes); here it
+    # may start at once.
+    scontrol update JobId="${array}_2" StartTime=now
+  fi
   [ -f "$out/merged/$stem.points.parquet" ] && break
   squeue -h | grep -q . || break
-  sleep 1
+  sleep 0.2
 done
+[ "$requeued" = yes ] || { echo "error: task 2 was never seen running, so never requeued"; exit 1; }
 sacct 2>/dev/null | tail -n +1 || true
 cat needle-twin-merge-*.log
 ls -l "$out/merged"
+# The merged tables, after the kill and requeue, equal the unsharded study's.
+"$NEEDLE_TWIN" sweep "$study" --out "$out/unsharded" > /dev/null
+for t in targets points; do
+  cmp "$out/merged/$stem.$t.parquet" "$out/unsharded/$stem.$t.parquet" \
+    || { echo "error: the merged $t table differs from the unsharded study's"; exit 1; }
+done
+echo "merged after a requeue equals unsharded, byte for byte"

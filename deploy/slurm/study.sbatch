@@ -5,6 +5,13 @@
 #SBATCH --job-name=needle-twin-shard
 #SBATCH --cpus-per-task=2
 #SBATCH --output=needle-twin-shard-%A_%a.log
+#SBATCH --open-mode=append
+# Preempted or failed on its node, a task goes back to the queue and runs
+# again (its tables are written whole at its end, so a killed task leaves
+# none, and the rerun writes the same bytes); SIGTERM comes 60 s before
+# the kill.
+#SBATCH --requeue
+#SBATCH --signal=B:TERM@60
 set -euo pipefail
 study=${1:?usage: sbatch --array=1-N study.sbatch STUDY.toml OUT_DIR}
 out=${2:?usage: sbatch --array=1-N study.sbatch STUDY.toml OUT_DIR}

@@ -53,9 +53,11 @@ requeued=no
 for _ in $(seq 3000); do
   if [ "$requeued" = no ] && squeue -h -j "${array}_2" -o %T 2>/dev/null | grep -q RUNNING; then
     scontrol requeue "${array}_2" && requeued=yes && echo "requeued: task 2 of job $array, killed while running"
-    # A requeued job waits out a begin time (about two minutes); here it
-    # may start at once.
-    scontrol update JobId="${array}_2" StartTime=now
+  fi
+  # A requeued job waits out a begin time (about two minutes); here it may
+  # start at once (once it is pending again: asked until it is).
+  if [ "$requeued" = yes ] && squeue -h -j "${array}_2" -o %r 2>/dev/null | grep -q BeginTime; then
+    scontrol update JobId="${array}_2" StartTime=now 2>/dev/null || true
   fi
   [ -f "$out/merged/$stem.points.parquet" ] && break
   squeue -h | grep -q . || break

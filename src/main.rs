@@ -223,42 +223,48 @@ fn validate(json: bool, inputs: &app::Inputs, req: &app::ValidateRequest) -> Exi
     }
 }
 
-/// `replay`: a mismatch is the answer and a failure at once; one JSON object
-/// carries both, and the exit code is 1.
+/// `replay`: a mismatch is the answer and a failure at once.
 fn replay(json: bool, file: &Path) -> Exit {
     let report = app::replay(file)?;
-    if report.reproduced {
-        return emit(json, &report, |r| r.render());
-    }
-    let message = format!(
-        "{}: the physics did not reproduce the recorded tips",
-        file.display()
-    );
-    let mut v = serde_json::to_value(&report)
-        .map_err(|e| AppError::Internal(format!("the report cannot be serialised: {e}")))?;
-    v["error"] = serde_json::json!(message);
-    v["exit_code"] = serde_json::json!(1);
-    emit(json, &v, |_| report.render())?;
-    say_error(&message);
-    Err(Failure::Reported(1))
+    let failed = (!report.reproduced).then(|| {
+        format!(
+            "{}: the physics did not reproduce the recorded tips",
+            file.display()
+        )
+    });
+    emit_verdict(json, &report, failed, |r| r.render())
 }
 
 /// `inspect`: a file whose set does not match its manifest is reported
 /// and fails with exit code 1, as `replay`'s mismatch does.
 fn inspect(json: bool, file: &Path, export: Option<&Path>) -> Exit {
     let report = app::inspect(file, export)?;
-    if report.matches() {
-        return emit(json, &report, |r| r.render());
-    }
-    let message = format!(
-        "{}: its set of files does not match its manifest (files of different runs, or changed)",
-        file.display()
-    );
-    let mut v = serde_json::to_value(&report)
+    let failed = (!report.matches()).then(|| {
+        format!(
+            "{}: its set of files does not match its manifest (files of different runs, or changed)",
+            file.display()
+        )
+    });
+    emit_verdict(json, &report, failed, |r| r.render())
+}
+
+/// Prints a report that is an answer and, when `failed` says why, a
+/// failure at once: one JSON object carries both (`error`, `exit_code`
+/// 1), the text is followed by the error on stderr, and the exit code is 1.
+fn emit_verdict<T: Serialize>(
+    json: bool,
+    report: &T,
+    failed: Option<String>,
+    render: impl Fn(&T) -> String,
+) -> Exit {
+    let Some(message) = failed else {
+        return emit(json, report, render);
+    };
+    let mut v = serde_json::to_value(report)
         .map_err(|e| AppError::Internal(format!("the report cannot be serialised: {e}")))?;
     v["error"] = serde_json::json!(message);
     v["exit_code"] = serde_json::json!(1);
-    emit(json, &v, |_| report.render())?;
+    emit(json, &v, |_| render(report))?;
     say_error(&message);
     Err(Failure::Reported(1))
 }

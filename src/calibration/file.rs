@@ -85,26 +85,40 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsEr
         file: file.clone(),
         problem,
     })?;
+    match header_form(&input) {
+        Ok(Form::PerMarker) => read_marker_rows(&file, &mut input),
+        Ok(Form::PerPose) => read_pose_rows(path, &file, &mut input),
+        Err(problem) => Err(ObservationsError::File { file, problem }),
+    }
+}
+
+/// The two forms of an observations file.
+enum Form {
+    /// A row per marker seen: `marker,x_mm,y_mm,z_mm`.
+    PerMarker,
+    /// A row per pose naming its point list: `markups`.
+    PerPose,
+}
+
+/// Which form the header says, or why it says neither.
+fn header_form(input: &crate::csv_input::Input) -> Result<Form, String> {
     let per_marker: Vec<&str> = OBSERVATION_COLUMNS[4..]
         .iter()
         .copied()
         .filter(|c| input.has(c))
         .collect();
-    let per_pose = input.has(MARKUPS_COLUMN);
-    let header_problem = match (per_marker.len(), per_pose) {
-        (4, false) => None,
-        (0, true) => {
-            return read_pose_rows(path, &file, &mut input);
-        }
-        (0, false) => Some(format!(
+    match (per_marker.len(), input.has(MARKUPS_COLUMN)) {
+        (4, false) => Ok(Form::PerMarker),
+        (0, true) => Ok(Form::PerPose),
+        (0, false) => Err(format!(
             "the header has neither {} (a row per marker seen) nor {MARKUPS_COLUMN} (a row per pose naming a Slicer point list of its markers)",
             OBSERVATION_COLUMNS[4..].join(",")
         )),
-        (_, true) => Some(format!(
+        (_, true) => Err(format!(
             "the header has both {MARKUPS_COLUMN} and {}: a file gives its markers as rows or as point lists, not both",
             per_marker.join(",")
         )),
-        (_, false) => Some(format!(
+        (_, false) => Err(format!(
             "column {} is missing: the header is {}",
             OBSERVATION_COLUMNS[4..]
                 .iter()
@@ -113,10 +127,15 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsEr
                 .unwrap_or_default(),
             OBSERVATION_COLUMNS.join(",")
         )),
-    };
-    if let Some(problem) = header_problem {
-        return Err(ObservationsError::File { file, problem });
     }
+}
+
+/// The observations of a file with a row per marker seen.
+fn read_marker_rows(
+    file: &str,
+    input: &mut crate::csv_input::Input,
+) -> Result<Vec<Observation>, ObservationsError> {
+    let file = file.to_string();
     let row_err = |line: u64, problem: String| ObservationsError::Row {
         file: file.clone(),
         line: line as usize,

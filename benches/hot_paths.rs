@@ -16,7 +16,7 @@ use needle_twin::record::SimRecorder;
 use needle_twin::rom::range_of_motion;
 use needle_twin::scenario::Scenario;
 use needle_twin::sim::Sampler;
-use needle_twin::sim::{ControlConfig, Controller, Phase, SimConfig, SimWorld};
+use needle_twin::sim::{ControlConfig, Controller, Phase, Schedule, SimConfig, SimWorld};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use std::hint::black_box;
@@ -190,9 +190,22 @@ fn physics(c: &mut Criterion) {
     g.bench_function("step_with_tissue", |b| b.iter(|| inside.step()));
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(10));
+    // The default event schedule: the physics where something can happen.
     g.bench_function("insertion_of_gland_centre", |b| {
         b.iter_batched(
             || SimWorld::new(&m, config).unwrap(),
+            |mut w| controller.execute(&mut w, &q, &mut |_, _, _| {}),
+            BatchSize::LargeInput,
+        )
+    });
+    // Every step in the physics, as before issue 32 and as MuJoCo's peer steps.
+    let fixed = SimConfig {
+        schedule: Schedule::Fixed,
+        ..config
+    };
+    g.bench_function("insertion_of_gland_centre_fixed_schedule", |b| {
+        b.iter_batched(
+            || SimWorld::new(&m, fixed).unwrap(),
             |mut w| controller.execute(&mut w, &q, &mut |_, _, _| {}),
             BatchSize::LargeInput,
         )

@@ -463,6 +463,7 @@ impl Scenario {
         c.dt = ph.dt_ms / 1e3;
         c.length_unit = ph.length_unit_m;
         c.solver_iterations = ph.solver_iterations;
+        c.schedule = ph.schedule;
         c.tissue = self.tissue();
         c
     }

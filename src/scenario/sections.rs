@@ -211,6 +211,9 @@ pub struct PhysicsSection {
     pub throw_mm: f64,
     /// A fired throw's speed, mm/s.
     pub firing_speed_mm_s: f64,
+    /// Which steps the physics takes: "events" (where something can
+    /// happen; the rest glide) or "fixed" (every step).
+    pub schedule: crate::sim::Schedule,
 }
 
 /// How the needle goes in (`physics.insertion`).
@@ -247,6 +250,7 @@ impl Default for PhysicsSection {
             insertion: InsertionMode::Push,
             throw_mm: THROW_MM,
             firing_speed_mm_s: FIRING_SPEED_MM_S,
+            schedule: d.schedule,
         }
     }
 }

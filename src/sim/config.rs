@@ -24,6 +24,24 @@ pub struct SimConfig {
     /// The tissue around the needle and the gland (needs a gland). None:
     /// the rigid world, where nothing pushes back.
     pub tissue: Option<crate::tissue::TissueModel>,
+    /// Which steps the physics takes (the rest glide).
+    pub schedule: Schedule,
+}
+
+/// Which steps of a motion the physics takes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// Every step, at the configured time step.
+    Fixed,
+    /// Only where something can happen: in free air, with the tissue at
+    /// rest and the robot clear of the gland, the joints are put on their
+    /// setpoints without a physics step, up to a lead before the needle
+    /// leaves the end effector; once the needle's tip is measured the
+    /// tissue lets go of it and it is withdrawn so. Landed tips within
+    /// 0.005 mm of [`Schedule::Fixed`] (BENCHMARKS.md, "Step schedule").
+    #[default]
+    Events,
 }
 
 impl SimConfig {
@@ -55,6 +73,7 @@ impl SimConfig {
             solver_iterations: 1,
             gland: None,
             tissue: None,
+            schedule: Schedule::Events,
         }
     }
 

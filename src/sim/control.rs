@@ -14,7 +14,8 @@ pub use insertion::{THROW_RAMP, THROW_STEP_LENGTH, Throw};
 pub use outcome::{Outcome, Phase, SimEvent, TargetRun};
 pub use trajectory::Trapezoid;
 
-use super::world::SimWorld;
+use super::config::Schedule;
+use super::world::{Ahead, SimWorld};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::{JointId, RobotModel};
 use nalgebra::Point3;
@@ -132,7 +133,12 @@ impl Drive {
         let started = world.time();
         world.step();
         self.peak_force = self.peak_force.max(world.tissue_force());
-        // Each event at the start of the step that found it.
+        self.heard(world, phase, started);
+    }
+
+    /// The events of the step that started at `started`, s: each at the
+    /// start of the step that found it.
+    fn heard(&mut self, world: &SimWorld, phase: Phase, started: f64) {
         for &kind in world.step_events() {
             self.events.push(SimEvent {
                 time: started,
@@ -223,7 +229,11 @@ impl<'a> Controller<'a> {
     }
 
     /// Moves the joints in `moving` from their current setpoint to `goal`
-    /// along trapezoids, the others held.
+    /// along trapezoids, the others held. Under the event schedule the
+    /// steps where nothing can happen glide ([`SimWorld::glide`]): those
+    /// before the physics is needed again, which it is for the rest of the
+    /// move from the first step a glide is refused or [`Controller::lead`]
+    /// before the needle would leave the end effector.
     fn move_joints(
         &self,
         world: &mut SimWorld,
@@ -240,21 +250,73 @@ impl<'a> Controller<'a> {
         let duration = profiles.iter().map(Trapezoid::duration).fold(0.0, f64::max);
         let dt = world.step_dt();
         let steps = (duration / dt).ceil() as u64;
-        let mut pos = JointValues::default();
-        let mut vel = JointValues::default();
-        for k in 1..=steps {
-            let t = k as f64 * dt;
+        let setpoint = |t: f64| {
+            let mut pos = JointValues::default();
+            let mut vel = JointValues::default();
             for (i, id) in JointId::ALL.into_iter().enumerate() {
                 let (p, v) = profiles[i].sample(t);
                 pos.set(id, p);
                 vel.set(id, v);
             }
-            drive.step(world, &pos, &vel, phase);
+            (pos, vel)
+        };
+        let glide_to = self.glide_bound(world, phase);
+        let lead = self.lead(world);
+        let ahead = Ahead {
+            linear: (lead * self.model.translation.limits.velocity) as f32,
+            angular: (lead * self.model.rotation.limits.velocity) as f32,
+        };
+        let mut gliding = glide_to.is_some();
+        for k in 1..=steps {
+            let t = k as f64 * dt;
+            let (pos, vel) = setpoint(t);
+            let started = world.time();
+            gliding = gliding
+                && glide_to.is_some_and(|depth| setpoint(t + lead).0.insertion <= depth)
+                && world.glide(&pos, &vel, ahead);
+            if gliding {
+                drive.heard(world, phase, started);
+            } else {
+                drive.step(world, &pos, &vel, phase);
+            }
             self.guard(world)?;
             observe(world, phase, &pos);
             self.check_abort()?;
         }
         Ok(())
+    }
+
+    /// How deep the needle may be and the move still glide, m (none: it
+    /// steps the physics throughout). Under the event schedule: in free
+    /// air up to where the needle leaves the end effector, and anywhere in
+    /// a withdrawal (the tissue has let go of the needle); never in a
+    /// fired throw or under the fixed schedule.
+    fn glide_bound(&self, world: &SimWorld, phase: Phase) -> Option<f64> {
+        if world.config().schedule != Schedule::Events {
+            return None;
+        }
+        match phase {
+            Phase::Retract | Phase::Align | Phase::Insert => Some(world.end_effector_exit()),
+            Phase::Withdraw => Some(f64::INFINITY),
+            Phase::Fire | Phase::Settle => None,
+        }
+    }
+
+    /// How long before the tissue the physics takes over from a glide, s:
+    /// eight time constants of the slowest mode of the drive, the integral
+    /// correction (1 / gain: 20 ms at the default 50 1/s) or the motor
+    /// itself (1 / sqrt(k)). A glide puts the joints on their setpoints,
+    /// where the physics would have them lag by up to v c / k (40 um at
+    /// 20 mm/s) and sag by g / k; after eight time constants e^-8 of that
+    /// is left, 0.013 um, against the 0.005 mm a landed tip may move.
+    fn lead(&self, world: &SimWorld) -> f64 {
+        const TIME_CONSTANTS: f64 = 8.0;
+        let integral = if self.config.integral_gain > 0.0 {
+            1.0 / self.config.integral_gain
+        } else {
+            0.0
+        };
+        TIME_CONSTANTS * integral.max(1.0 / world.config().stiffness.max(1.0).sqrt())
     }
 
     fn guard(&self, world: &SimWorld) -> Result<(), Fault> {
@@ -399,6 +461,11 @@ impl<'a> Controller<'a> {
     ) {
         let mut withdrawn = *goal;
         withdrawn.insertion = self.model.insertion.limits.lower;
+        // What was measured is measured: under the event schedule the
+        // tissue lets go and the needle glides out.
+        if world.config().schedule == Schedule::Events {
+            world.release_tissue();
+        }
         // A fault while withdrawing does not change what was measured; the
         // next target's guard sees it.
         let _ = self.move_joints(world, drive, goal, &withdrawn, Phase::Withdraw, observe);

@@ -11,10 +11,10 @@ mod world;
 pub use plan::plan_targets;
 pub use sample::{Sampler, StepSample, TissueSample};
 
-pub use config::{SimConfig, SimError};
+pub use config::{Schedule, SimConfig, SimError};
 pub use control::{ControlConfig, Controller, Outcome, Phase, TargetRun, Throw, Trapezoid};
 pub use control::{Observer, SimEvent, THROW_RAMP, THROW_STEP_LENGTH};
-pub use world::{EventKind, SimWorld};
+pub use world::{Ahead, EventKind, SimWorld};
 
 use crate::kinematics::{IkSolution, JointValues};
 use crate::model::RobotModel;

@@ -16,11 +16,13 @@ use rapier3d::pipeline::PhysicsWorld;
 
 mod build;
 mod events;
+mod glide;
 mod tissue;
 
 use build::{FixedFrame, LoadedRobot, group_robot_colliders, insert_gland, load_robot, tissue_sim};
 pub use events::EventKind;
 use events::EventLog;
+pub use glide::Ahead;
 
 /// Collision groups: the needle passes through the solid gland and is the
 /// only thing the gland sensor watches.
@@ -55,6 +57,8 @@ pub struct SimWorld {
     needle_from_tip: Isometry3<f64>,
     config: SimConfig,
     steps: u64,
+    /// Of `steps`, those that glided ([`SimWorld::glide`]).
+    glided: u64,
     /// The steps taken at another step than the configured one
     /// ([`SimWorld::set_step`]) and the time they covered, s.
     other_steps: (u64, f64),
@@ -71,6 +75,7 @@ pub struct SimWorld {
     step_start_tip: Point3<f64>,
     tissue: Option<TissueSim>,
     ee_radius: f64,
+    watch: glide::Watch,
 }
 
 /// The tissue in the world: its model, the needle's state in it and the
@@ -90,6 +95,8 @@ struct TissueSim {
     wander: Option<crate::tissue::WanderPath>,
     last: Interaction,
     push: (Vector3<f64>, Vector3<f64>),
+    /// Let go of the needle after its measurement ([`SimWorld::release_tissue`]).
+    released: bool,
 }
 
 /// A glam pose to an f64 isometry.
@@ -153,6 +160,7 @@ impl SimWorld {
             needle_from_tip: model.needle_from_tip,
             config,
             steps: 0,
+            glided: 0,
             other_steps: (0, 0.0),
             step_dt: config.dt,
             insertion_gains: None,
@@ -163,7 +171,9 @@ impl SimWorld {
             step_start_tip: Point3::origin(),
             tissue,
             ee_radius: model.end_effector.radius,
+            watch: glide::Watch::default(),
         };
+        sim.watch_colliders();
         for id in JointId::ALL {
             sim.set_motor_max_force(id, model.joint(id).limits.effort);
         }
@@ -221,13 +231,18 @@ impl SimWorld {
             self.step_start_tip = self.straight_tip();
         }
         self.apply_tissue();
+        if self.config.schedule == super::Schedule::Events {
+            self.watch_contacts();
+        }
         match self.gland {
             None => self.world.step(),
             Some(gland) => {
                 self.world.step_with_events(&(), &self.log);
                 let raw = self.log.0.get_mut().map(std::mem::take).unwrap_or_default();
                 for e in raw {
-                    if let Some(kind) = self.classify(&gland, e) {
+                    if let Some(kind) = self.classify(&gland, e)
+                        && self.watch.heard(kind)
+                    {
                         self.step_events.push(kind);
                     }
                 }
@@ -310,9 +325,14 @@ impl SimWorld {
         (self.steps - n) as f64 * self.config.dt + t
     }
 
-    /// Steps taken since the world was built.
+    /// Steps taken since the world was built, glided or not.
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// Of [`SimWorld::steps`], those Rapier took (the others glided).
+    pub fn physics_steps(&self) -> u64 {
+        self.steps - self.glided
     }
 
     /// Of [`SimWorld::steps`], those of the configured step: the grid a

@@ -22,6 +22,7 @@ mod outputs;
 mod reach;
 mod record;
 mod rom;
+mod schedule;
 mod serve;
 mod sim;
 mod slicer;

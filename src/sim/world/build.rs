@@ -249,5 +249,6 @@ pub(super) fn tissue_sim(config: &SimConfig, gland: Option<&GlandColliders>) -> 
         wander: None,
         last: Interaction::default(),
         push: (Vector3::zeros(), Vector3::zeros()),
+        released: false,
     })
 }

@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 /// Where the needle's line from `pivot` along the unit `n` leaves the
 /// cylinder of radius `r` about the robot z axis (the end effector's axis).
-fn leaves_cylinder(pivot: &Point3<f64>, n: &Vector3<f64>, r: f64) -> f64 {
+pub(super) fn leaves_cylinder(pivot: &Point3<f64>, n: &Vector3<f64>, r: f64) -> f64 {
     // |p_xy + s n_xy| = r, the larger root.
     let (px, py, nx, ny) = (pivot.x, pivot.y, n.x, n.y);
     let a = nx * nx + ny * ny;
@@ -39,14 +39,14 @@ fn chord(
 }
 
 /// The straight needle now: pivot, direction and depth (m from the pivot).
-struct NeedleLine {
-    pivot: Point3<f64>,
-    n: Vector3<f64>,
-    depth: f64,
+pub(super) struct NeedleLine {
+    pub(super) pivot: Point3<f64>,
+    pub(super) n: Vector3<f64>,
+    pub(super) depth: f64,
 }
 
 impl SimWorld {
-    fn needle_line(&self) -> NeedleLine {
+    pub(super) fn needle_line(&self) -> NeedleLine {
         let needle = to_iso(self.world.bodies[self.needle].position());
         let n = needle.rotation * Vector3::z();
         let depth = self.joint_position(JointId::Insertion);
@@ -146,9 +146,13 @@ impl SimWorld {
             return;
         };
         let line = self.needle_line();
-        let path = self.tissue_path(&line, &model);
         let tip = self.bent_tip_of(&line, &bend);
         self.step_start_tip = tip;
+        self.end_release();
+        if self.tissue.as_ref().is_some_and(|t| t.released) {
+            return;
+        }
+        let path = self.tissue_path(&line, &model);
         let needle = self.needle;
         let Some(t) = self.tissue.as_mut() else {
             return;

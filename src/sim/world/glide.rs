@@ -1,0 +1,372 @@
+//! Steps without the physics: where nothing can happen (the needle inside
+//! the end effector, the tissue at rest, every robot collider clear of the
+//! gland), the stiff motors would only follow their setpoints, so the joints
+//! are put on them and the clock moves one step ([`SimWorld::glide`]). And
+//! the tissue letting go of the needle once its tip is measured
+//! ([`SimWorld::release_tissue`]), so that the withdrawal can glide too.
+//!
+//! Rapier's narrow phase does not run in a glide. So that no contact is
+//! missed, each robot collider's distance to the gland is kept, with a bound
+//! on how far the collider moved since it was measured (its translation
+//! plus its turn times its reach); a glide is refused before any collider
+//! other than the needle can come within [`NEAR`] of the gland, and the
+//! needle's entering or leaving the gland (a sensor, so exact: no
+//! prediction distance) is found by Parry at the step's start, as Rapier
+//! would find it, and reported once.
+
+use super::{EventKind, SimWorld};
+use crate::kinematics::JointValues;
+use crate::model::JointId;
+use rapier3d::geometry::ColliderHandle;
+use rapier3d::math::Pose;
+use rapier3d::parry::shape::Ball;
+
+/// A robot collider this close to the gland beyond Rapier's prediction
+/// distance (m) ends the glide: a millimetre, 25 steps of the carriage at
+/// its full 20 mm/s in 2 ms steps, so the physics takes over steps before
+/// any contact the narrow phase would report.
+const NEAR: f32 = 1e-3;
+
+/// A gland moving slower than this (m/s, rad/s) is still: the f32 rounding
+/// of its state, not a motion.
+const STILL: f32 = 1e-9;
+
+/// A gland this close to its anchor (m; its surface this close in turn) is
+/// on it: a few f32 roundings of a pose 0.1 m from the origin.
+const ON_ANCHOR: f64 = 1e-7;
+
+/// How far the robot may move before the physics that takes over from a
+/// glide has settled into its own motion: the carriage's travel (m) and the
+/// end effector's turn (rad) in that time. A glide is refused while a
+/// collider could come within Rapier's prediction distance and [`NEAR`] of
+/// the gland after that much motion, so that the physics reports its
+/// contacts as if it had stepped throughout.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Ahead {
+    /// Travel, m.
+    pub linear: f32,
+    /// Turn, rad.
+    pub angular: f32,
+}
+
+/// What a glide keeps of one robot collider.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Watched {
+    collider: ColliderHandle,
+    /// The needle's (seen by the gland's sensor) or another link's (by its solid).
+    needle: bool,
+    /// The farthest point of the shape from its own origin, m.
+    reach: f32,
+    /// Where the collider was when its distance was last measured.
+    at: Pose,
+    /// Where the gland's centre was then.
+    ball_at: rapier3d::math::Vector,
+    /// That distance to the gland's ball, m (0: touching or inside; 0 too
+    /// before the first measurement).
+    distance: f32,
+    /// Whether Rapier sees the collider now (see [`SimWorld::watch_contacts`]).
+    enabled: bool,
+}
+
+/// The robot's colliders as the glides watch them, and whether Rapier
+/// last saw the needle in the gland's sensor.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Watch {
+    colliders: Vec<Watched>,
+    /// None until measured.
+    needle_in_gland: Option<bool>,
+}
+
+impl Watch {
+    /// Keeps the needle's state as Rapier reports it in a physics step, and
+    /// whether that event was already reported by a glide (then it is dropped).
+    pub(super) fn heard(&mut self, kind: EventKind) -> bool {
+        let now = match kind {
+            EventKind::NeedleEntersGland => true,
+            EventKind::NeedleLeavesGland => false,
+            _ => return true,
+        };
+        let fresh = self.needle_in_gland != Some(now);
+        self.needle_in_gland = Some(now);
+        fresh
+    }
+}
+
+/// An upper bound on how far any point within `reach` of a collider's
+/// origin moved from `from` to `to`, m.
+fn moved(from: &Pose, to: &Pose, reach: f32) -> f32 {
+    (to.translation - from.translation).length() + from.rotation.angle_between(to.rotation) * reach
+}
+
+impl Watched {
+    /// Whether the collider could have come within `margin` of the gland
+    /// since it was measured (its motion and the gland's bound the change).
+    fn may_be_within(&self, pose: &Pose, ball_at: rapier3d::math::Vector, margin: f32) -> bool {
+        let closer = moved(&self.at, pose, self.reach) + (ball_at - self.ball_at).length();
+        closer >= self.distance - margin
+    }
+}
+
+impl SimWorld {
+    /// The robot's colliders, for [`SimWorld::glide`] to watch.
+    pub(super) fn watch_colliders(&mut self) {
+        let needle = self.needle;
+        self.watch.colliders = self
+            .world
+            .colliders
+            .iter()
+            .filter_map(|(handle, co)| {
+                let parent = co.parent()?;
+                let is_link = self.links.iter().any(|(_, h)| *h == parent);
+                let sphere = co.shape().compute_local_bounding_sphere();
+                is_link.then(|| Watched {
+                    collider: handle,
+                    needle: parent == needle,
+                    reach: sphere.center.length() + sphere.radius,
+                    at: *co.position(),
+                    ball_at: Default::default(),
+                    distance: 0.0,
+                    enabled: true,
+                })
+            })
+            .collect();
+    }
+
+    /// Whether the tissue is at rest: no layer holds the needle, and the
+    /// gland is still on its anchor with nothing pushing it (true without
+    /// tissue). A glide leaves the gland where it is, which is right only then.
+    pub fn tissue_at_rest(&self) -> bool {
+        let Some(t) = self.tissue.as_ref() else {
+            return true;
+        };
+        if t.released {
+            return true;
+        }
+        let Some(rb) = self.world.bodies.get(t.gland) else {
+            return true;
+        };
+        let free = crate::tissue::LayerKind::ALL
+            .into_iter()
+            .all(|k| !t.state.punctured(k));
+        let still = rb.linvel().length() <= STILL && rb.angvel().length() <= STILL;
+        let gland = super::to_iso(rb.position());
+        let off = (gland.translation.vector - t.anchor.translation.vector).norm();
+        let turned = gland.rotation.angle_to(&t.anchor.rotation);
+        free && still
+            && t.last.needle == 0.0
+            && off <= ON_ANCHOR
+            && turned <= ON_ANCHOR / t.radius
+            && t.push.0 == nalgebra::Vector3::zeros()
+            && t.push.1 == nalgebra::Vector3::zeros()
+    }
+
+    /// The needle's depth (m, from its pivot) at which its straight tip
+    /// leaves the end effector's side wall into the tissue, in the pose now.
+    pub fn end_effector_exit(&self) -> f64 {
+        let line = self.needle_line();
+        super::tissue::leaves_cylinder(&line.pivot, &line.n, self.ee_radius)
+    }
+
+    /// One step without the physics, when nothing can happen in it: the
+    /// joints put on `position` (SI) moving at `velocity`, the motors aimed
+    /// there, the clock one configured step on. Refused (false, nothing
+    /// changed) when a robot collider could be near the gland, when the
+    /// tissue is not at rest, or off the configured step; the caller steps
+    /// the physics instead.
+    pub fn glide(&mut self, position: &JointValues, velocity: &JointValues, ahead: Ahead) -> bool {
+        if self.step_dt != self.config.dt || !self.tissue_at_rest() {
+            return false;
+        }
+        let Some(entered) = self.watch_gland(ahead) else {
+            return false;
+        };
+        self.step_events.clear();
+        self.step_start_tip = self.tip();
+        if let Some(kind) = entered {
+            self.step_events.push(kind);
+        }
+        self.place_joints(position, velocity);
+        self.set_targets(position, velocity);
+        self.steps += 1;
+        self.glided += 1;
+        true
+    }
+
+    /// Measures what must be measured of the watched colliders at the
+    /// step's start: none when one other than the needle could be within
+    /// [`NEAR`] of the gland, or reach that `ahead`; else the needle's
+    /// entering or leaving it, if it did since last seen.
+    fn watch_gland(&mut self, ahead: Ahead) -> Option<Option<EventKind>> {
+        let Some(gland) = self.gland else {
+            return Some(None);
+        };
+        let ball_at = *self.world.bodies[gland.body].position();
+        let ball = self.gland_ball();
+        let prediction = self.world.integration_parameters.prediction_distance();
+        let mut change = None;
+        let mut watch = std::mem::take(&mut self.watch);
+        for w in &mut watch.colliders {
+            let Some(co) = self.world.colliders.get(w.collider) else {
+                continue;
+            };
+            let pose = self.collider_pose(co);
+            let margin = if w.needle {
+                0.0
+            } else {
+                prediction + NEAR + ahead.linear + ahead.angular * w.reach
+            };
+            if !w.may_be_within(&pose, ball_at.translation, margin) {
+                continue;
+            }
+            let d = rapier3d::parry::query::distance(&pose, co.shape(), &ball_at, &ball)
+                .map_or(0.0, |d| d.distance);
+            w.at = pose;
+            w.ball_at = ball_at.translation;
+            w.distance = d;
+            if !w.needle {
+                if d <= margin {
+                    self.watch = watch;
+                    return None;
+                }
+                continue;
+            }
+            let inside = d <= 0.0;
+            if watch.needle_in_gland != Some(inside) {
+                // First seen: Rapier reported no start, so neither does a glide.
+                if watch.needle_in_gland.is_some() {
+                    change = Some(if inside {
+                        EventKind::NeedleEntersGland
+                    } else {
+                        EventKind::NeedleLeavesGland
+                    });
+                }
+                watch.needle_in_gland = Some(inside);
+            }
+        }
+        self.watch = watch;
+        Some(change)
+    }
+
+    /// Before a physics step under the event schedule: Rapier sees only the
+    /// robot colliders that could be within [`NEAR`] of the gland (beyond
+    /// its prediction distance); the others are disabled, which spares
+    /// their bounding boxes and pairs (a cylinder's box is six support
+    /// points, 11 % of a step). None is disabled while Rapier could report
+    /// a contact of it, so the events are Rapier's, at the same steps.
+    pub(super) fn watch_contacts(&mut self) {
+        let Some(gland) = self.gland else {
+            return;
+        };
+        let ball_at = *self.world.bodies[gland.body].position();
+        let ball = self.gland_ball();
+        let margin = self.world.integration_parameters.prediction_distance() + NEAR;
+        let mut watch = std::mem::take(&mut self.watch);
+        for w in &mut watch.colliders {
+            let Some(co) = self.world.colliders.get(w.collider) else {
+                continue;
+            };
+            let pose = self.collider_pose(co);
+            if w.may_be_within(&pose, ball_at.translation, margin) {
+                w.distance = rapier3d::parry::query::distance(&pose, co.shape(), &ball_at, &ball)
+                    .map_or(0.0, |d| d.distance);
+                w.at = pose;
+                w.ball_at = ball_at.translation;
+            }
+            let near = w.distance <= margin;
+            if near != w.enabled {
+                w.enabled = near;
+                if let Some(co) = self.world.colliders.get_mut(w.collider) {
+                    co.set_enabled(near);
+                }
+            }
+        }
+        self.watch = watch;
+    }
+
+    /// The gland's ball, as its colliders have it.
+    fn gland_ball(&self) -> Ball {
+        let radius = self
+            .gland
+            .and_then(|g| self.world.colliders.get(g.solid))
+            .and_then(|c| c.shape().as_ball())
+            .map_or(0.0, |b| b.radius);
+        Ball::new(radius)
+    }
+
+    /// Puts every joint on `position` (SI) with `velocity`, and the links
+    /// where the joints put them.
+    fn place_joints(&mut self, position: &JointValues, velocity: &JointValues) {
+        for id in JointId::ALL {
+            let j = self.joints[id as usize];
+            let Some((mb, link)) = self.world.multibody_joints.get_mut(j.handle) else {
+                continue;
+            };
+            let Some(l) = mb.link_mut(link) else {
+                continue;
+            };
+            let now = l.joint.coords()[j.coord];
+            l.joint.apply_displacement(&[position.get(id) as f32 - now]);
+            let dof = l.assembly_id();
+            mb.generalized_velocity_mut()[dof] = velocity.get(id) as f32;
+        }
+        let handle = self.joints[0].handle;
+        if let Some((mb, _)) = self.world.multibody_joints.get_mut(handle) {
+            mb.forward_kinematics(&self.world.bodies, false);
+            mb.update_rigid_bodies(&mut self.world.bodies, true);
+        }
+        // Rapier moves the colliders with their bodies at its next step;
+        // a glide measures them from the bodies ([`SimWorld::collider_pose`]).
+    }
+
+    /// Where collider `co` is now: its body's pose times its place on it.
+    fn collider_pose(&self, co: &rapier3d::geometry::Collider) -> Pose {
+        match (
+            co.parent().and_then(|b| self.world.bodies.get(b)),
+            co.position_wrt_parent(),
+        ) {
+            (Some(rb), Some(rel)) => *rb.position() * *rel,
+            _ => *co.position(),
+        }
+    }
+
+    /// The tissue lets go of the needle: every layer's hold ends, the gland
+    /// is put back on its anchor at rest, and the tissue acts no more until
+    /// the tip is back inside the end effector. What a withdrawal would
+    /// leave after the needle is out, without stepping it out: the gland's
+    /// suspension, critically damped at 140 rad/s in the clinical preset,
+    /// has returned it to within 1e-12 m of its anchor a second after.
+    pub fn release_tissue(&mut self) {
+        let Some(t) = self.tissue.as_mut() else {
+            return;
+        };
+        t.state = crate::tissue::NeedleTissue::default();
+        t.last = crate::tissue::Interaction::default();
+        t.released = true;
+        if let Some(rb) = self.world.bodies.get_mut(t.gland) {
+            let (a, q) = (t.anchor.translation.vector, t.anchor.rotation);
+            rb.set_translation(super::to_vec3(&a), true);
+            rb.set_rotation(
+                rapier3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
+                true,
+            );
+            rb.set_linvel(Default::default(), true);
+            rb.set_angvel(Default::default(), true);
+            rb.reset_forces(true);
+            rb.reset_torques(true);
+        }
+        if let Some(rb) = self.world.bodies.get_mut(self.needle) {
+            rb.reset_forces(true);
+        }
+    }
+
+    /// Ends a release once the tip is back inside the end effector.
+    pub(super) fn end_release(&mut self) {
+        let inside = self.joint_position(JointId::Insertion) <= self.end_effector_exit();
+        if let Some(t) = self.tissue.as_mut()
+            && t.released
+            && inside
+        {
+            t.released = false;
+        }
+    }
+}

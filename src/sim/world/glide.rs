@@ -38,7 +38,7 @@ const ON_ANCHOR: f64 = 1e-7;
 /// How far the robot may move before the physics that takes over from a
 /// glide has settled into its own motion: the carriage's travel (m) and the
 /// end effector's turn (rad) in that time. A glide is refused while a
-/// collider could come within Rapier's prediction distance and [`NEAR`] of
+/// collider could come within Rapier's prediction distance and 1 mm of
 /// the gland after that much motion, so that the physics reports its
 /// contacts as if it had stepped throughout.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

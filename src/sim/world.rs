@@ -314,6 +314,7 @@ impl SimWorld {
 
     /// Where the needle tip was when the last step's events were found: at
     /// the step's start, one step of motion before [`SimWorld::tip`]
+    /// (after a glide, at the last glide that found an event)
     /// (robot frame, metres; the origin in a world without a gland).
     pub fn step_start_tip(&self) -> Point3<f64> {
         self.step_start_tip

@@ -181,8 +181,9 @@ impl SimWorld {
             return false;
         };
         self.step_events.clear();
-        self.step_start_tip = self.tip();
         if let Some(kind) = entered {
+            // Only an event reads it ([`SimWorld::step_start_tip`]).
+            self.step_start_tip = self.tip();
             self.step_events.push(kind);
         }
         self.place_joints(position, velocity);
@@ -312,7 +313,9 @@ impl SimWorld {
         let handle = self.joints[0].handle;
         if let Some((mb, _)) = self.world.multibody_joints.get_mut(handle) {
             mb.forward_kinematics(&self.world.bodies, false);
-            mb.update_rigid_bodies(&mut self.world.bodies, true);
+            // The world mass properties follow at the next physics step,
+            // which updates them for every body moved by hand.
+            mb.update_rigid_bodies(&mut self.world.bodies, false);
         }
         // Rapier moves the colliders with their bodies at its next step;
         // a glide measures them from the bodies ([`SimWorld::collider_pose`]).

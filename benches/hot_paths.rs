@@ -178,6 +178,16 @@ fn physics(c: &mut Criterion) {
         .sum::<f32>();
     assert!(tip > 0.07, "the bare chain follows its motors: {tip} m");
     g.bench_function("step_bare_rapier_3_dof", |b| b.iter(|| bare.step()));
+    // Many robots per world (issue 32): four independent chains stepped in
+    // one pipeline, against four worlds of one (criterion's time / 4 per robot).
+    let mut four = bare_rapier_chains(&rigid, 4);
+    g.bench_function("step_bare_rapier_4_robots_one_world", |b| {
+        b.iter(|| four.step())
+    });
+    let mut apart: Vec<_> = (0..4).map(|_| bare_rapier_chain(&rigid)).collect();
+    g.bench_function("step_bare_rapier_4_robots_4_worlds", |b| {
+        b.iter(|| apart.iter_mut().for_each(|w| w.step()))
+    });
     let controller = Controller::new(&m, ControlConfig::default());
     // The same step with the needle in all three layers and the gland held
     // by it: the tissue's forces, the gland body and its suspension.
@@ -220,6 +230,12 @@ fn physics(c: &mut Criterion) {
 /// 3-DoF multibody chain of 10 g to 200 g links, each joint motorised as the
 /// twin's drive is (no colliders, no events, no controller).
 fn bare_rapier_chain(config: &SimConfig) -> rapier3d::pipeline::PhysicsWorld {
+    bare_rapier_chains(config, 1)
+}
+
+/// `n` of [`bare_rapier_chain`]'s robots in one world, 0.2 m apart: Rapier's
+/// per-step fixed work (island set-up, solver buffers) shared by all.
+fn bare_rapier_chains(config: &SimConfig, n: usize) -> rapier3d::pipeline::PhysicsWorld {
     use rapier3d::dynamics::{
         MultibodyJointHandle, PrismaticJointBuilder, RevoluteJointBuilder, RigidBodyBuilder,
     };
@@ -228,29 +244,36 @@ fn bare_rapier_chain(config: &SimConfig) -> rapier3d::pipeline::PhysicsWorld {
     world.gravity = Vector::new(-9.476, 0.0, -2.539);
     world.integration_parameters = config.integration_parameters();
     let (k, c) = (config.stiffness as f32, config.damping as f32);
-    let base = world.insert_body(RigidBodyBuilder::fixed());
-    let mut parent = base;
-    let links: [(f32, bool, f32); 3] = [(0.1, false, 0.014), (0.2, true, 0.0), (0.01, false, 0.07)];
-    for (mass, angular, target) in links {
-        let body = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .can_sleep(false)
-                .additional_mass_properties(
-                    rapier3d::parry::mass_properties::MassProperties::from_cuboid(
-                        mass / 1e-5,
-                        Vector::new(0.01, 0.01, 0.01),
+    for r in 0..n {
+        let base = world.insert_body(RigidBodyBuilder::fixed().translation(Vector::new(
+            0.2 * r as f32,
+            0.0,
+            0.0,
+        )));
+        let mut parent = base;
+        let links: [(f32, bool, f32); 3] =
+            [(0.1, false, 0.014), (0.2, true, 0.0), (0.01, false, 0.07)];
+        for (mass, angular, target) in links {
+            let body = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .can_sleep(false)
+                    .additional_mass_properties(
+                        rapier3d::parry::mass_properties::MassProperties::from_cuboid(
+                            mass / 1e-5,
+                            Vector::new(0.01, 0.01, 0.01),
+                        ),
                     ),
-                ),
-        );
-        let handle: Option<MultibodyJointHandle> = if angular {
-            let j = RevoluteJointBuilder::new(Vector::Z).motor_position(target, k, c);
-            world.multibody_joints.insert(parent, body, j, true)
-        } else {
-            let j = PrismaticJointBuilder::new(Vector::Z).motor_position(target, k, c);
-            world.multibody_joints.insert(parent, body, j, true)
-        };
-        assert!(handle.is_some(), "the chain is a tree");
-        parent = body;
+            );
+            let handle: Option<MultibodyJointHandle> = if angular {
+                let j = RevoluteJointBuilder::new(Vector::Z).motor_position(target, k, c);
+                world.multibody_joints.insert(parent, body, j, true)
+            } else {
+                let j = PrismaticJointBuilder::new(Vector::Z).motor_position(target, k, c);
+                world.multibody_joints.insert(parent, body, j, true)
+            };
+            assert!(handle.is_some(), "the chain is a tree");
+            parent = body;
+        }
     }
     world
 }

@@ -262,9 +262,19 @@ impl<'a> Controller<'a> {
         };
         let glide_to = self.glide_bound(world, phase);
         let lead = self.lead(world);
+        // What the carriage and the end effector can move in the lead, in
+        // this move: nothing while they are held (inserting, withdrawing).
+        let top_speed = |id: JointId| {
+            let moves = profiles[id as usize].duration() > 0.0;
+            if moves {
+                self.profile(id, phase).0
+            } else {
+                0.0
+            }
+        };
         let ahead = Ahead {
-            linear: (lead * self.model.translation.limits.velocity) as f32,
-            angular: (lead * self.model.rotation.limits.velocity) as f32,
+            linear: (lead * top_speed(JointId::Translation)) as f32,
+            angular: (lead * top_speed(JointId::Rotation)) as f32,
         };
         let mut gliding = glide_to.is_some();
         for k in 1..=steps {

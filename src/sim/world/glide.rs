@@ -206,6 +206,9 @@ impl SimWorld {
         let prediction = self.world.integration_parameters.prediction_distance();
         let mut change = None;
         let mut watch = std::mem::take(&mut self.watch);
+        // The needle's state is kept only if the glide goes ahead: refused,
+        // the physics step reports the change itself.
+        let mut needle_in_gland = watch.needle_in_gland;
         for w in &mut watch.colliders {
             let Some(co) = self.world.colliders.get(w.collider) else {
                 continue;
@@ -232,18 +235,19 @@ impl SimWorld {
                 continue;
             }
             let inside = d <= 0.0;
-            if watch.needle_in_gland != Some(inside) {
+            if needle_in_gland != Some(inside) {
                 // First seen: Rapier reported no start, so neither does a glide.
-                if watch.needle_in_gland.is_some() {
+                if needle_in_gland.is_some() {
                     change = Some(if inside {
                         EventKind::NeedleEntersGland
                     } else {
                         EventKind::NeedleLeavesGland
                     });
                 }
-                watch.needle_in_gland = Some(inside);
+                needle_in_gland = Some(inside);
             }
         }
+        watch.needle_in_gland = needle_in_gland;
         self.watch = watch;
         Some(change)
     }

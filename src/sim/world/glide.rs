@@ -99,6 +99,22 @@ fn moved(from: &Pose, to: &Pose, reach: f32) -> f32 {
 }
 
 impl Watched {
+    /// Measures the collider `co`, at `pose`, against the gland's `ball` at
+    /// `ball_at`, and keeps where both were: the distance, m.
+    fn measure(
+        &mut self,
+        co: &rapier3d::geometry::Collider,
+        pose: Pose,
+        ball_at: &Pose,
+        ball: &Ball,
+    ) -> f32 {
+        self.distance = rapier3d::parry::query::distance(&pose, co.shape(), ball_at, ball)
+            .map_or(0.0, |d| d.distance);
+        self.at = pose;
+        self.ball_at = ball_at.translation;
+        self.distance
+    }
+
     /// Whether the collider could have come within `margin` of the gland
     /// since it was measured (its motion and the gland's bound the change).
     fn may_be_within(&self, pose: &Pose, ball_at: rapier3d::math::Vector, margin: f32) -> bool {
@@ -222,11 +238,7 @@ impl SimWorld {
             if !w.may_be_within(&pose, ball_at.translation, margin) {
                 continue;
             }
-            let d = rapier3d::parry::query::distance(&pose, co.shape(), &ball_at, &ball)
-                .map_or(0.0, |d| d.distance);
-            w.at = pose;
-            w.ball_at = ball_at.translation;
-            w.distance = d;
+            let d = w.measure(co, pose, &ball_at, &ball);
             if !w.needle {
                 if d <= margin {
                     self.watch = watch;
@@ -272,10 +284,7 @@ impl SimWorld {
             };
             let pose = self.collider_pose(co);
             if w.may_be_within(&pose, ball_at.translation, margin) {
-                w.distance = rapier3d::parry::query::distance(&pose, co.shape(), &ball_at, &ball)
-                    .map_or(0.0, |d| d.distance);
-                w.at = pose;
-                w.ball_at = ball_at.translation;
+                w.measure(co, pose, &ball_at, &ball);
             }
             let near = w.distance <= margin;
             if near != w.enabled {

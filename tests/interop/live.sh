@@ -21,6 +21,7 @@ rerun_bin=$(python3 -c 'import os, rerun_cli; print(os.path.join(os.path.dirname
 
 # Starts the receiving server writing to "$1"; waits until it listens.
 receive() {
+  rx_file=$1
   "$rerun_bin" --port "$port" --save "$1" > "$1.log" 2>&1 &
   rx=$!
   for _ in $(seq 1 100); do
@@ -46,8 +47,21 @@ same() {
   diff "$out/compare.a" "$out/compare.b" > "$out/compare.log"
 }
 
-# Stops the server, so that it closes its file.
-done_receiving() { kill -INT "$rx"; { wait "$rx" || true; } 2> /dev/null; }
+# Stops the server, so that it closes its file, once what the sender
+# flushed has reached it: the sender's flush returns when the messages are
+# sent, not written, and a server stopped at once lost the tail of a stream
+# (seen in CI: one event, the results and the targets). The server writes
+# as it receives, so the file still for a second is all of it.
+done_receiving() {
+  local size=-1 still=0
+  for _ in $(seq 1 300); do
+    now=$(stat -c %s "$rx_file" 2> /dev/null || echo 0)
+    if [ "$now" = "$size" ]; then still=$((still + 1)); else still=0; size=$now; fi
+    [ "$still" -ge 10 ] && break
+    sleep 0.1
+  done
+  kill -INT "$rx"; { wait "$rx" || true; } 2> /dev/null
+}
 
 echo "-- run --connect: the stream equals the file"
 receive "$out/run-received.rrd"

@@ -47,12 +47,17 @@ submitted=$("$root/deploy/slurm/submit.sh" "$study" 3 "$out")
 echo "$submitted"
 array=$(printf '%s\n' "$submitted" | sed -n 's/^shards: job \([0-9]*\).*/\1/p')
 stem=$(basename "$study" .toml)
-# Preemption, as a cluster does it: task 2 killed while it runs and put
-# back in the queue; it runs again and the merge still waits for it.
+# Preemption, as a cluster does it: task 2 killed while it runs, once its
+# first point is in its journal, and put back in the queue; it runs again,
+# resuming from the journal, and the merge still waits for it.
+journal="$out/$stem.shard-2-of-3.journal"
 requeued=no
 for _ in $(seq 3000); do
-  if [ "$requeued" = no ] && squeue -h -j "${array}_2" -o %T 2>/dev/null | grep -q RUNNING; then
-    scontrol requeue "${array}_2" && requeued=yes && echo "requeued: task 2 of job $array, killed while running"
+  if [ "$requeued" = no ] && squeue -h -j "${array}_2" -o %T 2>/dev/null | grep -q RUNNING \
+    && compgen -G "$journal/point-*.points.parquet" > /dev/null; then
+    done_then=$(ls "$journal" | grep -c '\.points\.parquet$')
+    scontrol requeue "${array}_2" && requeued=yes \
+      && echo "requeued: task 2 of job $array, killed while running, $done_then point(s) in its journal"
   fi
   # A requeued job waits out a begin time (about two minutes); here it may
   # start at once (once it is pending again: asked until it is).
@@ -65,6 +70,9 @@ for _ in $(seq 3000); do
 done
 [ "$requeued" = yes ] || { echo "error: task 2 was never seen running, so never requeued"; exit 1; }
 sacct 2>/dev/null | tail -n +1 || true
+# The task's log holds both runs (--open-mode=append): the second resumed.
+grep -h "^resumed:" needle-twin-shard-"${array}"_2.log \
+  || { cat needle-twin-shard-"${array}"_2.log; echo "error: the requeued task did not resume from its journal"; exit 1; }
 cat needle-twin-merge-*.log
 ls -l "$out/merged"
 # The merged tables, after the kill and requeue, equal the unsharded study's.

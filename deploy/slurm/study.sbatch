@@ -7,9 +7,10 @@
 #SBATCH --output=needle-twin-shard-%A_%a.log
 #SBATCH --open-mode=append
 # Preempted or failed on its node, a task goes back to the queue and runs
-# again (its tables are written whole at its end, so a killed task leaves
-# none, and the rerun writes the same bytes); SIGTERM comes 60 s before
-# the kill.
+# again: each finished point is in the shard's journal (OUT_DIR/
+# STEM.shard-I-of-N.journal/), so the rerun computes only the points the
+# killed run had not finished, and writes the same bytes. SIGTERM comes 60 s
+# before the kill; the point in progress is dropped, never half-written.
 #SBATCH --requeue
 #SBATCH --signal=B:TERM@60
 set -euo pipefail

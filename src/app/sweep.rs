@@ -7,13 +7,21 @@
 //! very file the unsharded study writes. Both draw the study's plot (PNG):
 //! the mean error against each axis.
 //!
-//! The study file, its designs and its tables are `crate::study`'s; the
-//! reports and the plot, `crate::report`'s. This module holds the requests,
-//! the shard slicing and the loop that runs the points.
+//! Each finished point goes to the study's journal at once, so a sweep
+//! stopped part-way (preempted, SIGTERM, SIGKILL) run again computes only
+//! the points it had not finished; `merge` names the points a stopped
+//! shard lacks.
+//!
+//! The study file, its designs, its tables and its journal are
+//! `crate::study`'s; the reports and the plot, `crate::report`'s. This
+//! module holds the requests, the shard slicing and the loop that runs the
+//! points.
 
 use super::{AppError, Inputs, argument};
 use crate::report::{MergeReport, PointRow, SweepReport};
-use crate::study::{Format, Meta, Run, Shards, Study, Table, TableFiles, TableRead, Tables};
+use crate::study::{
+    Entries, Format, Journal, Meta, Run, Shards, Study, Table, TableFiles, TableRead, Tables,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -108,6 +116,16 @@ pub fn sweep(
     let picture = shard.is_none().then(|| files.picture());
     check_writable(&files, picture.as_deref())?;
     let mine = shard_points(study.point_count(), shard);
+    let meta = Meta {
+        study: Some(study.provenance(&super::program())),
+        shard: shard.map(|(i, n)| format!("{i}/{n}")),
+    };
+    let mut journal = Journal::open(&files, &meta)?;
+    let todo: Vec<usize> = mine
+        .iter()
+        .copied()
+        .filter(|p| !journal.done().contains(p))
+        .collect();
     let mut live = match req.live.viewer()? {
         Some(v) => Some(crate::record::study::LiveStudy::open(
             &v,
@@ -115,38 +133,38 @@ pub fn sweep(
         )?),
         None => None,
     };
-    bar.set_length((mine.len() * study.trials()) as u64);
-    let runs = run_points(inputs, &study, &mine, bar, &mut |run| {
+    bar.set_length((todo.len() * study.trials()) as u64);
+    for &p in &todo {
+        let runs = run_point(inputs, &study, p, bar)?;
+        journal.record(p, &Tables::of(&study, &runs)?)?;
         if let Some(l) = live.as_mut() {
-            stream_point(l, &study, run);
+            for run in &runs {
+                stream_point(l, &study, run);
+            }
         }
-    })?;
+    }
     if let Some(l) = live {
         l.close()?;
     }
     bar.finish_and_clear();
-    let meta = Meta {
-        study: Some(study.provenance(&super::program())),
-        shard: shard.map(|(i, n)| format!("{i}/{n}")),
-    };
-    let tables = Tables::of(&study, &runs)?;
+    let tables = journal.tables(&mine, Tables::of(&study, &[])?)?;
     let png = match &picture {
         Some(path) => Some(draw(&tables, &study.axis_names(), path)?),
         None => None,
     };
     let written = tables.write(&files, &meta, picture.as_deref().zip(png.as_deref()))?;
-    let summary = runs
-        .iter()
-        .map(|r| {
-            let axes = study.point_text(r.point as usize);
-            (r.point, r.trial, axes, r.summary.clone())
-        })
+    journal.remove();
+    let summary = tables
+        .summaries()?
+        .into_iter()
+        .map(|(p, t, row)| (p, t, study.point_text(p as usize), row))
         .collect();
     Ok(SweepReport {
         study: req.study.display().to_string(),
         shard: req.shard.clone(),
         points: study.point_count(),
-        computed: mine.len(),
+        computed: todo.len(),
+        resumed: mine.len() - todo.len(),
         trials: study.trials(),
         files: written,
         summary,
@@ -166,46 +184,40 @@ fn check_writable(files: &TableFiles, picture: Option<&Path>) -> Result<(), AppE
     Ok(())
 }
 
-/// Every trial of each of `points` of `study`: the main job on the point's
+/// Every trial of point `p` of `study`: the main job on the point's
 /// scenario without a recording, trial `t` with the study's seed + `t`.
-fn run_points(
+fn run_point(
     inputs: &Inputs,
     study: &Study,
-    points: &[usize],
+    p: usize,
     bar: &indicatif::ProgressBar,
-    done: &mut dyn FnMut(&Run),
 ) -> Result<Vec<Run>, AppError> {
+    let scenario = study.scenario(p)?;
+    let model = inputs.model_for(&scenario)?;
+    let (config, control) = (scenario.sim_config(), scenario.control_config());
     let mut runs = Vec::new();
-    for &p in points {
-        let scenario = study.scenario(p)?;
-        let model = inputs.model_for(&scenario)?;
-        let (config, control) = (scenario.sim_config(), scenario.control_config());
-        for trial in 0..study.trials() {
-            let seed = study.seed().wrapping_add(trial as u64);
-            let targets = crate::campaign::targets(&model, &scenario, study.targets(), seed)?;
-            let calibration = super::campaign::calibration_for(&model, &scenario, seed, None)?;
-            let job = crate::campaign::Job {
-                model: &model,
-                scenario: &scenario,
-                calibration: &calibration,
-                config,
-                control,
-                seed,
-            };
-            let outcomes = job.run(&targets, None, &|| {})?;
-            let (rows, simulated_s) = super::campaign::rows_of(&outcomes);
-            runs.push(Run {
-                point: p as u64,
-                trial: trial as u64,
-                seed,
-                summary: PointRow::of(&rows, simulated_s),
-                rows,
-            });
-            if let Some(r) = runs.last() {
-                done(r);
-            }
-            bar.inc(1);
-        }
+    for trial in 0..study.trials() {
+        let seed = study.seed().wrapping_add(trial as u64);
+        let targets = crate::campaign::targets(&model, &scenario, study.targets(), seed)?;
+        let calibration = super::campaign::calibration_for(&model, &scenario, seed, None)?;
+        let job = crate::campaign::Job {
+            model: &model,
+            scenario: &scenario,
+            calibration: &calibration,
+            config,
+            control,
+            seed,
+        };
+        let outcomes = job.run(&targets, None, &|| {})?;
+        let (rows, simulated_s) = super::campaign::rows_of(&outcomes);
+        runs.push(Run {
+            point: p as u64,
+            trial: trial as u64,
+            seed,
+            summary: PointRow::of(&rows, simulated_s),
+            rows,
+        });
+        bar.inc(1);
     }
     Ok(runs)
 }
@@ -308,6 +320,19 @@ impl Gathered {
         Ok(())
     }
 
+    /// Why shard `(i, n)`, not given, is missing: never run, or stopped
+    /// before its end, its journal beside the `first` shard's tables then
+    /// naming the points it has not done.
+    fn missing(&self, first: &Path, (i, n): (usize, usize)) -> Result<String, AppError> {
+        let stem = format!("{}.shard-{i}-of-{n}", self.stem);
+        let dir = first.parent().unwrap_or(Path::new(""));
+        let journal = Journal::dir_of(&TableFiles::new(dir, &stem, false));
+        Ok(match unfinished(&journal)? {
+            Some((study, why)) if study == self.study => format!("missing shard {i}/{n}: {why}"),
+            _ => format!("missing shard {i}/{n}"),
+        })
+    }
+
     /// Every shard's tables read and checked: each target table, then the
     /// point table beside it.
     fn read(paths: &[PathBuf]) -> Result<Self, AppError> {
@@ -324,6 +349,13 @@ impl Gathered {
                     "a shard's target table is named NAME.shard-I-of-N.targets.parquet",
                 )
             })?;
+            if !path.exists() {
+                let dir = path.parent().unwrap_or(Path::new(""));
+                let journal = Journal::dir_of(&TableFiles::new(dir, prefix, false));
+                if let Some((_, why)) = unfinished(&journal)? {
+                    return Err(AppError::input(path.display(), why));
+                }
+            }
             let points = path.with_file_name(Table::Points.file_name(prefix, Format::Parquet));
             for (table, p) in [(Table::Targets, path), (Table::Points, &points)] {
                 let read = TableRead::read(p)?;
@@ -338,22 +370,56 @@ impl Gathered {
     }
 }
 
+/// What the journal folder `journal` says of the study or shard it is
+/// for, when it holds any point: the study's identity, and which of its
+/// points the stopped run did not finish.
+fn unfinished(journal: &Path) -> Result<Option<(Option<String>, String)>, AppError> {
+    let entries = Entries::read(journal)?;
+    let Some(meta) = entries.meta else {
+        return Ok(None);
+    };
+    let count = meta.study.as_deref().and_then(Study::point_count_of);
+    let shard = meta.shard.as_deref().and_then(|s| parse_shard(s).ok());
+    let Some(count) = count else {
+        return Ok(None);
+    };
+    let todo: Vec<String> = shard_points(count, shard)
+        .into_iter()
+        .filter(|p| !entries.done.contains(p))
+        .map(|p| p.to_string())
+        .collect();
+    let again = match &meta.shard {
+        Some(s) => format!("run the same `sweep --shard {s}` again"),
+        None => "run the same `sweep` again".into(),
+    };
+    let why = if todo.is_empty() {
+        format!(
+            "its journal {} holds every point, but it stopped before writing its tables ({again}: it computes nothing)",
+            journal.display()
+        )
+    } else {
+        format!(
+            "it stopped before its end: its journal {} lacks point(s) {} ({again} to finish them)",
+            journal.display(),
+            todo.join(", ")
+        )
+    };
+    Ok(Some((meta.study, why)))
+}
+
 /// Runs `merge`: the shards' tables joined, in point order, into the tables
 /// the unsharded study writes.
 pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
     let g = Gathered::read(&req.shards)?;
+    let first = &req.shards[0];
     let n = g.total.unwrap_or(0);
     let missing: Vec<String> = (1..=n)
         .filter(|i| !g.seen.contains_key(i))
-        .map(|i| format!("{i}/{n}"))
-        .collect();
+        .map(|i| g.missing(first, (i, n)))
+        .collect::<Result<_, _>>()?;
     if !missing.is_empty() {
-        return Err(argument(
-            "SHARDS",
-            format!("missing shard {}", missing.join(", ")),
-        ));
+        return Err(argument("SHARDS", missing.join("; ")));
     }
-    let first = &req.shards[0];
     let dir = req
         .out
         .clone()

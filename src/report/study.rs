@@ -68,11 +68,13 @@ pub struct SweepReport {
     pub points: usize,
     /// Points this run computed.
     pub computed: usize,
+    /// Points an earlier, stopped run had finished, taken from the journal.
+    pub resumed: usize,
     /// Trials per point.
     pub trials: usize,
     /// The tables written.
     pub files: Vec<String>,
-    /// Per computed point and trial: its axis values (as text) and summary.
+    /// Per point and trial of the study (or shard): its axis values (as text) and summary.
     pub summary: Vec<(u64, u64, Vec<String>, PointRow)>,
     /// Wall seconds.
     pub wall_s: f64,
@@ -88,9 +90,17 @@ impl SweepReport {
             self.trials,
             self.shard
                 .as_ref()
-                .map(|s| format!(", shard {s}: {} points", self.computed))
+                .map(|s| format!(", shard {s}: {} points", self.computed + self.resumed))
                 .unwrap_or_default()
         );
+        if self.resumed > 0 {
+            let points = |n: usize| format!("{n} point{}", if n == 1 { "" } else { "s" });
+            out.push_str(&format!(
+                "resumed: {} from the journal of a stopped run, {} computed now\n",
+                points(self.resumed),
+                points(self.computed)
+            ));
+        }
         out.push_str("point trial  axes                                   reached  mean_mm   p95_mm   max_mm\n");
         for (p, t, axes, r) in &self.summary {
             let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));

@@ -237,6 +237,13 @@ impl Study {
         .to_string()
     }
 
+    /// The number of points of the study a [`Study::provenance`]
+    /// identifies, or none if it is not one.
+    pub fn point_count_of(provenance: &str) -> Option<usize> {
+        let json: serde_json::Value = serde_json::from_str(provenance).ok()?;
+        usize::try_from(json.get("points")?.as_u64()?).ok()
+    }
+
     /// The axis names of the study a [`Study::provenance`] identifies, in
     /// the order of their table columns, or none if it is not one.
     pub fn axis_names_of(provenance: &str) -> Option<Vec<String>> {

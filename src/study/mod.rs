@@ -3,13 +3,16 @@
 //! its design gives, and the study's tables. The tables are the only module
 //! that knows Arrow and Parquet, as `record` is for Rerun: the rows of each
 //! point built into record batches, written as Parquet (CSV beside on
-//! request), read back and joined for `merge`. Running the points is the
-//! command's (`app::sweep`); what it reports and the plot are `report`'s.
+//! request), read back and joined for `merge`; each finished point's
+//! tables kept in the study's journal, so that a stopped study resumes.
+//! Running the points is the command's (`app::sweep`); what it reports and
+//! the plot are `report`'s.
 
 mod axis;
 mod design;
 mod error;
 mod file;
+mod journal;
 pub(crate) mod parquet;
 mod shards;
 mod tables;
@@ -18,6 +21,7 @@ pub(crate) use axis::{Axis, ColumnKind};
 pub use design::MAX_POINTS;
 pub use error::StudyError;
 pub use file::Study;
+pub use journal::{Entries, Journal};
 pub use parquet::Meta;
 pub use shards::{Shards, TableRead};
 pub use tables::{Format, Run, Table, TableFiles, Tables};

@@ -3,8 +3,9 @@
 //! `merge` writes the very tables the unsharded study writes.
 
 use super::parquet::read_parquet;
+use super::tables::u64_column;
 use super::{Meta, StudyError, Table, Tables};
-use arrow_array::{RecordBatch, UInt64Array};
+use arrow_array::RecordBatch;
 use std::path::Path;
 
 /// One shard's table read back: its rows and what its metadata says.
@@ -60,12 +61,7 @@ impl Shards {
 /// `batch`'s rows ordered by its point, trial (and index, in the target table) columns.
 fn sorted(batch: &RecordBatch, file: &Path) -> Result<RecordBatch, StudyError> {
     let bad = |e: String| StudyError::input(file.display(), e);
-    let col = |name: &str| -> Option<Vec<u64>> {
-        let c = batch.column_by_name(name)?;
-        c.as_any()
-            .downcast_ref::<UInt64Array>()
-            .map(|a| a.values().to_vec())
-    };
+    let col = |name: &str| u64_column(batch, name);
     let point = col("point").ok_or_else(|| bad("no 'point' column".into()))?;
     let trial = col("trial").ok_or_else(|| bad("no 'trial' column".into()))?;
     let index = col("index").unwrap_or_else(|| vec![0; batch.num_rows()]);

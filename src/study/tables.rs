@@ -83,7 +83,12 @@ impl TableFiles {
 
     /// The plot's file, `DIR/STEM.png`.
     pub fn picture(&self) -> PathBuf {
-        self.dir.join(format!("{}.png", self.stem))
+        self.beside("png")
+    }
+
+    /// `DIR/STEM.EXTENSION`.
+    pub(super) fn beside(&self, extension: &str) -> PathBuf {
+        self.dir.join(format!("{}.{extension}", self.stem))
     }
 }
 
@@ -149,6 +154,14 @@ fn key_columns(study: &Study, keys: &[(u64, u64, u64)]) -> Vec<(Field, ArrayRef)
     cols
 }
 
+/// The values of `batch`'s unsigned column `name` (a key column), if it has one.
+pub(super) fn u64_column(batch: &RecordBatch, name: &str) -> Option<Vec<u64>> {
+    let c = batch.column_by_name(name)?;
+    c.as_any()
+        .downcast_ref::<UInt64Array>()
+        .map(|a| a.values().to_vec())
+}
+
 /// Key columns followed by the serialised rows' columns.
 fn batch_of<T: Serialize + for<'de> Deserialize<'de>>(
     keys: Vec<(Field, ArrayRef)>,
@@ -185,11 +198,42 @@ impl Tables {
         Ok(Self { targets, points })
     }
 
-    fn get(&self, table: Table) -> &RecordBatch {
+    pub(super) fn get(&self, table: Table) -> &RecordBatch {
         match table {
             Table::Targets => &self.targets,
             Table::Points => &self.points,
         }
+    }
+
+    /// The point table's rows, in its order: each point, trial and summary.
+    pub fn summaries(&self) -> Result<Vec<(u64, u64, PointRow)>, StudyError> {
+        use serde_arrow::schema::{SchemaLike, TracingOptions};
+        let fault = |e: String| StudyError::Internal(format!("study point table: {e}"));
+        let fields =
+            Vec::<arrow_schema::FieldRef>::from_type::<PointRow>(TracingOptions::default())
+                .map_err(|e| fault(e.to_string()))?;
+        let schema = self.points.schema();
+        let columns = fields
+            .iter()
+            .map(|f| schema.index_of(f.name()))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| fault(e.to_string()))?;
+        let body = self
+            .points
+            .project(&columns)
+            .map_err(|e| fault(e.to_string()))?;
+        let rows: Vec<PointRow> =
+            serde_arrow::from_record_batch(&body).map_err(|e| fault(e.to_string()))?;
+        let key = |name: &str| {
+            u64_column(&self.points, name).ok_or_else(|| fault(format!("no '{name}' column")))
+        };
+        let (point, trial) = (key("point")?, key("trial")?);
+        Ok(point
+            .into_iter()
+            .zip(trial)
+            .zip(rows)
+            .map(|((p, t), r)| (p, t, r))
+            .collect())
     }
 
     /// Rows of `table`.

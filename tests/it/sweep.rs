@@ -1,11 +1,15 @@
 //! `sweep` and `merge` (issue 20): the study's tables against the main job,
 //! shards run as separate processes and merged into the unsharded file bit
-//! for bit, and bad study files refused by axis and line.
+//! for bit, shards killed part-way resumed from their journals (issue 33),
+//! and bad study files refused by axis and line.
 
 use crate::common;
 
 use common::{assert_fails, run_ok, scenario_text};
+use std::collections::BTreeMap;
 use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::SystemTime;
 
 /// A study of `points` noise values over a copy of the default scenario
 /// without the notes' cases, 3 targets a point, in `dir`.
@@ -382,4 +386,180 @@ fn a_run_writes_its_overridden_robot_and_that_urdf_makes_the_run_again() {
         })
         .count();
     assert_eq!(urdfs, 0, "no overrides, no URDF written");
+}
+
+/// The points done in a journal folder (their point table in place), each
+/// with the identity of its file: inode and modification time, which a
+/// point computed again would change.
+fn journal_points(journal: &Path) -> BTreeMap<usize, (u64, SystemTime)> {
+    use std::os::unix::fs::MetadataExt;
+    let mut out = BTreeMap::new();
+    for e in std::fs::read_dir(journal).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(p) = name
+            .strip_prefix("point-")
+            .and_then(|n| n.strip_suffix(".points.parquet"))
+        else {
+            continue;
+        };
+        let meta = e.metadata().unwrap();
+        out.insert(p.parse().unwrap(), (meta.ino(), meta.modified().unwrap()));
+    }
+    out
+}
+
+/// Files a killed run left half-written in `journal`.
+fn partials(journal: &Path) -> Vec<String> {
+    std::fs::read_dir(journal)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.ends_with(".partial"))
+        .collect()
+}
+
+/// `needle-twin args` started in the background.
+fn spawn(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_needle-twin"))
+        .args(args)
+        .current_dir(common::root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits (up to 120 s) until `ready` holds, while `child` runs.
+fn wait_until(child: &mut Child, what: &str, ready: impl Fn() -> bool) {
+    let start = std::time::Instant::now();
+    while !ready() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before {what}"
+        );
+        assert!(start.elapsed().as_secs() < 120, "waited 120 s for {what}");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
+/// SIGTERM to `child`, as Slurm and Kubernetes send it first; its exit code.
+fn terminate(mut child: Child) -> Option<i32> {
+    let sent = Command::new("sh")
+        .args(["-c", &format!("kill -TERM {}", child.id())])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    child.wait().unwrap().code()
+}
+
+#[test]
+fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_the_unsharded_tables()
+ {
+    let dir = tempfile::tempdir().unwrap();
+    // 8 points: shard 1/2 runs points 0, 2, 4, 6 and shard 2/2 the others.
+    let study = write_study(
+        dir.path(),
+        "\"markers.noise_mm\" = [0.5, 1.0, 1.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 2 }",
+    );
+    let whole = dir.path().join("whole");
+    run_ok(&["sweep", &study, "--out", whole.to_str().unwrap()]);
+    let parts = dir.path().join("parts");
+    let out = parts.to_str().unwrap();
+    let shard = |i: usize| format!("{out}/study.shard-{i}-of-2.targets.parquet");
+    let journal = parts.join("study.shard-1-of-2.journal");
+    let args = ["sweep", &study, "--shard", "1/2", "--out", out];
+
+    // SIGKILL as soon as the first point is done: nothing is cleaned up.
+    let mut child = spawn(&args);
+    wait_until(&mut child, "its first point", || {
+        !journal_points(&journal).is_empty()
+    });
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let killed = journal_points(&journal);
+    assert!(
+        (1..=2).contains(&killed.len()),
+        "points done at the kill: {killed:?}"
+    );
+    assert!(
+        !Path::new(&shard(1)).exists(),
+        "a killed shard wrote its tables"
+    );
+
+    // Shard 2/2 stopped by SIGTERM as soon as it runs (its journal open),
+    // then run to its end.
+    let other = parts.join("study.shard-2-of-2.journal");
+    let mut child = spawn(&["sweep", &study, "--shard", "2/2", "--out", out]);
+    wait_until(&mut child, "its journal", || other.is_dir());
+    assert_eq!(terminate(child), Some(130), "SIGTERM's exit code");
+    assert!(partials(&other).is_empty(), "{:?}", partials(&other));
+    let early = journal_points(&other).len() as u64;
+    let v: serde_json::Value = serde_json::from_slice(
+        &run_ok(&["sweep", &study, "--shard", "2/2", "--out", out, "--json"]).stdout,
+    )
+    .unwrap();
+    assert_eq!(v["resumed"].as_u64(), Some(early));
+    assert_eq!(v["computed"].as_u64(), Some(4 - early));
+
+    // The merge refuses the stopped shard 1/2 and names its missing points.
+    let missing: Vec<String> = [0, 2, 4, 6]
+        .iter()
+        .filter(|p| !killed.contains_key(p))
+        .map(|p| p.to_string())
+        .collect();
+    let lacks = format!("lacks point(s) {}", missing.join(", "));
+    assert_fails(&["merge", &shard(2)], 2, &["missing shard 1/2", &lacks]);
+    assert_fails(&["merge", &shard(1), &shard(2)], 2, &[&shard(1), &lacks]);
+
+    // SIGTERM once one more point is done: the points the killed run left
+    // are not computed again (the same files), no half-written file stays.
+    let mut child = spawn(&args);
+    wait_until(&mut child, "one more point", || {
+        journal_points(&journal).len() > killed.len()
+    });
+    assert_eq!(terminate(child), Some(130), "SIGTERM's exit code");
+    let termed = journal_points(&journal);
+    for (p, file) in &killed {
+        assert_eq!(termed.get(p), Some(file), "point {p} was computed again");
+    }
+    assert!(partials(&journal).is_empty(), "{:?}", partials(&journal));
+    assert!(termed.len() < 4, "the terminated run finished: {termed:?}");
+
+    // The last run computes only the points still missing, counted.
+    let v: serde_json::Value =
+        serde_json::from_slice(&run_ok(&[&args[..], &["--json"]].concat()).stdout).unwrap();
+    assert_eq!(v["resumed"].as_u64(), Some(termed.len() as u64));
+    assert_eq!(v["computed"].as_u64(), Some(4 - termed.len() as u64));
+    let points: Vec<u64> = v["summary"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p[0].as_u64().unwrap())
+        .collect();
+    assert_eq!(
+        points,
+        [0, 2, 4, 6],
+        "the report lists every point of the shard"
+    );
+    assert!(!journal.exists(), "a finished shard's journal is removed");
+
+    // Merged, the stopped shards are the unsharded study, byte for byte.
+    let merged = dir.path().join("merged");
+    run_ok(&[
+        "merge",
+        &shard(1),
+        &shard(2),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    for table in ["study.targets.parquet", "study.points.parquet", "study.png"] {
+        let a = std::fs::read(whole.join(table)).unwrap();
+        let b = std::fs::read(merged.join(table)).unwrap();
+        assert!(a.len() > 1000, "{table}: {} bytes", a.len());
+        assert!(
+            a == b,
+            "{table}: the resumed shards differ from the unsharded study"
+        );
+    }
 }

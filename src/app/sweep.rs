@@ -135,7 +135,16 @@ pub fn sweep(
     };
     bar.set_length((todo.len() * study.trials()) as u64);
     for &p in &todo {
-        let runs = run_point(inputs, &study, p, bar)?;
+        let runs = match run_point(inputs, &study, p, bar) {
+            Ok(runs) => runs,
+            // Bad input stops every run of this study at this point: nothing
+            // to resume, so nothing is left. A fault writing is resumable.
+            Err(e) if e.exit_code() == 2 => {
+                journal.remove();
+                return Err(e);
+            }
+            Err(e) => return Err(e),
+        };
         journal.record(p, &Tables::of(&study, &runs)?)?;
         if let Some(l) = live.as_mut() {
             for run in &runs {

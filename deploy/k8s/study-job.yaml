@@ -15,6 +15,14 @@ spec:
   completions: 100          # N: the study's shards
   parallelism: 100
   backoffLimitPerIndex: 2
+  # A pod evicted or preempted (its node drained, a spot node reclaimed) is
+  # retried without counting against backoffLimitPerIndex: its shard
+  # resumes from its journal on the volume, losing at most one point.
+  podFailurePolicy:
+    rules:
+      - action: Ignore
+        onPodConditions:
+          - type: DisruptionTarget
   template:
     spec:
       restartPolicy: Never

@@ -4,7 +4,7 @@
 //! so that two runs writing one path never share one) and renamed to its name
 //! only once it, and every file written with it, is complete ([`Staged`]).
 //! The partial files alive are registered, so that an interrupted run
-//! (SIGINT, SIGTERM) removes them before it exits ([`remove_live_partials`]).
+//! (SIGINT, SIGTERM) removes them before it exits ([`exit_removing_partials`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -41,13 +41,58 @@ pub(crate) fn discard_partial(p: &Path) {
     unregister(p);
 }
 
-/// Removes every partial file this process still has (an interrupted run).
-pub fn remove_live_partials() {
-    if let Ok(live) = LIVE.lock() {
+/// Removes every partial file this process still has and exits with
+/// `code` (an interrupted run). The registry stays locked until the exit,
+/// so that no other thread starts a partial file after the removal.
+pub fn exit_removing_partials(code: i32) -> ! {
+    let live = LIVE.lock();
+    if let Ok(live) = &live {
         for p in live.iter() {
             let _ = std::fs::remove_file(p);
         }
     }
+    std::process::exit(code)
+}
+
+/// Whether `name` is a partial file's (see [`partial_path`]).
+pub(crate) fn is_partial(name: &str) -> bool {
+    name.ends_with(".partial")
+}
+
+/// Removes the partial files in `dir` that an earlier run, killed without
+/// a chance to clean up (SIGKILL, a lost node), left there.
+pub(crate) fn remove_stale_partials(dir: &Path) {
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        if is_partial(&e.file_name().to_string_lossy()) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// `bytes` written to `path` durably: to a partial file, synced to disk,
+/// renamed into place, and the rename synced with its folder. A kill at
+/// any instant leaves the whole file at `path` or none.
+pub(crate) fn write_durable(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    let fail = |cause: std::io::Error| WriteError::Io {
+        file: path.display().to_string(),
+        cause,
+    };
+    let partial = partial_path(path);
+    let written = std::fs::File::create(&partial).and_then(|mut f| {
+        std::io::Write::write_all(&mut f, bytes)?;
+        f.sync_all()
+    });
+    if let Err(cause) = written {
+        discard_partial(&partial);
+        return Err(fail(cause));
+    }
+    commit_all(vec![Staged::new(partial, path.to_path_buf())])?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::File::open(dir)
+            .and_then(|d| d.sync_all())
+            .map_err(fail)?;
+    }
+    Ok(())
 }
 
 /// A complete file under its partial name, waiting to be renamed with the
@@ -140,6 +185,14 @@ pub enum WriteError {
     /// The output cannot be written at all: found before any work.
     #[error("{file}: cannot be written (checked before starting): {cause}")]
     Unwritable {
+        /// The file.
+        file: String,
+        /// Why.
+        cause: std::io::Error,
+    },
+    /// A file written in the course of the work failed.
+    #[error("{file}: cannot write: {cause}")]
+    Io {
         /// The file.
         file: String,
         /// Why.

@@ -87,10 +87,7 @@ enum Command {
 fn main() -> ExitCode {
     // Ctrl-C and SIGTERM: remove the partial outputs, then exit as a shell
     // expects of an interrupted command (128 + SIGINT).
-    let _ = ctrlc::set_handler(|| {
-        needle_twin::files::remove_live_partials();
-        std::process::exit(130);
-    });
+    let _ = ctrlc::set_handler(|| needle_twin::files::exit_removing_partials(130));
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         // --help and --version, and argument errors without --json, as clap says them.

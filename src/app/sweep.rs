@@ -89,10 +89,31 @@ fn shard_stem(study: &Path, shard: Option<(usize, usize)>) -> String {
         .file_stem()
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_else(|| "study".into());
+    shard_name(&stem, shard)
+}
+
+/// The files' stem of shard `(i, n)` of the study whose stem is `stem`.
+fn shard_name(stem: &str, shard: Option<(usize, usize)>) -> String {
     match shard {
         Some((i, n)) => format!("{stem}.shard-{i}-of-{n}"),
-        None => stem,
+        None => stem.to_string(),
     }
+}
+
+/// What the points of `study` depend on beyond its identity: the
+/// program's commit and the robot description read (`--urdf` or the base
+/// scenario's), by digest. A journal's points are taken only when it
+/// is the same.
+fn build_of(inputs: &Inputs, study: &Study) -> Result<String, AppError> {
+    let urdf = match study.point_count() {
+        0 => String::new(),
+        _ => inputs.model_for(&study.scenario(0)?)?.urdf_text,
+    };
+    Ok(format!(
+        "commit {} urdf sha256 {}",
+        super::run_set::commit().unwrap_or_else(|| "unknown".into()),
+        super::run_set::sha256_hex(urdf.as_bytes())
+    ))
 }
 
 /// Runs `sweep`.
@@ -119,8 +140,16 @@ pub fn sweep(
     let meta = Meta {
         study: Some(study.provenance(&super::program())),
         shard: shard.map(|(i, n)| format!("{i}/{n}")),
+        build: None,
     };
-    let mut journal = Journal::open(&files, &meta)?;
+    let build = Some(build_of(inputs, &study)?);
+    let mut journal = Journal::open(
+        &files,
+        &Meta {
+            build,
+            ..meta.clone()
+        },
+    )?;
     let todo: Vec<usize> = mine
         .iter()
         .copied()
@@ -135,16 +164,7 @@ pub fn sweep(
     };
     bar.set_length((todo.len() * study.trials()) as u64);
     for &p in &todo {
-        let runs = match run_point(inputs, &study, p, bar) {
-            Ok(runs) => runs,
-            // Bad input stops every run of this study at this point: nothing
-            // to resume, so nothing is left. A fault writing is resumable.
-            Err(e) if e.exit_code() == 2 => {
-                journal.remove();
-                return Err(e);
-            }
-            Err(e) => return Err(e),
-        };
+        let runs = run_point(inputs, &study, p, bar)?;
         journal.record(p, &Tables::of(&study, &runs)?)?;
         if let Some(l) = live.as_mut() {
             for run in &runs {
@@ -332,14 +352,12 @@ impl Gathered {
     /// Why shard `(i, n)`, not given, is missing: never run, or stopped
     /// before its end, its journal beside the `first` shard's tables then
     /// naming the points it has not done.
-    fn missing(&self, first: &Path, (i, n): (usize, usize)) -> Result<String, AppError> {
-        let stem = format!("{}.shard-{i}-of-{n}", self.stem);
-        let dir = first.parent().unwrap_or(Path::new(""));
-        let journal = Journal::dir_of(&TableFiles::new(dir, &stem, false));
-        Ok(match unfinished(&journal)? {
+    fn missing(&self, first: &Path, (i, n): (usize, usize)) -> String {
+        let stem = shard_name(&self.stem, Some((i, n)));
+        match unfinished(first, &stem) {
             Some((study, why)) if study == self.study => format!("missing shard {i}/{n}: {why}"),
             _ => format!("missing shard {i}/{n}"),
-        })
+        }
     }
 
     /// Every shard's tables read and checked: each target table, then the
@@ -358,14 +376,12 @@ impl Gathered {
                     "a shard's target table is named NAME.shard-I-of-N.targets.parquet",
                 )
             })?;
-            if !path.exists() {
-                let dir = path.parent().unwrap_or(Path::new(""));
-                let journal = Journal::dir_of(&TableFiles::new(dir, prefix, false));
-                if let Some((_, why)) = unfinished(&journal)? {
-                    return Err(AppError::input(path.display(), why));
-                }
-            }
             let points = path.with_file_name(Table::Points.file_name(prefix, Format::Parquet));
+            if (!path.exists() || !points.exists())
+                && let Some((_, why)) = unfinished(path, prefix)
+            {
+                return Err(AppError::input(path.display(), why));
+            }
             for (table, p) in [(Table::Targets, path), (Table::Points, &points)] {
                 let read = TableRead::read(p)?;
                 let shard = g.check(p, &read.meta)?;
@@ -379,24 +395,30 @@ impl Gathered {
     }
 }
 
-/// What the journal folder `journal` says of the study or shard it is
-/// for, when it holds any point: the study's identity, and which of its
-/// points the stopped run did not finish.
-fn unfinished(journal: &Path) -> Result<Option<(Option<String>, String)>, AppError> {
-    let entries = Entries::read(journal)?;
-    let Some(meta) = entries.meta else {
-        return Ok(None);
-    };
-    let count = meta.study.as_deref().and_then(Study::point_count_of);
+/// What the journal of the study or shard `stem`, beside the table
+/// `beside`, says when it holds any point: the study's identity, and which
+/// of its points the stopped run did not finish.
+fn unfinished(beside: &Path, stem: &str) -> Option<(Option<String>, String)> {
+    /// Points named in a message, at most.
+    const NAMED: usize = 10;
+    let dir = beside.parent().unwrap_or(Path::new(""));
+    let journal = Journal::dir_of(&TableFiles::new(dir, stem, false));
+    let entries = Entries::read(&journal);
+    let meta = entries.meta?;
+    let count = meta
+        .study
+        .as_deref()
+        .and_then(Study::point_count_of)
+        .filter(|&c| c <= crate::study::MAX_POINTS)?;
     let shard = meta.shard.as_deref().and_then(|s| parse_shard(s).ok());
-    let Some(count) = count else {
-        return Ok(None);
-    };
-    let todo: Vec<String> = shard_points(count, shard)
+    let lacking: Vec<usize> = shard_points(count, shard)
         .into_iter()
         .filter(|p| !entries.done.contains(p))
-        .map(|p| p.to_string())
         .collect();
+    let mut todo: Vec<String> = lacking.iter().take(NAMED).map(|p| p.to_string()).collect();
+    if lacking.len() > NAMED {
+        todo.push(format!("and {} more", lacking.len() - NAMED));
+    }
     let again = match &meta.shard {
         Some(s) => format!("run the same `sweep --shard {s}` again"),
         None => "run the same `sweep` again".into(),
@@ -413,19 +435,22 @@ fn unfinished(journal: &Path) -> Result<Option<(Option<String>, String)>, AppErr
             todo.join(", ")
         )
     };
-    Ok(Some((meta.study, why)))
+    Some((meta.study, why))
 }
 
 /// Runs `merge`: the shards' tables joined, in point order, into the tables
 /// the unsharded study writes.
 pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
+    let first = req
+        .shards
+        .first()
+        .ok_or_else(|| argument("SHARDS", "give the shards' target tables"))?;
     let g = Gathered::read(&req.shards)?;
-    let first = &req.shards[0];
     let n = g.total.unwrap_or(0);
     let missing: Vec<String> = (1..=n)
         .filter(|i| !g.seen.contains_key(i))
         .map(|i| g.missing(first, (i, n)))
-        .collect::<Result<_, _>>()?;
+        .collect();
     if !missing.is_empty() {
         return Err(argument("SHARDS", missing.join("; ")));
     }
@@ -445,6 +470,7 @@ pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
     let meta = Meta {
         study: Some(study),
         shard: None,
+        build: None,
     };
     let written = tables.write(&files, &meta, Some((&picture, &png)))?;
     Ok(MergeReport {

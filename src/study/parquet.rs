@@ -12,6 +12,8 @@ use std::sync::Arc;
 const STUDY_KEY: &str = "needle-twin.study";
 /// The metadata key of a shard's `I/N`.
 const SHARD_KEY: &str = "needle-twin.shard";
+/// The metadata key of what else a journal's points depend on (`Meta::build`).
+const BUILD_KEY: &str = "needle-twin.build";
 
 /// What a table's Parquet metadata says of the study it comes from.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -21,16 +23,24 @@ pub struct Meta {
     pub study: Option<String>,
     /// The shard, `I/N`: none in an unsharded or merged table.
     pub shard: Option<String>,
+    /// In a journal's entries only: the program's commit and the robot
+    /// description the points were computed with, which the study's
+    /// identity does not hold (a rebuilt program, another `--urdf`).
+    pub build: Option<String>,
 }
 
 impl Meta {
     /// The key-value pairs written: the study, then the shard.
     fn pairs(&self) -> Vec<parquet::file::metadata::KeyValue> {
         use parquet::file::metadata::KeyValue;
-        [(STUDY_KEY, &self.study), (SHARD_KEY, &self.shard)]
-            .into_iter()
-            .filter_map(|(k, v)| Some(KeyValue::new(k.to_string(), v.clone()?)))
-            .collect()
+        [
+            (STUDY_KEY, &self.study),
+            (SHARD_KEY, &self.shard),
+            (BUILD_KEY, &self.build),
+        ]
+        .into_iter()
+        .filter_map(|(k, v)| Some(KeyValue::new(k.to_string(), v.clone()?)))
+        .collect()
     }
 
     /// From the key-value pairs read (the first of each key).
@@ -39,6 +49,7 @@ impl Meta {
         Meta {
             study: get(STUDY_KEY),
             shard: get(SHARD_KEY),
+            build: get(BUILD_KEY),
         }
     }
 }
@@ -108,13 +119,21 @@ fn cell(c: &arrow_array::ArrayRef, row: usize) -> String {
     }
 }
 
-/// Reads a Parquet table: its one batch and what its metadata says.
-pub(crate) fn read_parquet(path: &Path) -> Result<(RecordBatch, Meta), StudyError> {
-    use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+/// The reader of the Parquet table at `path`, its footer read.
+fn open_parquet(
+    path: &Path,
+) -> Result<parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder<std::fs::File>, StudyError>
+{
     let bad = |e: String| StudyError::input(path.display(), e);
     let file = std::fs::File::open(path).map_err(|e| bad(format!("cannot be read: {e}")))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| bad(format!("not a Parquet table: {e}")))?;
+    parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| bad(format!("not a Parquet table: {e}")))
+}
+
+/// What the metadata of `builder`'s table says.
+fn meta_of(
+    builder: &parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder<std::fs::File>,
+) -> Meta {
     let pairs: Vec<(String, String)> = builder
         .metadata()
         .file_metadata()
@@ -125,6 +144,19 @@ pub(crate) fn read_parquet(path: &Path) -> Result<(RecordBatch, Meta), StudyErro
                 .collect()
         })
         .unwrap_or_default();
+    Meta::of(&pairs)
+}
+
+/// What the metadata of the Parquet table at `path` says, its rows unread.
+pub(crate) fn read_meta(path: &Path) -> Result<Meta, StudyError> {
+    Ok(meta_of(&open_parquet(path)?))
+}
+
+/// Reads a Parquet table: its one batch and what its metadata says.
+pub(crate) fn read_parquet(path: &Path) -> Result<(RecordBatch, Meta), StudyError> {
+    let bad = |e: String| StudyError::input(path.display(), e);
+    let builder = open_parquet(path)?;
+    let meta = meta_of(&builder);
     // The reader puts the file's key-value metadata into the schema: without
     // it, the batch is what was written.
     let schema = Arc::new(Schema::new(builder.schema().fields().clone()));
@@ -135,5 +167,5 @@ pub(crate) fn read_parquet(path: &Path) -> Result<(RecordBatch, Meta), StudyErro
         .map_err(|e| bad(e.to_string()))?;
     let batch =
         arrow_select::concat::concat_batches(&schema, &batches).map_err(|e| bad(e.to_string()))?;
-    Ok((batch, Meta::of(&pairs)))
+    Ok((batch, meta))
 }

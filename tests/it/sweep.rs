@@ -457,11 +457,16 @@ fn terminate(mut child: Child) -> Option<i32> {
 fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_the_unsharded_tables()
  {
     let dir = tempfile::tempdir().unwrap();
-    // 8 points: shard 1/2 runs points 0, 2, 4, 6 and shard 2/2 the others.
+    // 16 points of 8 targets: shard 1/2 runs the even ones, shard 2/2 the
+    // odd ones; a point takes long enough (tens of insertions' worth) that
+    // a signal sent once a point is seen lands well before the shard ends.
     let study = write_study(
         dir.path(),
-        "\"markers.noise_mm\" = [0.5, 1.0, 1.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 2 }",
+        "\"markers.noise_mm\" = [0.5, 1.0, 1.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 4 }",
     );
+    let text = std::fs::read_to_string(&study).unwrap();
+    std::fs::write(&study, text.replace("targets = 3", "targets = 8")).unwrap();
+    let evens: Vec<usize> = (0..16).step_by(2).collect();
     let whole = dir.path().join("whole");
     run_ok(&["sweep", &study, "--out", whole.to_str().unwrap()]);
     let parts = dir.path().join("parts");
@@ -479,7 +484,7 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
     child.wait().unwrap();
     let killed = journal_points(&journal);
     assert!(
-        (1..=2).contains(&killed.len()),
+        (1..evens.len() - 1).contains(&killed.len()),
         "points done at the kill: {killed:?}"
     );
     assert!(
@@ -487,11 +492,11 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
         "a killed shard wrote its tables"
     );
 
-    // Shard 2/2 stopped by SIGTERM as soon as it runs (its journal open),
-    // then run to its end.
+    // Shard 2/2 stopped by SIGTERM 0.2 s after it starts, in its first
+    // point or so, then run to its end.
     let other = parts.join("study.shard-2-of-2.journal");
-    let mut child = spawn(&["sweep", &study, "--shard", "2/2", "--out", out]);
-    wait_until(&mut child, "its journal", || other.is_dir());
+    let child = spawn(&["sweep", &study, "--shard", "2/2", "--out", out]);
+    std::thread::sleep(std::time::Duration::from_millis(200));
     assert_eq!(terminate(child), Some(130), "SIGTERM's exit code");
     assert!(partials(&other).is_empty(), "{:?}", partials(&other));
     let early = journal_points(&other).len() as u64;
@@ -500,10 +505,10 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
     )
     .unwrap();
     assert_eq!(v["resumed"].as_u64(), Some(early));
-    assert_eq!(v["computed"].as_u64(), Some(4 - early));
+    assert_eq!(v["computed"].as_u64(), Some(8 - early));
 
     // The merge refuses the stopped shard 1/2 and names its missing points.
-    let missing: Vec<String> = [0, 2, 4, 6]
+    let missing: Vec<String> = evens
         .iter()
         .filter(|p| !killed.contains_key(p))
         .map(|p| p.to_string())
@@ -524,24 +529,27 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
         assert_eq!(termed.get(p), Some(file), "point {p} was computed again");
     }
     assert!(partials(&journal).is_empty(), "{:?}", partials(&journal));
-    assert!(termed.len() < 4, "the terminated run finished: {termed:?}");
+    assert!(
+        termed.len() < evens.len(),
+        "the terminated run finished: {termed:?}"
+    );
 
     // The last run computes only the points still missing, counted.
     let v: serde_json::Value =
         serde_json::from_slice(&run_ok(&[&args[..], &["--json"]].concat()).stdout).unwrap();
     assert_eq!(v["resumed"].as_u64(), Some(termed.len() as u64));
-    assert_eq!(v["computed"].as_u64(), Some(4 - termed.len() as u64));
+    assert_eq!(
+        v["computed"].as_u64(),
+        Some((evens.len() - termed.len()) as u64)
+    );
     let points: Vec<u64> = v["summary"]
         .as_array()
         .unwrap()
         .iter()
         .map(|p| p[0].as_u64().unwrap())
         .collect();
-    assert_eq!(
-        points,
-        [0, 2, 4, 6],
-        "the report lists every point of the shard"
-    );
+    let all: Vec<u64> = evens.iter().map(|&p| p as u64).collect();
+    assert_eq!(points, all, "the report lists every point of the shard");
     assert!(!journal.exists(), "a finished shard's journal is removed");
 
     // Merged, the stopped shards are the unsharded study, byte for byte.

@@ -17,7 +17,7 @@ spec:
   backoffLimitPerIndex: 2
   # A pod evicted or preempted (its node drained, a spot node reclaimed) is
   # retried without counting against backoffLimitPerIndex: its shard
-  # resumes from its journal on the volume, losing at most one point.
+  # resumes from its journal on the volume, losing only the point in progress.
   podFailurePolicy:
     rules:
       - action: Ignore

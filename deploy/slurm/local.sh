@@ -55,7 +55,7 @@ requeued=no
 for _ in $(seq 3000); do
   if [ "$requeued" = no ] && squeue -h -j "${array}_2" -o %T 2>/dev/null | grep -q RUNNING \
     && compgen -G "$journal/point-*.points.parquet" > /dev/null; then
-    done_then=$(ls "$journal" | grep -c '\.points\.parquet$')
+    done_then=$(ls "$journal" 2> /dev/null | grep -c '\.points\.parquet$' || true)
     scontrol requeue "${array}_2" && requeued=yes \
       && echo "requeued: task 2 of job $array, killed while running, $done_then point(s) in its journal"
   fi

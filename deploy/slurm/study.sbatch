@@ -9,8 +9,10 @@
 # Preempted or failed on its node, a task goes back to the queue and runs
 # again: each finished point is in the shard's journal (OUT_DIR/
 # STEM.shard-I-of-N.journal/), so the rerun computes only the points the
-# killed run had not finished, and writes the same bytes. SIGTERM comes 60 s
-# before the kill; the point in progress is dropped, never half-written.
+# killed run had not finished, and writes the same bytes. A preempted task
+# gets SIGTERM (then SIGKILL after the cluster's KillWait), a task at its
+# time limit SIGTERM 60 s before it (--signal); either way the point in
+# progress is dropped, never half-written.
 #SBATCH --requeue
 #SBATCH --signal=B:TERM@60
 set -euo pipefail

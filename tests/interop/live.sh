@@ -51,13 +51,14 @@ same() {
 # flushed has reached it: the sender's flush returns when the messages are
 # sent, not written, and a server stopped at once lost the tail of a stream
 # (seen in CI: one event, the results and the targets). The server writes
-# as it receives, so the file still for a second is all of it.
+# as it receives (measured: 253770 bytes as the sender exited, 272775 bytes
+# 0.1 s later, then still), so the file still for two seconds is all of it.
 done_receiving() {
   local size=-1 still=0
   for _ in $(seq 1 300); do
     now=$(stat -c %s "$rx_file" 2> /dev/null || echo 0)
     if [ "$now" = "$size" ]; then still=$((still + 1)); else still=0; size=$now; fi
-    [ "$still" -ge 10 ] && break
+    [ "$still" -ge 20 ] && break
     sleep 0.1
   done
   kill -INT "$rx"; { wait "$rx" || true; } 2> /dev/null

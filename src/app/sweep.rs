@@ -101,18 +101,27 @@ fn shard_name(stem: &str, shard: Option<(usize, usize)>) -> String {
 }
 
 /// What the points of `study` depend on beyond its identity: the
-/// program's commit and the robot description read (`--urdf` or the base
-/// scenario's), by digest. A journal's points are taken only when it
-/// is the same.
+/// program's commit, and the files its scenarios read, by digest: the
+/// robot description (`--urdf` or the base scenario's) and the targets'
+/// CSV, if any. A journal's points are taken only when it is the same.
 fn build_of(inputs: &Inputs, study: &Study) -> Result<String, AppError> {
-    let urdf = match study.point_count() {
-        0 => String::new(),
-        _ => inputs.model_for(&study.scenario(0)?)?.urdf_text,
+    use super::run_set::sha256_hex;
+    let (urdf, targets) = match study.point_count() {
+        0 => (String::new(), None),
+        _ => {
+            let scenario = study.scenario(0)?;
+            let csv = scenario.targets.csv_mri.as_ref().map(|c| {
+                std::fs::read(scenario.resolve(c))
+                    .map_or_else(|e| e.to_string(), |b| sha256_hex(&b))
+            });
+            (inputs.model_for(&scenario)?.urdf_text, csv)
+        }
     };
     Ok(format!(
-        "commit {} urdf sha256 {}",
+        "commit {} urdf sha256 {} targets csv sha256 {}",
         super::run_set::commit().unwrap_or_else(|| "unknown".into()),
-        super::run_set::sha256_hex(urdf.as_bytes())
+        sha256_hex(urdf.as_bytes()),
+        targets.as_deref().unwrap_or("none")
     ))
 }
 

@@ -492,20 +492,33 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
         "a killed shard wrote its tables"
     );
 
-    // Shard 2/2 stopped by SIGTERM 0.2 s after it starts, in its first
-    // point or so, then run to its end.
+    // Shard 2/2 stopped by SIGTERM once its first point is in, then run
+    // to its end with another robot description (the same URDF with a
+    // comment more): the journal's points were not computed with it, so
+    // they are computed again, every one.
     let other = parts.join("study.shard-2-of-2.journal");
-    let child = spawn(&["sweep", &study, "--shard", "2/2", "--out", out]);
-    std::thread::sleep(std::time::Duration::from_millis(200));
+    let mut child = spawn(&["sweep", &study, "--shard", "2/2", "--out", out]);
+    wait_until(&mut child, "its first point", || {
+        !journal_points(&other).is_empty()
+    });
     assert_eq!(terminate(child), Some(130), "SIGTERM's exit code");
     assert!(partials(&other).is_empty(), "{:?}", partials(&other));
-    let early = journal_points(&other).len() as u64;
-    let v: serde_json::Value = serde_json::from_slice(
-        &run_ok(&["sweep", &study, "--shard", "2/2", "--out", out, "--json"]).stdout,
-    )
-    .unwrap();
-    assert_eq!(v["resumed"].as_u64(), Some(early));
-    assert_eq!(v["computed"].as_u64(), Some(8 - early));
+    assert!(!journal_points(&other).is_empty());
+    let urdf = dir.path().join("robot.urdf");
+    std::fs::write(&urdf, common::urdf_text() + "<!-- another file -->\n").unwrap();
+    let urdf = urdf.to_str().unwrap();
+    let again = &[
+        "--urdf", urdf, "sweep", &study, "--shard", "2/2", "--out", out, "--json",
+    ];
+    let done = run_ok(again);
+    let v: serde_json::Value = serde_json::from_slice(&done.stdout).unwrap();
+    assert_eq!(v["resumed"].as_u64(), Some(0));
+    assert_eq!(v["computed"].as_u64(), Some(8));
+    let said = String::from_utf8_lossy(&done.stderr);
+    assert!(
+        said.contains("another study, program build or robot"),
+        "{said}"
+    );
 
     // The merge refuses the stopped shard 1/2 and names its missing points.
     let missing: Vec<String> = evens

@@ -23,9 +23,10 @@ pub struct Meta {
     pub study: Option<String>,
     /// The shard, `I/N`: none in an unsharded or merged table.
     pub shard: Option<String>,
-    /// In a journal's entries only: the program's commit and the robot
-    /// description the points were computed with, which the study's
-    /// identity does not hold (a rebuilt program, another `--urdf`).
+    /// In a journal's entries only: the program's commit and the digests
+    /// of the files the points read (the robot description, the targets'
+    /// CSV), which the study's identity does not hold (a rebuilt program,
+    /// another `--urdf`).
     pub build: Option<String>,
 }
 

@@ -2,7 +2,7 @@
 //! through the same function (`needle_twin::accuracy`), so their numbers
 //! agree; the clinic's errors in the CSV obey their own definitions.
 
-use crate::common::{self, run_ok, scenario_text};
+use crate::common::{self, run_ok};
 
 /// Reads the first data row of a CSV into (header, value) pairs.
 fn first_row(path: &std::path::Path) -> Vec<(String, String)> {
@@ -46,18 +46,17 @@ fn simulate_and_run_measure_one_target_alike() {
     let targets = dir.path().join("targets.csv");
     std::fs::write(&targets, "x_mm,y_mm,z_mm\n2,19.9,-31\n").unwrap();
     let scenario = dir.path().join("one.toml");
-    std::fs::write(
+    common::write_scenario(
         &scenario,
-        scenario_text(&[
+        &[
             ("notes_cases = true", "notes_cases = false"),
             ("random = 100", "random = 0"),
             (
                 "# csv_mri = \"targets.csv\"",
                 &format!("csv_mri = {:?}", targets.display().to_string()),
             ),
-        ]),
-    )
-    .unwrap();
+        ],
+    );
     let out = dir.path().join("out");
     run_ok(&[
         "run",

@@ -687,11 +687,7 @@ fn without_marker_noise_both_methods_are_exact_and_no_ratio_is_claimed() {
 fn a_bad_marker_setting_names_the_scenario_field_it_came_from_or_the_flag() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("far.toml");
-    std::fs::write(
-        &path,
-        common::scenario_text(&[("step_mm = 10.0", "step_mm = 1000.0")]),
-    )
-    .unwrap();
+    common::write_scenario(&path, &[("step_mm = 10.0", "step_mm = 1000.0")]);
     let p = path.to_str().unwrap();
     common::assert_fails(
         &["calibrate", "--scenario", p, "--trials", "10"],

@@ -95,6 +95,16 @@ pub fn scenario_text(edits: &[(&str, &str)]) -> String {
     text
 }
 
+/// The default scenario after `edits` ([`scenario_text`]) written to `path`.
+pub fn write_scenario(path: impl AsRef<std::path::Path>, edits: &[(&str, &str)]) {
+    std::fs::write(path, scenario_text(edits)).unwrap();
+}
+
+/// The rigid world's scenario after `edits` ([`rigid_scenario_text`]) written to `path`.
+pub fn write_rigid_scenario(path: impl AsRef<std::path::Path>, edits: &[(&str, &str)]) {
+    std::fs::write(path, rigid_scenario_text(edits)).unwrap();
+}
+
 /// Runs `args`, asserts exit `code` with every one of `needles` on stderr and
 /// no panic, and returns stderr.
 #[track_caller]
@@ -129,7 +139,7 @@ pub fn rigid_scenario_text(edits: &[(&str, &str)]) -> String {
 /// Writes the rigid world's scenario into `dir` and returns its path.
 pub fn rigid_scenario(dir: &std::path::Path) -> String {
     let path = dir.join("rigid.toml");
-    std::fs::write(&path, rigid_scenario_text(&[])).unwrap();
+    write_rigid_scenario(&path, &[]);
     path.display().to_string()
 }
 

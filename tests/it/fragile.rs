@@ -11,14 +11,13 @@ fn json(args: &[&str]) -> serde_json::Value {
 /// The default scenario with the robot-frame gland centre at x = `x` mm.
 fn gland_at(dir: &std::path::Path, x: &str) -> String {
     let path = dir.join(format!("gland-{x}.toml"));
-    std::fs::write(
+    common::write_scenario(
         &path,
-        common::scenario_text(&[(
+        &[(
             "centre_mm = [50.0, 0.0, 64.142]",
             &format!("centre_mm = [{x}, 0.0, 64.142]"),
-        )]),
-    )
-    .unwrap();
+        )],
+    );
     path.display().to_string()
 }
 

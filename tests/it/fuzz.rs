@@ -497,14 +497,13 @@ fn random_command_lines_exit_0_1_or_2_and_leave_no_torn_output() {
     let dir = tempfile::tempdir().unwrap();
     // A small world: the rigid scenario with two random targets and no notes' cases.
     let scenario = dir.path().join("small.toml");
-    std::fs::write(
+    common::write_rigid_scenario(
         &scenario,
-        common::rigid_scenario_text(&[
+        &[
             ("notes_cases = true", "notes_cases = false"),
             ("random = 100", "random = 2"),
-        ]),
-    )
-    .unwrap();
+        ],
+    );
     let scenario = scenario.display().to_string();
     let cases = std::env::var("FUZZ_CASES")
         .ok()

@@ -6,7 +6,7 @@
 
 use crate::common;
 
-use common::{assert_close, assert_fails, root, run_ok, scenario_text};
+use common::{assert_close, assert_fails, root, run_ok};
 use nalgebra::{Isometry3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde_json::Value;
 use std::collections::HashMap;
@@ -304,14 +304,13 @@ fn a_registration_file_or_matrix_that_is_not_rigid_is_refused_by_name() {
         std::fs::write(&reg, format!("{{\"mri_from_robot_mm\": {rows}}}")).unwrap();
         assert_fails(&ik_with, 2, &["bad.json: field mri_from_robot_mm", needle]);
         let scenario = dir.path().join("s.toml");
-        std::fs::write(
+        common::write_scenario(
             &scenario,
-            scenario_text(&[(
+            &[(
                 "{ translation_mm = [2.0, -45.0, -80.0], rpy_deg = [0.0, 15.0, 90.0] }",
                 &format!("{{ matrix_mm = {rows} }}"),
-            )]),
-        )
-        .unwrap();
+            )],
+        );
         assert_fails(
             &[
                 "--scenario",
@@ -351,14 +350,13 @@ fn a_scenario_registration_as_a_matrix_is_the_same_as_its_roll_pitch_yaw() {
         })
         .collect();
     let scenario = dir.path().join("matrix.toml");
-    std::fs::write(
+    common::write_scenario(
         &scenario,
-        scenario_text(&[(
+        &[(
             "{ translation_mm = [2.0, -45.0, -80.0], rpy_deg = [0.0, 15.0, 90.0] }",
             &format!("{{ matrix_mm = [{}] }}", rows.join(", ")),
-        )]),
-    )
-    .unwrap();
+        )],
+    );
     let a = json(&["ik", "--frame", "mri", "2", "20", "-31", "--json"]);
     let b = json(&[
         "--scenario",
@@ -379,14 +377,13 @@ fn a_scenario_registration_as_a_matrix_is_the_same_as_its_roll_pitch_yaw() {
         2e-4,
     );
     // Both forms at once is ambiguous.
-    std::fs::write(
+    common::write_scenario(
         &scenario,
-        scenario_text(&[(
+        &[(
             "rpy_deg = [0.0, 15.0, 90.0] }",
             "rpy_deg = [0.0, 15.0, 90.0], matrix_mm = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]] }",
-        )]),
-    )
-    .unwrap();
+        )],
+    );
     assert_fails(
         &["--scenario", scenario.to_str().unwrap(), "rom"],
         2,
@@ -685,11 +682,10 @@ fn a_registration_made_elsewhere_is_reported_as_given_and_a_scenario_cannot_cali
         );
     }
     let bad = dir.path().join("given.toml");
-    std::fs::write(
+    common::write_scenario(
         &bad,
-        common::scenario_text(&[("method = \"least-squares\"", "method = \"given\"")]),
-    )
-    .unwrap();
+        &[("method = \"least-squares\"", "method = \"given\"")],
+    );
     common::assert_fails(
         &["--scenario", bad.to_str().unwrap(), "run", "--no-record"],
         2,
@@ -726,7 +722,7 @@ fn scenario_numbers_beyond_any_plausible_range_are_refused_by_field_and_line() {
         ("record_hz = ", "record_hz = 1e308 #", "output.record_hz"),
     ] {
         let file = dir.path().join("wide.toml");
-        std::fs::write(&file, scenario_text(&[(from, to)])).unwrap();
+        common::write_scenario(&file, &[(from, to)]);
         let err = assert_fails(
             &["--scenario", file.to_str().unwrap(), "run", "--no-record"],
             2,

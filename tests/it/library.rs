@@ -3,7 +3,7 @@
 //! without its files and a recording's time series. Each answers what the
 //! one-target command or the file-writing job answers for the same input.
 
-use crate::common::{self, assert_close, run_ok, scenario_text};
+use crate::common::{self, assert_close, run_ok};
 use needle_twin::app::{self, FkRequest, IkRequest, Inputs, RunRequest};
 use needle_twin::collision::Constraint;
 use needle_twin::report::TargetRow;
@@ -223,7 +223,7 @@ fn a_recordings_series_are_the_viewers_plots_in_time_order() {
     let dir = tempfile::tempdir().unwrap();
     let rrd = dir.path().join("s.rrd");
     let scenario = dir.path().join("s.toml");
-    std::fs::write(&scenario, scenario_text(&[])).unwrap();
+    common::write_scenario(&scenario, &[]);
     run_ok(&[
         "--scenario",
         scenario.to_str().unwrap(),

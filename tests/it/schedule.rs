@@ -147,11 +147,7 @@ fn an_end_effector_near_the_gland_is_left_to_the_physics_and_touches_it_alike() 
 fn the_default_run_under_the_event_schedule_is_the_fixed_one_within_5_um() {
     let dir = tempfile::tempdir().unwrap();
     let fixed = dir.path().join("fixed.toml");
-    std::fs::write(
-        &fixed,
-        common::scenario_text(&[("schedule = \"events\"", "schedule = \"fixed\"")]),
-    )
-    .unwrap();
+    common::write_scenario(&fixed, &[("schedule = \"events\"", "schedule = \"fixed\"")]);
     let table = |args: &[&str], out: &str| {
         let out = dir.path().join(out);
         run_ok(

@@ -793,11 +793,7 @@ fn after_a_hardware_failure_the_robot_names_the_joint_and_refuses_until_a_start_
 fn faults_come_from_the_scenario_too_and_a_bad_one_is_refused_by_name_and_line() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("faulty.toml");
-    std::fs::write(
-        &file,
-        common::scenario_text(&[("faults = []", "faults = [\"startup\"]")]),
-    )
-    .unwrap();
+    common::write_scenario(&file, &[("faults = []", "faults = [\"startup\"]")]);
     let srv = server(&["--scenario", file.to_str().unwrap(), "--sessions", "1"]);
     let mut c = Client::connect(srv.port);
     c.command("0001", "START_UP");
@@ -805,11 +801,7 @@ fn faults_come_from_the_scenario_too_and_a_bad_one_is_refused_by_name_and_line()
     last_starting(&got, "STATUS START_UP code 13");
     drop(c);
     let bad = dir.path().join("bad.toml");
-    std::fs::write(
-        &bad,
-        common::scenario_text(&[("faults = []", "faults = [\"elbow@2\"]")]),
-    )
-    .unwrap();
+    common::write_scenario(&bad, &[("faults = []", "faults = [\"elbow@2\"]")]);
     common::assert_fails(
         &["serve", "--scenario", bad.to_str().unwrap(), "--port", "0"],
         2,

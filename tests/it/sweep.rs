@@ -5,7 +5,7 @@
 
 use crate::common;
 
-use common::{assert_fails, run_ok, scenario_text};
+use common::{assert_fails, run_ok};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -14,11 +14,10 @@ use std::time::SystemTime;
 /// A study of `points` noise values over a copy of the default scenario
 /// without the notes' cases, 3 targets a point, in `dir`.
 fn write_study(dir: &Path, axes: &str) -> String {
-    std::fs::write(
+    common::write_scenario(
         dir.join("base.toml"),
-        scenario_text(&[("notes_cases = true", "notes_cases = false")]),
-    )
-    .unwrap();
+        &[("notes_cases = true", "notes_cases = false")],
+    );
     let study = dir.join("study.toml");
     std::fs::write(
         &study,

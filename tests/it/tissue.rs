@@ -6,7 +6,7 @@
 
 use crate::common;
 
-use common::{assert_close, assert_fails, model, root, scenario_text};
+use common::{assert_close, assert_fails, model, root};
 use nalgebra::{Point3, Vector3};
 use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::model::RobotModel;
@@ -521,7 +521,7 @@ fn bad_tissue_parameters_exit_2_naming_the_field_and_line_and_write_nothing() {
         ),
     ] {
         let file = dir.path().join("bad.toml");
-        std::fs::write(&file, scenario_text(&[(from, to)])).unwrap();
+        common::write_scenario(&file, &[(from, to)]);
         let err = assert_fails(
             &[
                 "run",
@@ -647,7 +647,7 @@ fn the_scenario_s_throw_and_needle_reach_the_physics() {
     let dir = tempfile::tempdir().unwrap();
     let load = |edits: &[(&str, &str)]| {
         let path = dir.path().join("s.toml");
-        std::fs::write(&path, scenario_text(edits)).unwrap();
+        common::write_scenario(&path, edits);
         Scenario::from_file(&path).unwrap().tissue().unwrap()
     };
     let base = load(&[]).bending.curvature;

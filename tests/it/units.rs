@@ -94,14 +94,13 @@ fn targets_in_metres_are_refused_as_metres_for_run_and_simulate_and_in_millimetr
             "{}.toml",
             csv.file_stem().unwrap().to_string_lossy()
         ));
-        std::fs::write(
+        common::write_scenario(
             &path,
-            common::scenario_text(&[(
+            &[(
                 "# csv_mri = \"targets.csv\"",
                 &format!("csv_mri = {:?}", csv.to_str().unwrap()),
-            )]),
-        )
-        .unwrap();
+            )],
+        );
         path
     };
     let out = dir.path().join("out");
@@ -197,11 +196,7 @@ fn a_gland_centre_in_metres_is_refused_as_metres_naming_its_field_and_line() {
     ]);
     // And a radius in metres is out of its range, which says so.
     let radius = dir.path().join("radius.toml");
-    std::fs::write(
-        &radius,
-        common::scenario_text(&[("radius_mm = 30.0", "radius_mm = 0.03")]),
-    )
-    .unwrap();
+    common::write_scenario(&radius, &[("radius_mm = 30.0", "radius_mm = 0.03")]);
     common::assert_fails(
         &[
             "--scenario",

@@ -457,8 +457,9 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
  {
     let dir = tempfile::tempdir().unwrap();
     // 16 points of 8 targets: shard 1/2 runs the even ones, shard 2/2 the
-    // odd ones; a point takes long enough (tens of insertions' worth) that
-    // a signal sent once a point is seen lands well before the shard ends.
+    // odd ones. A point (8 insertions, about 0.1 s here) is long against
+    // the 2 ms the test polls at, so a signal sent once a point is seen
+    // lands with most of the shard's 8 points still to run.
     let study = write_study(
         dir.path(),
         "\"markers.noise_mm\" = [0.5, 1.0, 1.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 4 }",

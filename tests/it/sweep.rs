@@ -27,6 +27,28 @@ fn write_study(dir: &Path, axes: &str) -> String {
     study.display().to_string()
 }
 
+/// The study's tables and plot in `merged` equal those in `whole` byte for
+/// byte (each a real file, over a kilobyte); `what` names the merged side.
+#[track_caller]
+fn assert_same_tables(whole: &Path, merged: &Path, what: &str) {
+    for table in ["study.targets.parquet", "study.points.parquet", "study.png"] {
+        let a = std::fs::read(whole.join(table)).unwrap();
+        let b = std::fs::read(merged.join(table)).unwrap();
+        assert!(a.len() > 1000, "{table}: {} bytes", a.len());
+        assert!(a == b, "{table}: {what} differ from the unsharded study");
+    }
+}
+
+/// The points a `sweep --json` report lists, in its order.
+fn summary_points(report: &serde_json::Value) -> Vec<u64> {
+    report["summary"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p[0].as_u64().unwrap())
+        .collect()
+}
+
 fn csv_rows(path: &Path) -> Vec<std::collections::HashMap<String, String>> {
     let mut r = crate::common::csv_reader(path);
     r.deserialize().map(|x| x.unwrap()).collect()
@@ -149,15 +171,7 @@ fn three_shards_run_apart_and_merged_are_the_unsharded_table_bit_for_bit() {
         "--out",
         merged.to_str().unwrap(),
     ]);
-    for table in ["study.targets.parquet", "study.points.parquet", "study.png"] {
-        let a = std::fs::read(whole.join(table)).unwrap();
-        let b = std::fs::read(merged.join(table)).unwrap();
-        assert!(a.len() > 1000, "{table}: {} bytes", a.len());
-        assert!(
-            a == b,
-            "{table}: the merged shards differ from the unsharded table"
-        );
-    }
+    assert_same_tables(&whole, &merged, "the merged shards");
     // A shard holds its slice: points 0 and 3 of 4 in shard 1 of 3.
     let out = run_ok(&[
         "sweep",
@@ -169,12 +183,7 @@ fn three_shards_run_apart_and_merged_are_the_unsharded_table_bit_for_bit() {
         "--json",
     ]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let points: Vec<u64> = v["summary"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p[0].as_u64().unwrap())
-        .collect();
+    let points = summary_points(&v);
     assert_eq!(points, [0, 3]);
     assert_eq!(v["points"], 4);
 }
@@ -555,12 +564,7 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
         v["computed"].as_u64(),
         Some((evens.len() - termed.len()) as u64)
     );
-    let points: Vec<u64> = v["summary"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p[0].as_u64().unwrap())
-        .collect();
+    let points = summary_points(&v);
     let all: Vec<u64> = evens.iter().map(|&p| p as u64).collect();
     assert_eq!(points, all, "the report lists every point of the shard");
     assert!(!journal.exists(), "a finished shard's journal is removed");
@@ -574,13 +578,5 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
         "--out",
         merged.to_str().unwrap(),
     ]);
-    for table in ["study.targets.parquet", "study.points.parquet", "study.png"] {
-        let a = std::fs::read(whole.join(table)).unwrap();
-        let b = std::fs::read(merged.join(table)).unwrap();
-        assert!(a.len() > 1000, "{table}: {} bytes", a.len());
-        assert!(
-            a == b,
-            "{table}: the resumed shards differ from the unsharded study"
-        );
-    }
+    assert_same_tables(&whole, &merged, "the resumed shards");
 }

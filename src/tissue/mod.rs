@@ -341,6 +341,18 @@ impl TissueModel {
         self.suspension.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
     }
 
+    /// The suspension's undamped angular frequencies for a gland of radius
+    /// `r`, rad/s: `sqrt(k / m)` and `sqrt(k_r / I)`, with `I = 2/5 m r^2`.
+    pub fn suspension_frequencies(&self, r: f64) -> (f64, f64) {
+        let s = &self.suspension;
+        let m = self.gland_mass(r);
+        let inertia = 0.4 * m * r * r;
+        (
+            (s.stiffness / m).sqrt(),
+            (s.rotational_stiffness / inertia).sqrt(),
+        )
+    }
+
     /// Translational and rotational damping of the suspension for a gland of
     /// radius `r`: `2 zeta sqrt(k m)` and `2 zeta sqrt(k_r I)` with `I = 2/5 m r^2`.
     pub fn suspension_damping(&self, r: f64) -> (f64, f64) {

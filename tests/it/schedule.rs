@@ -194,3 +194,31 @@ fn the_default_run_under_the_event_schedule_is_the_fixed_one_within_5_um() {
     }
     assert!(tips >= 300, "the reached targets' tips, x, y and z: {tips}");
 }
+
+#[test]
+fn a_gland_the_physics_holds_on_its_anchor_is_at_rest_for_a_glide() {
+    // Nothing touches the gland: the robot at home, the needle retracted,
+    // the gland moved before the insertion as the clinic's motion moves it
+    // (1.234567 mm, no f32 value from its rest). Rapier's f32 state keeps
+    // the suspension in a limit cycle about the f64 anchor, nanometres off
+    // at tens of nm/s, so the gland is never exactly still; a glide must
+    // still take it as at rest (it did not, and an insertion after an
+    // align beside the gland stepped the physics all through the end
+    // effector).
+    let s = scenario();
+    let mut world = SimWorld::new(&model(), s.sim_config()).unwrap();
+    world.set_prior_motion(&nalgebra::Vector3::new(1.234567e-3, -0.7654321e-3, 0.3e-3));
+    let moved = world.gland_shift();
+    let mut fastest: f64 = 0.0;
+    let mut farthest: f64 = 0.0;
+    for _ in 0..500 {
+        world.step();
+        fastest = fastest.max(world.gland_velocity().unwrap().0.norm());
+        farthest = farthest.max((world.gland_shift() - moved).norm());
+    }
+    // It moves, faster than a still gland's 1e-9 m/s ...
+    assert!(fastest > 1e-9, "the gland's fastest: {fastest:e} m/s");
+    // ... yet no farther than 1e-7 m (1e-4 mm) from its new rest in 1 s.
+    assert!(farthest <= 1e-7, "the gland's farthest: {farthest:e} m");
+    assert!(world.tissue_at_rest());
+}

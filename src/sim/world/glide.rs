@@ -27,12 +27,12 @@ use rapier3d::parry::shape::Ball;
 /// any contact the narrow phase would report.
 const NEAR: f32 = 1e-3;
 
-/// A gland moving slower than this (m/s, rad/s) is still: the f32 rounding
-/// of its state, not a motion.
-const STILL: f32 = 1e-9;
-
-/// A gland this close to its anchor (m; its surface this close in turn) is
-/// on it: a few f32 roundings of a pose 0.1 m from the origin.
+/// A gland whose motion about its anchor stays this close to it (m; its
+/// surface this close in turn) is at rest on it: a few f32 roundings of a
+/// pose 0.1 m from the origin, about which Rapier's f32 state keeps the
+/// suspension in a limit cycle (measured: 2e-9 m off, 5e-8 m/s, after
+/// physics steps of an align beside the gland). A glide leaves the gland
+/// where it is, so it errs by at most this much, 1e-4 mm.
 const ON_ANCHOR: f64 = 1e-7;
 
 /// How far the robot may move before the physics that takes over from a
@@ -92,6 +92,16 @@ impl Watch {
     }
 }
 
+/// The farthest an undamped spring of angular frequency `omega` (rad/s)
+/// carries a body `off` from its rest at `speed`: its amplitude,
+/// `sqrt(off^2 + (speed / omega)^2)`. Damping only shortens it.
+fn amplitude(off: f64, speed: f64, omega: f64) -> f64 {
+    if speed == 0.0 {
+        return off;
+    }
+    off.hypot(speed / omega)
+}
+
 /// An upper bound on how far any point within `reach` of a collider's
 /// origin moved from `from` to `to`, m.
 fn moved(from: &Pose, to: &Pose, reach: f32) -> f32 {
@@ -148,9 +158,10 @@ impl SimWorld {
             .collect();
     }
 
-    /// Whether the tissue is at rest: no layer holds the needle, and the
-    /// gland is still on its anchor with nothing pushing it (true without
-    /// tissue). A glide leaves the gland where it is, which is right only then.
+    /// Whether the tissue is at rest: no layer holds the needle, nothing
+    /// pushes the gland, and its motion on the suspension cannot carry it
+    /// farther than [`ON_ANCHOR`] from its anchor (true without tissue). A
+    /// glide leaves the gland where it is, which is right only then.
     pub fn tissue_at_rest(&self) -> bool {
         let Some(t) = self.tissue.as_ref() else {
             return true;
@@ -164,14 +175,15 @@ impl SimWorld {
         let free = crate::tissue::LayerKind::ALL
             .into_iter()
             .all(|k| !t.state.punctured(k));
-        let still = rb.linvel().length() <= STILL && rb.angvel().length() <= STILL;
         let gland = super::to_iso(rb.position());
         let off = (gland.translation.vector - t.anchor.translation.vector).norm();
         let turned = gland.rotation.angle_to(&t.anchor.rotation);
-        free && still
+        let (omega, omega_turn) = t.model.suspension_frequencies(t.radius);
+        let near = amplitude(off, rb.linvel().length() as f64, omega) <= ON_ANCHOR;
+        let square = amplitude(turned, rb.angvel().length() as f64, omega_turn) * t.radius;
+        free && near
+            && square <= ON_ANCHOR
             && t.last.needle == 0.0
-            && off <= ON_ANCHOR
-            && turned <= ON_ANCHOR / t.radius
             && t.push.0 == nalgebra::Vector3::zeros()
             && t.push.1 == nalgebra::Vector3::zeros()
     }

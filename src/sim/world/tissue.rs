@@ -170,8 +170,7 @@ impl SimWorld {
         let s = &model.suspension;
         let (c_lin, c_rot) = t.damping;
         if let Some(rb) = self.world.bodies.get_mut(gland_handle) {
-            let v = rb.linvel();
-            let w = rb.angvel();
+            let (v, w) = (rb.linvel(), rb.angvel());
             let v = Vector3::new(v.x as f64, v.y as f64, v.z as f64);
             let w = Vector3::new(w.x as f64, w.y as f64, w.z as f64);
             let x = gland.translation.vector - t.anchor.translation.vector;
@@ -213,6 +212,18 @@ impl SimWorld {
     pub fn gland_pose(&self) -> Option<Isometry3<f64>> {
         let t = self.tissue.as_ref()?;
         Some(to_iso(self.world.bodies[t.gland].position()))
+    }
+
+    /// The gland's velocity now, robot frame: linear (m/s) and angular
+    /// (rad/s); none when the world has no gland body.
+    pub fn gland_velocity(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let t = self.tissue.as_ref()?;
+        let rb = &self.world.bodies[t.gland];
+        let (v, w) = (rb.linvel(), rb.angvel());
+        Some((
+            Vector3::new(v.x as f64, v.y as f64, v.z as f64),
+            Vector3::new(w.x as f64, w.y as f64, w.z as f64),
+        ))
     }
 
     /// The gland's rest pose, robot frame.

@@ -133,6 +133,34 @@ impl Watched {
     }
 }
 
+/// Puts each link's body where `mb`'s joint coordinates put it, root
+/// outwards: the poses Rapier's own forward kinematics composes, without
+/// its body Jacobians (two thirds of a glide's cost, and recomputed by the
+/// next physics step, which redoes the forward kinematics from the joint
+/// coordinates before it uses them). The multibody's own link poses stay
+/// those of the last physics step; nothing reads them before it.
+fn place_links(mb: &rapier3d::dynamics::Multibody, bodies: &mut rapier3d::dynamics::RigidBodySet) {
+    let mut poses: [Pose; LINKS] = [Pose::IDENTITY; LINKS];
+    for (i, link) in mb.links().enumerate().take(LINKS) {
+        let to_parent = link.joint().body_to_parent();
+        poses[i] = match link.parent_id() {
+            Some(p) if p < i => poses[p] * to_parent,
+            _ => *link.local_to_world(),
+        };
+        if link.is_root() {
+            continue;
+        }
+        if let Some(rb) = bodies.get_mut(link.rigid_body_handle()) {
+            // Not woken: the robot's bodies never sleep while it moves.
+            rb.set_position(poses[i], false);
+        }
+    }
+}
+
+/// The most links a robot's multibody has here: the base and three joints
+/// (the frame-only links are posed by [`SimWorld`], not by Rapier).
+const LINKS: usize = 4;
+
 impl SimWorld {
     /// The robot's colliders, for [`SimWorld::glide`] to watch.
     pub(super) fn watch_colliders(&mut self) {
@@ -336,11 +364,8 @@ impl SimWorld {
             mb.generalized_velocity_mut()[dof] = velocity.get(id) as f32;
         }
         let handle = self.joints[0].handle;
-        if let Some((mb, _)) = self.world.multibody_joints.get_mut(handle) {
-            mb.forward_kinematics(&self.world.bodies, false);
-            // The world mass properties follow at the next physics step,
-            // which updates them for every body moved by hand.
-            mb.update_rigid_bodies(&mut self.world.bodies, false);
+        if let Some((mb, _)) = self.world.multibody_joints.get(handle) {
+            place_links(mb, &mut self.world.bodies);
         }
         // Rapier moves the colliders with their bodies at its next step;
         // a glide measures them from the bodies ([`SimWorld::collider_pose`]).

@@ -313,14 +313,17 @@ impl<'a> Controller<'a> {
     }
 
     /// How long before the tissue the physics takes over from a glide, s:
-    /// eight time constants of the slowest mode of the drive, the integral
+    /// five time constants of the slowest mode of the drive, the integral
     /// correction (1 / gain: 20 ms at the default 50 1/s) or the motor
     /// itself (1 / sqrt(k)). A glide puts the joints on their setpoints,
     /// where the physics would have them lag by up to v c / k (40 um at
-    /// 20 mm/s) and sag by g / k; after eight time constants e^-8 of that
-    /// is left, 0.013 um, against the 0.005 mm a landed tip may move.
+    /// 20 mm/s) and sag by g / k; after five time constants e^-5 of that
+    /// is left, 0.27 um, against the 0.005 mm a landed tip may move
+    /// (measured: the default run's tips within 0.00004 mm of the fixed
+    /// schedule's, 0.000014 mm with eight, whose longer lead also refused
+    /// the glides of aligns ending 5 mm from the gland).
     fn lead(&self, world: &SimWorld) -> f64 {
-        const TIME_CONSTANTS: f64 = 8.0;
+        const TIME_CONSTANTS: f64 = 5.0;
         let integral = if self.config.integral_gain > 0.0 {
             1.0 / self.config.integral_gain
         } else {

@@ -71,7 +71,7 @@ fn assert_same_answers(config: SimConfig, q: &JointValues, what: &str) -> (u64, 
 fn the_gland_centre_with_tissue_lands_alike_and_steps_the_physics_a_third_as_often() {
     // The needle is in the end effector for 21.21 mm of its 70.71 mm (15 mm
     // / sin 45), in the tissue for the rest at 20 mm/s: 2.47 s, 1237 steps
-    // of 2 ms, plus the settle and the 0.16 s lead; the align (0.82 s) and
+    // of 2 ms, plus the settle and the 0.1 s lead; the align (0.82 s) and
     // the withdrawal (3.6 s) need none.
     let s = scenario();
     let m = model();

@@ -256,7 +256,10 @@ impl SimWorld {
             self.step_events.push(kind);
         }
         self.place_joints(position, velocity);
-        self.set_targets(position, velocity);
+        // The motors themselves are aimed by the physics step that follows
+        // ([`SimWorld::set_targets`] before every one); until then nothing
+        // reads them.
+        self.targets = (*position, *velocity);
         self.steps += 1;
         self.glided += 1;
         true
@@ -288,7 +291,13 @@ impl SimWorld {
             } else {
                 prediction + NEAR + ahead.linear + ahead.angular * w.reach
             };
-            if !w.may_be_within(&pose, ball_at.translation, margin) {
+            // A link that stayed beside a gland that stayed (a held joint's,
+            // in an insertion or a withdrawal) is as far as it was measured.
+            let stayed = !w.needle && pose == w.at && ball_at.translation == w.ball_at;
+            if stayed && w.distance > margin {
+                continue;
+            }
+            if !stayed && !w.may_be_within(&pose, ball_at.translation, margin) {
                 continue;
             }
             let d = w.measure(co, pose, &ball_at, &ball);
@@ -374,8 +383,8 @@ impl SimWorld {
             };
             let now = l.joint.coords()[j.coord];
             let by = position.get(id) as f32 - now;
-            l.joint.apply_displacement(&[by]);
             if by != 0.0 {
+                l.joint.apply_displacement(&[by]);
                 moved |= bit(link);
             }
             let dof = l.assembly_id();

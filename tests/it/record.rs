@@ -507,7 +507,10 @@ fn replay_says_no_when_the_recorded_tips_or_the_recorded_physics_do_not_match() 
     assert!((d - 1e-6).abs() < 1e-9, "largest difference {d} mm");
 
     // The recorded physics changed. Half the time step: the same targets
-    // settle, a few nanometres elsewhere. A motor 100 times softer sags by
+    // settle, their joints on the same f32 values or a rounding off them
+    // (here one tip bit for bit, the other 5e-24 mm off: the f32 noise of
+    // a zero rotation), and the replay, which asks for every bit, says no
+    // all the same. A motor 100 times softer sags by
     // g / k, about 1 mm, past the 0.1 mm the integral action may correct:
     // it holds still with the integral at its limit, and the tips land
     // about g / k - 0.1 mm (0.88 mm) off the recorded ones, below the whole
@@ -516,10 +519,10 @@ fn replay_says_no_when_the_recorded_tips_or_the_recorded_physics_do_not_match() 
     // The controller without integral action sags by g / k (8.5 um) and
     // never meets the 0.1 um settling band: the replay uses the recorded
     // controller, so no tip either.
-    for (name, edit, moved, mismatched) in [
-        ("half-dt", ("sim", "dt_s", 0.5), 2, 0),
-        ("softer", ("sim", "stiffness", 0.01), 2, 0),
-        ("no-integral", ("control", "integral_gain", 0.0), 0, 2),
+    for (name, edit, moved, mismatched, identical) in [
+        ("half-dt", ("sim", "dt_s", 0.5), 1, 0, 2),
+        ("softer", ("sim", "stiffness", 0.01), 2, 0, 1),
+        ("no-integral", ("control", "integral_gain", 0.0), 0, 2, 1),
     ] {
         let f = dir.path().join(format!("{name}.rrd"));
         tampered_copy(
@@ -534,9 +537,16 @@ fn replay_says_no_when_the_recorded_tips_or_the_recorded_physics_do_not_match() 
         let (code, v, _) = replay(&f);
         assert_eq!(code, Some(1), "{name}: {v}");
         assert_eq!(v["reproduced"], Value::Bool(false), "{name}");
-        // The refused target still matches (no tip either way).
-        assert_eq!(v["identical"], 1, "{name}: {v}");
+        // The refused target still matches (no tip either way), and so
+        // may a tip whose joints settled on the same f32 values.
+        assert_eq!(v["identical"], identical, "{name}: {v}");
         assert_eq!(v["mismatched"], mismatched, "{name}: {v}");
+        let both = v["tips_both"].as_u64().unwrap();
+        assert_eq!(
+            both - v["tips_identical"].as_u64().unwrap(),
+            moved,
+            "{name}: {v}"
+        );
         let d = v["max_difference_mm"].as_f64().unwrap();
         assert_eq!(d > 0.0, moved > 0, "{name}: {v}");
         if name == "softer" {

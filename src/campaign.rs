@@ -283,6 +283,9 @@ struct Shared<'a> {
     gland_mri: Point3<f64>,
     scene: Scene,
     controller: Controller<'a>,
+    /// The same, for a target nobody records: it leaps over the
+    /// withdrawal's glides ([`Controller::unobserved_withdrawal`]).
+    unrecorded: Controller<'a>,
 }
 
 impl<'a> Job<'a> {
@@ -326,6 +329,7 @@ impl<'a> Job<'a> {
                 self.scenario.rectal_wall_gap(),
             ),
             controller: Controller::new(self.model, self.control),
+            unrecorded: Controller::new(self.model, self.control).unobserved_withdrawal(),
         }
     }
 }
@@ -390,15 +394,17 @@ impl Shared<'_> {
         if let Some(s) = sampler {
             samples.push(s.sample(&world, crate::sim::Phase::Retract, &q));
         }
-        let run = self
-            .controller
-            .execute(&mut world, &q, &mut |w, phase, setpoint| {
-                if let Some(s) = sampler
-                    && s.due(w)
-                {
-                    samples.push(s.sample(w, phase, setpoint));
-                }
-            });
+        let controller = match sampler {
+            Some(_) => &self.controller,
+            None => &self.unrecorded,
+        };
+        let run = controller.execute(&mut world, &q, &mut |w, phase, setpoint| {
+            if let Some(s) = sampler
+                && s.due(w)
+            {
+                samples.push(s.sample(w, phase, setpoint));
+            }
+        });
         if run.outcome.measured() {
             self.measure(i, outcome, &run);
         }

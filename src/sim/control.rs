@@ -157,6 +157,9 @@ pub struct Controller<'a> {
     config: ControlConfig,
     abort: Option<&'a std::sync::atomic::AtomicBool>,
     withdraw: bool,
+    /// Whether the observer sees every step of a withdrawal that glides
+    /// (else it leaps: [`Controller::unobserved_withdrawal`]).
+    observe_withdrawal: bool,
 }
 
 /// Why a run can no longer be trusted: it ends as [`Outcome::Diverged`].
@@ -200,6 +203,20 @@ impl<'a> Controller<'a> {
             config,
             abort: None,
             withdraw: true,
+            observe_withdrawal: true,
+        }
+    }
+
+    /// The same controller for an observer that needs no step of the
+    /// withdrawal (a study's, or a run without a recording): under the
+    /// event schedule the needle's glide out, after its tip is measured,
+    /// is taken in leaps ([`SimWorld::leap`]) between its first step, its
+    /// leaving the gland and its last, which the observer sees. Every
+    /// answer is the same; the withdrawal's other steps cost nothing.
+    pub fn unobserved_withdrawal(self) -> Self {
+        Self {
+            observe_withdrawal: false,
+            ..self
         }
     }
 
@@ -276,24 +293,41 @@ impl<'a> Controller<'a> {
             linear: (lead * top_speed(JointId::Translation)) as f32,
             angular: (lead * top_speed(JointId::Rotation)) as f32,
         };
+        let leaps = self.leaps(phase, &profiles);
         let mut gliding = glide_to.is_some();
-        for k in 1..=steps {
+        let mut k = 1;
+        while k <= steps {
             let t = k as f64 * dt;
-            let (pos, vel) = setpoint(t);
+            let (mut pos, vel) = setpoint(t);
             let started = world.time();
             gliding = gliding
                 && glide_to.is_some_and(|depth| setpoint(t + lead).0.insertion <= depth)
                 && world.glide(&pos, &vel, ahead);
             if gliding {
                 drive.heard(world, phase, started);
+                if leaps {
+                    let at = |j: u64| setpoint(j as f64 * dt);
+                    k = world.leap(k + 1, steps, &at).max(k);
+                    pos = at(k).0;
+                }
             } else {
                 drive.step(world, &pos, &vel, phase);
             }
             self.guard(world)?;
             observe(world, phase, &pos);
             self.check_abort()?;
+            k += 1;
         }
         Ok(())
+    }
+
+    /// Whether a move in `phase` along `profiles` may leap over its glides:
+    /// a withdrawal nobody watches step by step, the needle alone moving.
+    fn leaps(&self, phase: Phase, profiles: &[Trapezoid; 3]) -> bool {
+        let needle_alone = JointId::ALL
+            .into_iter()
+            .all(|id| id == JointId::Insertion || profiles[id as usize].duration() == 0.0);
+        phase == Phase::Withdraw && !self.observe_withdrawal && needle_alone
     }
 
     /// How deep the needle may be and the move still glide, m (none: it

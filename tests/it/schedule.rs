@@ -222,3 +222,63 @@ fn a_gland_the_physics_holds_on_its_anchor_is_at_rest_for_a_glide() {
     assert!(farthest <= 1e-7, "the gland's farthest: {farthest:e} m");
     assert!(world.tissue_at_rest());
 }
+
+/// Two insertions of `q` in one world under the event schedule, the
+/// withdrawal's steps observed or leapt over: the runs, every step's
+/// count, and how often the observer was called.
+fn observed_or_not(
+    config: SimConfig,
+    q: &JointValues,
+    leap: bool,
+) -> (Vec<TargetRun>, u64, u64, u64) {
+    let m = model();
+    let mut controller = Controller::new(&m, ControlConfig::default());
+    if leap {
+        controller = controller.unobserved_withdrawal();
+    }
+    let mut world = SimWorld::new(&m, config).unwrap();
+    let mut calls = 0;
+    let runs = (0..2)
+        .map(|_| controller.execute(&mut world, q, &mut |_, _, _| calls += 1))
+        .collect();
+    (runs, world.steps(), world.physics_steps(), calls)
+}
+
+#[test]
+fn a_withdrawal_nobody_watches_leaps_to_the_same_runs_and_steps() {
+    let s = scenario();
+    let m = model();
+    let centre = Kinematics::new(&m).ik_joints(&s.gland().centre);
+    let rigid = SimConfig {
+        tissue: None,
+        ..s.sim_config()
+    };
+    for (what, config) in [("tissue", s.sim_config()), ("rigid", rigid)] {
+        let (each, steps, physics, calls) = observed_or_not(config, &centre, false);
+        let (leapt, steps_leapt, physics_leapt, calls_leapt) =
+            observed_or_not(config, &centre, true);
+        // Bit for bit: the tips, the events (the needle's leaving the gland
+        // in the withdrawal at the same step, time and tip), the end times;
+        // and the second insertion, which starts where the first's
+        // withdrawal left the needle.
+        assert_eq!(each, leapt, "{what}");
+        assert_eq!((steps, physics), (steps_leapt, physics_leapt), "{what}");
+        let leaves = each[1]
+            .events
+            .iter()
+            .filter(|e| {
+                e.kind == EventKind::NeedleLeavesGland
+                    && e.phase == needle_twin::sim::Phase::Withdraw
+            })
+            .count();
+        assert_eq!(leaves, 1, "{what}: {:?}", each[1].events);
+        // The withdrawal: 70.7 mm at 20 mm/s, about 3.6 s or 1800 steps of
+        // 2 ms, each observed in one run; in the other its first step, the
+        // needle's leaving the gland, the step after it and its last.
+        let unseen = calls - calls_leapt;
+        assert!(
+            (2 * 1700..=2 * 2000).contains(&unseen),
+            "{what}: {calls} observer calls against {calls_leapt}"
+        );
+    }
+}

@@ -265,6 +265,75 @@ impl SimWorld {
         true
     }
 
+    /// Takes the glides `first..=last` of a withdrawal in one, when only
+    /// the needle moves and the tissue has let go of it: `at(j)` is where
+    /// glide `j` puts the joints, and glide `first - 1` was taken (so the
+    /// joints are on `at(first - 1)` and the needle's state in the gland is
+    /// known). Each of those glides would only have put the joints on
+    /// their setpoints, until the one whose start finds the needle out of
+    /// (or into) the gland: the leap stops before it, and that glide is
+    /// taken as any other, at the step it would have been. The needle's
+    /// way along its own line crosses the gland's ball once, so the step is
+    /// found by bisection. The last glide taken, or `first - 1` when none
+    /// could be (the needle's state not yet known).
+    pub fn leap(
+        &mut self,
+        first: u64,
+        last: u64,
+        at: &dyn Fn(u64) -> (JointValues, JointValues),
+    ) -> u64 {
+        let taken = first - 1;
+        if last < first || !self.tissue.as_ref().is_none_or(|t| t.released) {
+            return taken;
+        }
+        let Some(was) = self.watch.needle_in_gland else {
+            return taken;
+        };
+        // Glide j finds the needle's state where glide j - 1 left it.
+        let changed = |w: &mut Self, j: u64| {
+            w.place_joints(&at(j).0, &at(j).1);
+            w.needle_inside() != Some(was)
+        };
+        let end = if changed(self, last - 1) {
+            // The first pose with the state changed, between the one the
+            // joints were on (unchanged) and at(last - 1).
+            let (mut lo, mut hi) = (taken, last - 1);
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if changed(self, mid) {
+                    hi = mid
+                } else {
+                    lo = mid
+                }
+            }
+            hi
+        } else {
+            last
+        };
+        let (position, velocity) = at(end);
+        self.place_joints(&position, &velocity);
+        self.targets = (position, velocity);
+        self.step_events.clear();
+        let n = end - taken;
+        self.steps += n;
+        self.glided += n;
+        end
+    }
+
+    /// Whether the needle is inside the gland's sensor now (none without
+    /// a gland), measured as a glide measures it, without keeping it.
+    fn needle_inside(&self) -> Option<bool> {
+        let gland = self.gland?;
+        let ball_at = *self.world.bodies[gland.body].position();
+        let ball = self.gland_ball();
+        let w = self.watch.colliders.iter().find(|w| w.needle)?;
+        let co = self.world.colliders.get(w.collider)?;
+        let d =
+            rapier3d::parry::query::distance(&self.collider_pose(co), co.shape(), &ball_at, &ball)
+                .map_or(0.0, |d| d.distance);
+        Some(d <= 0.0)
+    }
+
     /// Measures what must be measured of the watched colliders at the
     /// step's start: none when one other than the needle could be within
     /// [`NEAR`] of the gland, or reach that `ahead`; else the needle's
@@ -382,9 +451,17 @@ impl SimWorld {
                 continue;
             };
             let now = l.joint.coords()[j.coord];
-            let by = position.get(id) as f32 - now;
+            let to = position.get(id) as f32;
+            let by = to - now;
             if by != 0.0 {
                 l.joint.apply_displacement(&[by]);
+                // Once more from where that landed, so that the coordinate
+                // is `to` however far it came (a leap's one jump, or a
+                // step's), as a glide's small steps leave it.
+                let rest = to - l.joint.coords()[j.coord];
+                if rest != 0.0 {
+                    l.joint.apply_displacement(&[rest]);
+                }
                 moved |= bit(link);
             }
             let dof = l.assembly_id();

@@ -57,6 +57,13 @@ pub(super) struct Watched {
     needle: bool,
     /// The farthest point of the shape from its own origin, m.
     reach: f32,
+    /// The farthest point of the shape from the rotation joint's axis, m:
+    /// how far a turn of one radian could carry it. The robot's motion
+    /// keeps it (the axis moves with the carriage, the links beyond it
+    /// turn about it); the needle's, which the insertion moves across the
+    /// axis, is its [`Watched::reach`] plus its origin's distance; 0 for a
+    /// link the rotation does not turn.
+    turn_reach: f32,
     /// Where the collider was when its distance was last measured.
     at: Pose,
     /// Where the gland's centre was then.
@@ -100,6 +107,42 @@ fn amplitude(off: f64, speed: f64, omega: f64) -> f64 {
         return off;
     }
     off.hypot(speed / omega)
+}
+
+/// An upper bound on the distance of collider `co`, at `pose`, from the
+/// line through `axis.0` along the unit `axis.1`, m: the largest of its
+/// support in 32 directions across the line, over cos(pi / 32) (a point
+/// at distance r has support r cos(pi / 32) or more in one of them). Its
+/// origin's distance plus `reach` for a shape without a support map or
+/// when `exact` is false (a shape that moves across the axis); `reach`
+/// itself without an axis.
+fn turning_reach(
+    co: &rapier3d::geometry::Collider,
+    pose: &Pose,
+    axis: Option<(rapier3d::math::Vector, rapier3d::math::Vector)>,
+    reach: f32,
+    exact: bool,
+) -> f32 {
+    const DIRECTIONS: usize = 32;
+    let Some((a, u)) = axis else {
+        return reach;
+    };
+    let off = pose.translation - a;
+    let across = (off - u * off.dot(u)).length() + reach;
+    let Some(support) = co.shape().as_support_map().filter(|_| exact) else {
+        return across;
+    };
+    let e1 = u.any_orthonormal_vector();
+    let e2 = u.cross(e1);
+    let step = std::f32::consts::TAU / DIRECTIONS as f32;
+    let widest = (0..DIRECTIONS)
+        .map(|k| {
+            let (sin, cos) = (k as f32 * step).sin_cos();
+            let d = e1 * cos + e2 * sin;
+            (support.support_point(pose, d) - a).dot(d)
+        })
+        .fold(f32::NEG_INFINITY, f32::max);
+    (widest / (step / 2.0).cos()).min(across)
 }
 
 /// An upper bound on how far any point within `reach` of a collider's
@@ -178,6 +221,8 @@ impl SimWorld {
     /// The robot's colliders, for [`SimWorld::glide`] to watch.
     pub(super) fn watch_colliders(&mut self) {
         let needle = self.needle;
+        let axis = self.turning_axis();
+        let turned = self.turned_bodies();
         self.watch.colliders = self
             .world
             .colliders
@@ -186,17 +231,62 @@ impl SimWorld {
                 let parent = co.parent()?;
                 let is_link = self.links.iter().any(|(_, h)| *h == parent);
                 let sphere = co.shape().compute_local_bounding_sphere();
+                let reach = sphere.center.length() + sphere.radius;
+                let pose = self.collider_pose(co);
+                let needle = parent == needle;
                 is_link.then(|| Watched {
                     collider: handle,
-                    needle: parent == needle,
-                    reach: sphere.center.length() + sphere.radius,
-                    at: *co.position(),
+                    needle,
+                    reach,
+                    turn_reach: if turned.contains(&parent) {
+                        turning_reach(co, &pose, axis, reach, !needle)
+                    } else {
+                        0.0
+                    },
+                    at: pose,
                     ball_at: Default::default(),
                     distance: 0.0,
                     enabled: true,
                 })
             })
             .collect();
+    }
+
+    /// The bodies the rotation joint turns: its link's and those below it.
+    fn turned_bodies(&self) -> Vec<rapier3d::dynamics::RigidBodyHandle> {
+        let j = self.joints[JointId::Rotation as usize];
+        let Some((mb, link)) = self.world.multibody_joints.get(j.handle) else {
+            return Vec::new();
+        };
+        // Parents come before their children.
+        let mut below = vec![false; mb.num_links()];
+        let mut turned = Vec::new();
+        for (i, l) in mb.links().enumerate() {
+            below[i] = i == link || l.parent_id().is_some_and(|p| below[p]);
+            if below[i] {
+                turned.push(l.rigid_body_handle());
+            }
+        }
+        turned
+    }
+
+    /// The rotation joint's axis in the world now: a point on it and its
+    /// direction (none if the joint turns about no principal axis).
+    fn turning_axis(&self) -> Option<(rapier3d::math::Vector, rapier3d::math::Vector)> {
+        use rapier3d::dynamics::JointAxis;
+        use rapier3d::math::Vector;
+        let j = self.joints[JointId::Rotation as usize];
+        let (mb, link) = self.world.multibody_joints.get(j.handle)?;
+        let l = mb.link(link)?;
+        let frame =
+            *self.world.bodies.get(l.rigid_body_handle())?.position() * l.joint().data.local_frame2;
+        let along = match j.axis {
+            JointAxis::AngX => Vector::X,
+            JointAxis::AngY => Vector::Y,
+            JointAxis::AngZ => Vector::Z,
+            _ => return None,
+        };
+        Some((frame.translation, frame.rotation * along))
     }
 
     /// Whether the tissue is at rest: no layer holds the needle, nothing
@@ -358,7 +448,7 @@ impl SimWorld {
             let margin = if w.needle {
                 0.0
             } else {
-                prediction + NEAR + ahead.linear + ahead.angular * w.reach
+                prediction + NEAR + ahead.linear + ahead.angular * w.turn_reach
             };
             // A link that stayed beside a gland that stayed (a held joint's,
             // in an insertion or a withdrawal) is as far as it was measured.
@@ -525,5 +615,39 @@ impl SimWorld {
         {
             t.released = false;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rapier3d::geometry::{ColliderBuilder, SharedShape};
+    use rapier3d::math::{Rotation, Vector};
+
+    /// A cylinder of radius 15 mm and height 100 mm along z (Rapier's are
+    /// along y), its centre `off` from the z axis.
+    fn end_effector(off: Vector) -> (rapier3d::geometry::Collider, Pose) {
+        let co = ColliderBuilder::new(SharedShape::cylinder(0.05, 0.015)).build();
+        let pose = Pose::from_parts(off, Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
+        (co, pose)
+    }
+
+    #[test]
+    fn a_coaxial_cylinder_turns_within_its_radius_of_the_axis() {
+        let axis = Some((Vector::ZERO, Vector::Z));
+        // Its farthest point from the centre: sqrt(15^2 + 50^2) = 52.2 mm.
+        let reach = (0.015f32.powi(2) + 0.05f32.powi(2)).sqrt();
+        let (co, pose) = end_effector(Vector::ZERO);
+        let r = turning_reach(&co, &pose, axis, reach, true);
+        // 15 mm, over cos(pi / 32) at most: 15.0727 mm.
+        assert!((0.015..=0.015 * 1.00484).contains(&r), "{r} m");
+        // 10 mm off the axis: 25 mm to 25.12 mm.
+        let (co, pose) = end_effector(Vector::new(0.006, 0.008, 0.0));
+        let r = turning_reach(&co, &pose, axis, reach, true);
+        assert!((0.025..=0.025 * 1.00484).contains(&r), "{r} m");
+        // Inexact (a shape moving across the axis): its centre's 10 mm
+        // from the axis plus its whole reach.
+        let r = turning_reach(&co, &pose, axis, reach, false);
+        assert!((r - (0.01 + reach)).abs() < 1e-6, "{r} m");
     }
 }

@@ -22,8 +22,10 @@ use crate::report::{MergeReport, PointRow, SweepReport};
 use crate::study::{
     Entries, Format, Journal, Meta, Run, Shards, Study, Table, TableFiles, TableRead, Tables,
 };
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// What `sweep` is asked.
 #[derive(Clone, Debug, clap::Args)]
@@ -152,7 +154,7 @@ pub fn sweep(
         build: None,
     };
     let build = Some(build_of(inputs, &study)?);
-    let mut journal = Journal::open(
+    let journal = Journal::open(
         &files,
         &Meta {
             build,
@@ -164,7 +166,7 @@ pub fn sweep(
         .copied()
         .filter(|p| !journal.done().contains(p))
         .collect();
-    let mut live = match req.live.viewer()? {
+    let live = match req.live.viewer()? {
         Some(v) => Some(crate::record::study::LiveStudy::open(
             &v,
             &shard_stem(&req.study, shard),
@@ -172,15 +174,30 @@ pub fn sweep(
         None => None,
     };
     bar.set_length((todo.len() * study.trials()) as u64);
-    for &p in &todo {
+    // The points run side by side as well as each point's targets, so that
+    // no core waits at the end of a point or on the journal's fsync; each
+    // is journaled as it ends, and streamed in point order.
+    let journaled = Mutex::new(journal);
+    let stream = Mutex::new((live, BTreeMap::new(), 0usize));
+    todo.par_iter().try_for_each(|&p| -> Result<(), AppError> {
         let runs = run_point(inputs, &study, p, bar)?;
-        journal.record(p, &Tables::of(&study, &runs)?)?;
+        let tables = Tables::of(&study, &runs)?;
+        locked(&journaled).record(p, &tables)?;
+        let mut guard = locked(&stream);
+        let (live, waiting, next) = &mut *guard;
         if let Some(l) = live.as_mut() {
-            for run in &runs {
-                stream_point(l, &study, run);
+            waiting.insert(p, runs);
+            while let Some(runs) = todo.get(*next).and_then(|q| waiting.remove(q)) {
+                for run in &runs {
+                    stream_point(l, &study, run);
+                }
+                *next += 1;
             }
         }
-    }
+        Ok(())
+    })?;
+    let journal = journaled.into_inner().unwrap_or_else(|e| e.into_inner());
+    let (live, _, _) = stream.into_inner().unwrap_or_else(|e| e.into_inner());
     if let Some(l) = live {
         l.close()?;
     }
@@ -208,6 +225,11 @@ pub fn sweep(
         summary,
         wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The value behind `m`, whatever a thread that panicked holding it left.
+fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Every file a study writes probed before any point runs: the tables,

@@ -200,11 +200,14 @@ fn physics(c: &mut Criterion) {
     g.bench_function("step_with_tissue", |b| b.iter(|| inside.step()));
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(10));
-    // The default event schedule: the physics where something can happen.
+    // The default event schedule: the physics where something can happen,
+    // and nobody watching the withdrawal step by step, as a study or a run
+    // without a recording inserts a target.
+    let unrecorded = Controller::new(&m, ControlConfig::default()).unobserved_withdrawal();
     g.bench_function("insertion_of_gland_centre", |b| {
         b.iter_batched(
             || SimWorld::new(&m, config).unwrap(),
-            |mut w| controller.execute(&mut w, &q, &mut |_, _, _| {}),
+            |mut w| unrecorded.execute(&mut w, &q, &mut |_, _, _| {}),
             BatchSize::LargeInput,
         )
     });

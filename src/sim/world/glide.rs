@@ -291,7 +291,7 @@ impl SimWorld {
 
     /// Whether the tissue is at rest: no layer holds the needle, nothing
     /// pushes the gland, and its motion on the suspension cannot carry it
-    /// farther than [`ON_ANCHOR`] from its anchor (true without tissue). A
+    /// farther than 1e-7 m from its anchor (true without tissue). A
     /// glide leaves the gland where it is, which is right only then.
     pub fn tissue_at_rest(&self) -> bool {
         let Some(t) = self.tissue.as_ref() else {

@@ -191,7 +191,8 @@ const STALL_SHORTFALL: f64 = 1e-5;
 /// See [`STALL_SHORTFALL`]: gravity along the needle takes part of the effort.
 const STALL_FRACTION: f64 = 0.9;
 
-/// Called after every physics step with the world and the current phase and setpoint.
+/// Called after every step, a glide's too, with the world and the current
+/// phase and setpoint (once for the steps of a leap, [`Controller::unobserved_withdrawal`]).
 pub type Observer<'o> = dyn FnMut(&SimWorld, Phase, &JointValues) + 'o;
 
 impl<'a> Controller<'a> {

@@ -580,3 +580,35 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
     ]);
     assert_same_tables(&whole, &merged, "the resumed shards");
 }
+
+#[test]
+fn a_study_gives_the_same_tables_on_any_thread_count() {
+    // Its points run side by side as well as each point's targets: one
+    // thread runs them one after the other, three interleave them.
+    let dir = tempfile::tempdir().unwrap();
+    let study = write_study(
+        dir.path(),
+        "\"markers.noise_mm\" = [0.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 2 }",
+    );
+    let go = |threads: &str, sub: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_needle-twin"))
+            .args([
+                "sweep",
+                &study,
+                "--out",
+                dir.path().join(sub).to_str().unwrap(),
+            ])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        dir.path().join(sub)
+    };
+    let one = go("1", "one");
+    let three = go("3", "three");
+    assert_same_tables(&one, &three, "three threads' tables");
+}

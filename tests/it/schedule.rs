@@ -14,6 +14,14 @@ fn scenario() -> Scenario {
     Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
 }
 
+/// The scenario's physics without tissue: the rigid world.
+fn rigid(s: &Scenario) -> SimConfig {
+    SimConfig {
+        tissue: None,
+        ..s.sim_config()
+    }
+}
+
 /// Two insertions of `q` in one world under `schedule`: the runs, and the
 /// physics steps of all the steps taken.
 fn twice(config: SimConfig, schedule: Schedule, q: &JointValues) -> (Vec<TargetRun>, u64, u64) {
@@ -96,10 +104,7 @@ fn the_rigid_world_reports_the_needle_in_and_out_of_the_gland_at_the_same_steps(
     let s = scenario();
     let m = model();
     let q = Kinematics::new(&m).ik_joints(&s.gland().centre);
-    let config = SimConfig {
-        tissue: None,
-        ..s.sim_config()
-    };
+    let config = rigid(&s);
     let (fixed, _, _) = twice(config, Schedule::Fixed, &q);
     let kinds: Vec<EventKind> = fixed[0].events.iter().map(|e| e.kind).collect();
     assert_eq!(
@@ -249,11 +254,7 @@ fn a_withdrawal_nobody_watches_leaps_to_the_same_runs_and_steps() {
     let s = scenario();
     let m = model();
     let centre = Kinematics::new(&m).ik_joints(&s.gland().centre);
-    let rigid = SimConfig {
-        tissue: None,
-        ..s.sim_config()
-    };
-    for (what, config) in [("tissue", s.sim_config()), ("rigid", rigid)] {
+    for (what, config) in [("tissue", s.sim_config()), ("rigid", rigid(&s))] {
         let (each, steps, physics, calls) = observed_or_not(config, &centre, false);
         let (leapt, steps_leapt, physics_leapt, calls_leapt) =
             observed_or_not(config, &centre, true);

@@ -27,6 +27,9 @@ fn write_study(dir: &Path, axes: &str) -> String {
     study.display().to_string()
 }
 
+/// Two marker noises by two curvatures: a study of four points.
+const FOUR_POINTS: &str = "\"markers.noise_mm\" = [0.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 2 }";
+
 /// The study's tables and plot in `merged` equal those in `whole` byte for
 /// byte (each a real file, over a kilobyte); `what` names the merged side.
 #[track_caller]
@@ -136,10 +139,7 @@ fn a_point_of_the_study_is_the_main_job_with_that_value_and_the_registration_err
 #[test]
 fn three_shards_run_apart_and_merged_are_the_unsharded_table_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let study = write_study(
-        dir.path(),
-        "\"markers.noise_mm\" = [0.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 2 }",
-    );
+    let study = write_study(dir.path(), FOUR_POINTS);
     let whole = dir.path().join("whole");
     run_ok(&["sweep", &study, "--out", whole.to_str().unwrap()]);
     let parts = dir.path().join("parts");
@@ -586,10 +586,7 @@ fn a_study_gives_the_same_tables_on_any_thread_count() {
     // Its points run side by side as well as each point's targets: one
     // thread runs them one after the other, three interleave them.
     let dir = tempfile::tempdir().unwrap();
-    let study = write_study(
-        dir.path(),
-        "\"markers.noise_mm\" = [0.5, 2.0]\n\"tissue.bending.random_curvature_per_m\" = { from = 0.0, to = 2.0, steps = 2 }",
-    );
+    let study = write_study(dir.path(), FOUR_POINTS);
     let go = |threads: &str, sub: &str| {
         let out = Command::new(env!("CARGO_BIN_EXE_needle-twin"))
             .args([

@@ -381,7 +381,8 @@ impl SimWorld {
         };
         // Glide j finds the needle's state where glide j - 1 left it.
         let changed = |w: &mut Self, j: u64| {
-            w.place_joints(&at(j).0, &at(j).1);
+            let (position, velocity) = at(j);
+            w.place_joints(&position, &velocity);
             w.needle_inside() != Some(was)
         };
         let end = if changed(self, last - 1) {

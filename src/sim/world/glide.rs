@@ -1,9 +1,10 @@
 //! Steps without the physics: where nothing can happen (the needle inside
 //! the end effector, the tissue at rest, every robot collider clear of the
 //! gland), the stiff motors would only follow their setpoints, so the joints
-//! are put on them and the clock moves one step ([`SimWorld::glide`]). And
-//! the tissue letting go of the needle once its tip is measured
-//! ([`SimWorld::release_tissue`]), so that the withdrawal can glide too.
+//! are put on them and the clock moves one step ([`SimWorld::glide`]), or
+//! a withdrawal's glides in one ([`SimWorld::leap`]) once the tissue has let
+//! go of the needle ([`SimWorld::release_tissue`]). Putting the links where
+//! the joints say is `posing`'s; the look-ahead's geometry is `reach`'s.
 //!
 //! Rapier's narrow phase does not run in a glide. So that no contact is
 //! missed, each robot collider's distance to the gland is kept, with a bound
@@ -20,6 +21,10 @@ use crate::model::JointId;
 use rapier3d::geometry::ColliderHandle;
 use rapier3d::math::Pose;
 use rapier3d::parry::shape::Ball;
+use reach::{amplitude, moved, turning_reach};
+
+mod posing;
+mod reach;
 
 /// A robot collider this close to the gland beyond Rapier's prediction
 /// distance (m) ends the glide: a millimetre, 25 steps of the carriage at
@@ -99,58 +104,6 @@ impl Watch {
     }
 }
 
-/// The farthest an undamped spring of angular frequency `omega` (rad/s)
-/// carries a body `off` from its rest at `speed`: its amplitude,
-/// `sqrt(off^2 + (speed / omega)^2)`. Damping only shortens it.
-fn amplitude(off: f64, speed: f64, omega: f64) -> f64 {
-    if speed == 0.0 {
-        return off;
-    }
-    off.hypot(speed / omega)
-}
-
-/// An upper bound on the distance of collider `co`, at `pose`, from the
-/// line through `axis.0` along the unit `axis.1`, m: the largest of its
-/// support in 32 directions across the line, over cos(pi / 32) (a point
-/// at distance r has support r cos(pi / 32) or more in one of them). Its
-/// origin's distance plus `reach` for a shape without a support map or
-/// when `exact` is false (a shape that moves across the axis); `reach`
-/// itself without an axis.
-fn turning_reach(
-    co: &rapier3d::geometry::Collider,
-    pose: &Pose,
-    axis: Option<(rapier3d::math::Vector, rapier3d::math::Vector)>,
-    reach: f32,
-    exact: bool,
-) -> f32 {
-    const DIRECTIONS: usize = 32;
-    let Some((a, u)) = axis else {
-        return reach;
-    };
-    let off = pose.translation - a;
-    let across = (off - u * off.dot(u)).length() + reach;
-    let Some(support) = co.shape().as_support_map().filter(|_| exact) else {
-        return across;
-    };
-    let e1 = u.any_orthonormal_vector();
-    let e2 = u.cross(e1);
-    let step = std::f32::consts::TAU / DIRECTIONS as f32;
-    let widest = (0..DIRECTIONS)
-        .map(|k| {
-            let (sin, cos) = (k as f32 * step).sin_cos();
-            let d = e1 * cos + e2 * sin;
-            (support.support_point(pose, d) - a).dot(d)
-        })
-        .fold(f32::NEG_INFINITY, f32::max);
-    (widest / (step / 2.0).cos()).min(across)
-}
-
-/// An upper bound on how far any point within `reach` of a collider's
-/// origin moved from `from` to `to`, m.
-fn moved(from: &Pose, to: &Pose, reach: f32) -> f32 {
-    (to.translation - from.translation).length() + from.rotation.angle_between(to.rotation) * reach
-}
-
 impl Watched {
     /// Measures the collider `co`, at `pose`, against the gland's `ball` at
     /// `ball_at`, and keeps where both were: the distance, m.
@@ -174,47 +127,6 @@ impl Watched {
         let closer = moved(&self.at, pose, self.reach) + (ball_at - self.ball_at).length();
         closer >= self.distance - margin
     }
-}
-
-/// Puts each link's body where `mb`'s joint coordinates put it, root
-/// outwards: the poses Rapier's own forward kinematics composes (the
-/// parent's pose times the joint's), without its body Jacobians (two
-/// thirds of a glide's cost, and rebuilt by the next physics step, which
-/// redoes the forward kinematics from the joint coordinates before it uses
-/// them). A link whose joint did not move (its bit in `moved`, by link id)
-/// under a parent that stayed keeps its body's pose, which is already
-/// where its coordinates put it: a physics step ends with the bodies on the
-/// forward kinematics of its joints. The multibody's own link poses stay
-/// those of the last physics step; nothing reads them before the next.
-fn place_links(
-    mb: &rapier3d::dynamics::Multibody,
-    moved: u64,
-    bodies: &mut rapier3d::dynamics::RigidBodySet,
-) {
-    let mut placed = 0u64;
-    for (i, link) in mb.links().enumerate() {
-        let Some(p) = link.parent_id() else {
-            continue; // The root: the fixed base.
-        };
-        // Past 64 links every link counts as moved.
-        if i < 64 && moved & bit(i) == 0 && placed & bit(p) == 0 {
-            continue;
-        }
-        let Some(parent) = mb.link(p).and_then(|l| bodies.get(l.rigid_body_handle())) else {
-            continue;
-        };
-        let pose = *parent.position() * link.joint().body_to_parent();
-        if let Some(rb) = bodies.get_mut(link.rigid_body_handle()) {
-            // Not woken: the robot's bodies never sleep while it moves.
-            rb.set_position(pose, false);
-        }
-        placed |= bit(i);
-    }
-}
-
-/// Link `i`'s bit in a set of links (none past 64).
-fn bit(i: usize) -> u64 {
-    1u64.checked_shl(i as u32).unwrap_or(0)
 }
 
 impl SimWorld {
@@ -529,126 +441,4 @@ impl SimWorld {
         Ball::new(radius)
     }
 
-    /// Puts every joint on `position` (SI) with `velocity`, and the links
-    /// where the joints put them.
-    fn place_joints(&mut self, position: &JointValues, velocity: &JointValues) {
-        let mut moved = 0u64;
-        for id in JointId::ALL {
-            let j = self.joints[id as usize];
-            let Some((mb, link)) = self.world.multibody_joints.get_mut(j.handle) else {
-                continue;
-            };
-            let Some(l) = mb.link_mut(link) else {
-                continue;
-            };
-            let now = l.joint.coords()[j.coord];
-            let to = position.get(id) as f32;
-            let by = to - now;
-            if by != 0.0 {
-                l.joint.apply_displacement(&[by]);
-                // Once more from where that landed, so that the coordinate
-                // is `to` however far it came (a leap's one jump, or a
-                // step's), as a glide's small steps leave it.
-                let rest = to - l.joint.coords()[j.coord];
-                if rest != 0.0 {
-                    l.joint.apply_displacement(&[rest]);
-                }
-                moved |= bit(link);
-            }
-            let dof = l.assembly_id();
-            mb.generalized_velocity_mut()[dof] = velocity.get(id) as f32;
-        }
-        let handle = self.joints[0].handle;
-        if let Some((mb, _)) = self.world.multibody_joints.get(handle) {
-            place_links(mb, moved, &mut self.world.bodies);
-        }
-        // Rapier moves the colliders with their bodies at its next step;
-        // a glide measures them from the bodies ([`SimWorld::collider_pose`]).
-    }
-
-    /// Where collider `co` is now: its body's pose times its place on it.
-    fn collider_pose(&self, co: &rapier3d::geometry::Collider) -> Pose {
-        match (
-            co.parent().and_then(|b| self.world.bodies.get(b)),
-            co.position_wrt_parent(),
-        ) {
-            (Some(rb), Some(rel)) => *rb.position() * *rel,
-            _ => *co.position(),
-        }
-    }
-
-    /// The tissue lets go of the needle: every layer's hold ends, the gland
-    /// is put back on its anchor at rest, and the tissue acts no more until
-    /// the tip is back inside the end effector. What a withdrawal would
-    /// leave after the needle is out, without stepping it out: the gland's
-    /// suspension, critically damped at 140 rad/s in the clinical preset,
-    /// has returned it to within 1e-12 m of its anchor a second after.
-    pub fn release_tissue(&mut self) {
-        let Some(t) = self.tissue.as_mut() else {
-            return;
-        };
-        t.state = crate::tissue::NeedleTissue::default();
-        t.last = crate::tissue::Interaction::default();
-        t.released = true;
-        if let Some(rb) = self.world.bodies.get_mut(t.gland) {
-            let (a, q) = (t.anchor.translation.vector, t.anchor.rotation);
-            rb.set_translation(super::to_vec3(&a), true);
-            rb.set_rotation(
-                rapier3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
-                true,
-            );
-            rb.set_linvel(Default::default(), true);
-            rb.set_angvel(Default::default(), true);
-            rb.reset_forces(true);
-            rb.reset_torques(true);
-        }
-        if let Some(rb) = self.world.bodies.get_mut(self.needle) {
-            rb.reset_forces(true);
-        }
-    }
-
-    /// Ends a release once the tip is back inside the end effector.
-    pub(super) fn end_release(&mut self) {
-        let inside = self.joint_position(JointId::Insertion) <= self.end_effector_exit();
-        if let Some(t) = self.tissue.as_mut()
-            && t.released
-            && inside
-        {
-            t.released = false;
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rapier3d::geometry::{ColliderBuilder, SharedShape};
-    use rapier3d::math::{Rotation, Vector};
-
-    /// A cylinder of radius 15 mm and height 100 mm along z (Rapier's are
-    /// along y), its centre `off` from the z axis.
-    fn end_effector(off: Vector) -> (rapier3d::geometry::Collider, Pose) {
-        let co = ColliderBuilder::new(SharedShape::cylinder(0.05, 0.015)).build();
-        let pose = Pose::from_parts(off, Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
-        (co, pose)
-    }
-
-    #[test]
-    fn a_coaxial_cylinder_turns_within_its_radius_of_the_axis() {
-        let axis = Some((Vector::ZERO, Vector::Z));
-        // Its farthest point from the centre: sqrt(15^2 + 50^2) = 52.2 mm.
-        let reach = (0.015f32.powi(2) + 0.05f32.powi(2)).sqrt();
-        let (co, pose) = end_effector(Vector::ZERO);
-        let r = turning_reach(&co, &pose, axis, reach, true);
-        // 15 mm, over cos(pi / 32) at most: 15.0727 mm.
-        assert!((0.015..=0.015 * 1.00484).contains(&r), "{r} m");
-        // 10 mm off the axis: 25 mm to 25.12 mm.
-        let (co, pose) = end_effector(Vector::new(0.006, 0.008, 0.0));
-        let r = turning_reach(&co, &pose, axis, reach, true);
-        assert!((0.025..=0.025 * 1.00484).contains(&r), "{r} m");
-        // Inexact (a shape moving across the axis): its centre's 10 mm
-        // from the axis plus its whole reach.
-        let r = turning_reach(&co, &pose, axis, reach, false);
-        assert!((r - (0.01 + reach)).abs() < 1e-6, "{r} m");
-    }
 }

@@ -3,6 +3,8 @@
 //! the tip and along the shaft inside it), and the suspension's
 //! spring-dampers pull the gland back to its rest pose. The needle link
 //! stays straight; its tip is bent kinematically along the path in tissue.
+//! Once the tip is measured the tissue may let go of the needle
+//! ([`SimWorld::release_tissue`]), so that the withdrawal can glide.
 
 use super::{SimWorld, to_iso, to_vec3};
 use crate::model::JointId;
@@ -287,6 +289,47 @@ impl SimWorld {
     pub fn push_gland(&mut self, force: &Vector3<f64>, torque: &Vector3<f64>) {
         if let Some(t) = self.tissue.as_mut() {
             t.push = (*force, *torque);
+        }
+    }
+
+    /// The tissue lets go of the needle: every layer's hold ends, the gland
+    /// is put back on its anchor at rest, and the tissue acts no more until
+    /// the tip is back inside the end effector. What a withdrawal would
+    /// leave after the needle is out, without stepping it out: the gland's
+    /// suspension, critically damped at 140 rad/s in the clinical preset,
+    /// has returned it to within 1e-12 m of its anchor a second after.
+    pub fn release_tissue(&mut self) {
+        let Some(t) = self.tissue.as_mut() else {
+            return;
+        };
+        t.state = crate::tissue::NeedleTissue::default();
+        t.last = crate::tissue::Interaction::default();
+        t.released = true;
+        if let Some(rb) = self.world.bodies.get_mut(t.gland) {
+            let (a, q) = (t.anchor.translation.vector, t.anchor.rotation);
+            rb.set_translation(super::to_vec3(&a), true);
+            rb.set_rotation(
+                rapier3d::math::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32),
+                true,
+            );
+            rb.set_linvel(Default::default(), true);
+            rb.set_angvel(Default::default(), true);
+            rb.reset_forces(true);
+            rb.reset_torques(true);
+        }
+        if let Some(rb) = self.world.bodies.get_mut(self.needle) {
+            rb.reset_forces(true);
+        }
+    }
+
+    /// Ends a release once the tip is back inside the end effector.
+    pub(super) fn end_release(&mut self) {
+        let inside = self.joint_position(JointId::Insertion) <= self.end_effector_exit();
+        if let Some(t) = self.tissue.as_mut()
+            && t.released
+            && inside
+        {
+            t.released = false;
         }
     }
 }

@@ -312,6 +312,88 @@ impl<'a> Job<'a> {
             .collect()
     }
 
+    /// Every target as planned, before any physics: where the robot aims,
+    /// the planner's verdict and, for the targets it inserts, the bend and
+    /// the gland's motion they will be drawn with.
+    pub fn plan(&self, targets: &[TargetSpec]) -> Vec<TargetOutcome> {
+        let shared = self.shared();
+        targets
+            .par_iter()
+            .enumerate()
+            .map(|(i, spec)| shared.plan(i, spec))
+            .collect()
+    }
+
+    /// Runs the `planned` targets ([`Job::plan`]) as [`Job::run`] does,
+    /// handing each outcome to `each` on the calling thread, in target
+    /// order, while the later ones are still in the physics: the pool's
+    /// threads take the targets one after another, so the outcomes come
+    /// nearly in order. The outcomes are the same as [`Job::run`]'s, and
+    /// so is `each`'s order on any thread count. A target that fails
+    /// stops the targets not yet started; the error returned is that of the
+    /// first target that failed, in target order, and `each` sees no
+    /// target from it on.
+    pub fn run_in_order(
+        &self,
+        planned: &[TargetOutcome],
+        sampler: Option<&Sampler>,
+        tick: &(dyn Fn() + Sync),
+        each: &mut dyn FnMut(&mut TargetOutcome),
+    ) -> Result<Vec<TargetOutcome>, CampaignError> {
+        SimWorld::new(self.model, self.config)?;
+        let shared = self.shared();
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let failed = std::sync::atomic::AtomicBool::new(false);
+        let (tx, rx) = std::sync::mpsc::channel();
+        let mut done = Vec::with_capacity(planned.len());
+        let mut first_error: Option<(usize, CampaignError)> = None;
+        rayon::in_place_scope(|scope| {
+            let (shared, next, failed) = (&shared, &next, &failed);
+            for _ in planned {
+                let tx = tx.clone();
+                scope.spawn(move |_| {
+                    use std::sync::atomic::Ordering::Relaxed;
+                    let i = next.fetch_add(1, Relaxed);
+                    // Skipped once a target has failed.
+                    let result = (!failed.load(Relaxed)).then(|| {
+                        let mut outcome = planned[i].clone();
+                        shared.execute(i, &mut outcome, sampler).map(|()| outcome)
+                    });
+                    if let Some(Err(_)) = result {
+                        failed.store(true, Relaxed);
+                    }
+                    tick();
+                    // The receiver outlives every task of the scope.
+                    let _ = tx.send((i, result));
+                });
+            }
+            drop(tx);
+            let mut waiting = std::collections::BTreeMap::new();
+            while let Some((i, result)) = receive(&rx) {
+                match result {
+                    Some(Ok(outcome)) => {
+                        waiting.insert(i, outcome);
+                    }
+                    Some(Err(e)) if first_error.as_ref().is_none_or(|(j, _)| i < *j) => {
+                        first_error = Some((i, e));
+                    }
+                    _ => {}
+                }
+                let upto = first_error.as_ref().map_or(usize::MAX, |(j, _)| *j);
+                while done.len() < upto
+                    && let Some(mut outcome) = waiting.remove(&done.len())
+                {
+                    each(&mut outcome);
+                    done.push(outcome);
+                }
+            }
+        });
+        match first_error {
+            Some((_, e)) => Err(e),
+            None => Ok(done),
+        }
+    }
+
     fn shared(&'a self) -> Shared<'a> {
         let truth = self.scenario.mri_from_robot_true();
         let estimate = self.calibration.estimate;
@@ -334,6 +416,24 @@ impl<'a> Job<'a> {
     }
 }
 
+/// The next message of `rx`, none once every sender is gone. On a thread
+/// of the pool the wait helps with the pool's work, so that a pool of one
+/// thread still runs the tasks whose messages it waits for.
+fn receive<T>(rx: &std::sync::mpsc::Receiver<T>) -> Option<T> {
+    loop {
+        match rx.try_recv() {
+            Ok(message) => return Some(message),
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => return None,
+            Err(std::sync::mpsc::TryRecvError::Empty) => {
+                if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    // Off the pool, or its work all taken: the senders run elsewhere.
+                    return rx.recv().ok();
+                }
+            }
+        }
+    }
+}
+
 impl Shared<'_> {
     /// Target `i`: planned where the robot believes it, inserted in its own
     /// world when the plan allows, measured against where the gland carried it.
@@ -343,6 +443,16 @@ impl Shared<'_> {
         spec: &TargetSpec,
         sampler: Option<&Sampler>,
     ) -> Result<TargetOutcome, CampaignError> {
+        let mut outcome = self.plan(i, spec);
+        self.execute(i, &mut outcome, sampler)?;
+        Ok(outcome)
+    }
+
+    /// Target `i` planned where the robot believes it: the planner's
+    /// verdict and, when it is inserted, the bend and the gland's motion
+    /// before the insertion drawn for it.
+    fn plan(&self, i: usize, spec: &TargetSpec) -> TargetOutcome {
+        let job = self.job;
         let believed = self.robot_from_mri_est.apply(&spec.mri);
         let true_robot = self.robot_from_mri_true.apply(&spec.mri);
         let beyond = (spec.mri - self.gland_mri).norm() - self.gland_radius;
@@ -365,10 +475,27 @@ impl Shared<'_> {
             direction_mri: None,
             samples: Vec::new(),
         };
-        if outcome.inserted() {
-            self.insert(i, &mut outcome, sampler)?;
+        if outcome.inserted()
+            && let Some(t) = job.config.tissue
+        {
+            // The needle bends only in a world with tissue, which needs the gland.
+            outcome.bend = job.config.gland.map(|_| t.bend(job.seed, i));
+            outcome.prior_motion = (t.motion_rms > 0.0).then(|| t.prior_motion(job.seed, i));
         }
-        Ok(outcome)
+        outcome
+    }
+
+    /// Inserts the planned `outcome` (target `i`) when its plan allows.
+    fn execute(
+        &self,
+        i: usize,
+        outcome: &mut TargetOutcome,
+        sampler: Option<&Sampler>,
+    ) -> Result<(), CampaignError> {
+        if outcome.inserted() {
+            self.insert(i, outcome, sampler)?;
+        }
+        Ok(())
     }
 
     /// Executes the plan of `outcome` in a world of its own and measures it.
@@ -380,15 +507,12 @@ impl Shared<'_> {
     ) -> Result<(), CampaignError> {
         let job = self.job;
         let mut world = SimWorld::new(job.model, job.config)?;
-        if let Some(t) = job.config.tissue {
-            world.set_bend(t.bend(job.seed, i));
-            if t.motion_rms > 0.0 {
-                let m = t.prior_motion(job.seed, i);
-                world.set_prior_motion(&m);
-                outcome.prior_motion = Some(m);
-            }
+        if let Some(bend) = outcome.bend {
+            world.set_bend(bend);
         }
-        outcome.bend = world.bend();
+        if let Some(m) = outcome.prior_motion {
+            world.set_prior_motion(&m);
+        }
         let mut samples = Vec::new();
         let q = outcome.assessment.solution.joints;
         if let Some(s) = sampler {

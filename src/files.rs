@@ -12,6 +12,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 static LIVE: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 static NEXT: AtomicUsize = AtomicUsize::new(0);
+/// The folders outputs are being written into that did not exist before
+/// ([`NewFolders`]), deepest first.
+static NEW_FOLDERS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
 fn unregister(p: &Path) {
     if let Ok(mut live) = LIVE.lock() {
@@ -51,7 +54,69 @@ pub fn exit_removing_partials(code: i32) -> ! {
             let _ = std::fs::remove_file(p);
         }
     }
+    if let Ok(folders) = NEW_FOLDERS.lock() {
+        remove_empty(&folders);
+    }
     std::process::exit(code)
+}
+
+/// Removes each of `folders` (deepest first) while it is empty.
+fn remove_empty(folders: &[PathBuf]) {
+    for d in folders {
+        if std::fs::remove_dir(d).is_err() {
+            break;
+        }
+    }
+}
+
+/// The folders that writing into `dir` will create, for outputs written
+/// before the run has finished (a recording written while the physics
+/// runs): a run that fails ([`Drop`]) or is interrupted
+/// ([`exit_removing_partials`]) before it keeps them leaves each folder it
+/// created removed again, when empty.
+#[derive(Debug)]
+pub struct NewFolders {
+    folders: Vec<PathBuf>,
+}
+
+impl NewFolders {
+    /// Those of `dir` and its parents that do not exist yet, registered.
+    pub fn before_writing_into(dir: &Path) -> Self {
+        let folders: Vec<PathBuf> = dir
+            .ancestors()
+            .filter(|d| !d.as_os_str().is_empty())
+            .take_while(|d| !d.exists())
+            .map(Path::to_path_buf)
+            .collect();
+        if let Ok(mut all) = NEW_FOLDERS.lock() {
+            all.extend(folders.iter().cloned());
+        }
+        Self { folders }
+    }
+
+    /// The run's outputs are in place: the folders stay.
+    pub fn keep(mut self) {
+        self.forget();
+        self.folders.clear();
+    }
+
+    fn forget(&mut self) {
+        let mine = std::mem::take(&mut self.folders);
+        if let Ok(mut all) = NEW_FOLDERS.lock() {
+            all.retain(|d| !mine.contains(d));
+        }
+        self.folders = mine;
+    }
+}
+
+impl Drop for NewFolders {
+    fn drop(&mut self) {
+        if self.folders.is_empty() {
+            return;
+        }
+        self.forget();
+        remove_empty(&self.folders);
+    }
 }
 
 /// Whether `name` is a partial file's (see [`partial_path`]).

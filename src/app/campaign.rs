@@ -42,8 +42,9 @@ pub struct RunRequest {
 }
 
 /// Runs the main job. Every input is checked before any output is written:
-/// the outputs' paths, the targets and the calibration, then the physics,
-/// then the results CSV and the recording, renamed into place together.
+/// the outputs' paths, the targets and the calibration; then the physics,
+/// with the recording written beside it under its partial name; then the
+/// results CSV, renamed into place with the recording.
 pub fn run(
     inputs: &Inputs,
     req: &RunRequest,
@@ -57,8 +58,16 @@ pub fn run(
     let mut run_inputs = run_inputs(&scenario, &model, req, seed);
     let run_id = run_inputs.run_id()?;
     let out = Outputs::checked(req, &scenario, seed, &run_id)?;
-    let streamed = out.record || out.viewer.is_some();
-    let ran = Ran::new(&scenario, &model, req, seed, streamed.then_some(hz), bar)?;
+    let recording = (out.record || out.viewer.is_some()).then(|| Recording {
+        file: out.record.then(|| out.set.path(Role::Recording)),
+        viewer: out.viewer.as_ref(),
+        hz,
+        run_id: &run_id,
+    });
+    // The recording is written as the targets run, so the folder may be
+    // made before they do; a run that fails leaves none it made.
+    let new_folders = crate::files::NewFolders::before_writing_into(&out.set.dir);
+    let mut ran = Ran::new(&scenario, &model, req, seed, recording.as_ref(), bar)?;
     run_inputs.registration.method = ran.calibration.method.name().to_string();
 
     // Outputs, now that everything ran.
@@ -86,20 +95,8 @@ pub fn run(
         let urdf = crate::files::stage_bytes(&path, model.urdf_text.as_bytes())?;
         staged.push((Role::Robot, urdf));
     }
-    if out.record || out.viewer.is_some() {
-        let job = ran.job(&scenario, &model);
-        let file = out.record.then(|| out.set.path(Role::Recording));
-        let recorded = stage_recording(
-            &job,
-            &run_id,
-            file.as_deref(),
-            out.viewer.as_ref(),
-            &ran.outcomes,
-            hz,
-        )?;
-        if let Some(rrd) = recorded {
-            staged.push((Role::Recording, rrd));
-        }
+    if let Some(rrd) = ran.recorded.take() {
+        staged.push((Role::Recording, rrd));
     }
     let listed: Vec<(Role, &crate::files::Staged)> = staged.iter().map(|(r, s)| (*r, s)).collect();
     let manifest = out.set.stage_manifest(&run_id, &run_inputs, &listed)?;
@@ -107,6 +104,7 @@ pub fn run(
     let mut files: Vec<crate::files::Staged> = staged.into_iter().map(|(_, s)| s).collect();
     files.push(manifest);
     crate::files::commit_all(files)?;
+    new_folders.keep();
     out.set.remove_stale(&written);
     let path_of = |role: Role| {
         written
@@ -193,24 +191,35 @@ pub fn results(
     Ok((summary, ran.rows))
 }
 
-/// The main job, run: its calibration, each target's outcome and row.
+/// Where the main job's recording goes: its file (staged) and the viewer
+/// it streams to, at `hz` logged steps per simulated second.
+struct Recording<'a> {
+    file: Option<PathBuf>,
+    viewer: Option<&'a crate::record::Viewer>,
+    hz: f64,
+    run_id: &'a str,
+}
+
+/// The main job, run: its calibration, each target's outcome and row, and
+/// its recording, staged, when one was asked for.
 struct Ran {
     seed: u64,
     calibration: campaign::Calibration,
     outcomes: Vec<TargetOutcome>,
     rows: Vec<TargetRow>,
     simulated_s: f64,
+    recorded: Option<crate::files::Staged>,
 }
 
 impl Ran {
-    /// The targets, the calibration and the physics of every target, sampled
-    /// for a recording at `record_hz` when given.
+    /// The targets, the calibration and the physics of every target,
+    /// recorded as they run when `recording` is given.
     fn new(
         scenario: &crate::scenario::Scenario,
         model: &crate::model::RobotModel,
         req: &RunRequest,
         seed: u64,
-        record_hz: Option<f64>,
+        recording: Option<&Recording>,
         bar: &indicatif::ProgressBar,
     ) -> Result<Self, AppError> {
         let targets = campaign::targets(model, scenario, req.targets, seed)?;
@@ -221,11 +230,9 @@ impl Ran {
             ));
         }
         let calibration = calibration_for(model, scenario, seed, req.registration.as_deref())?;
-        let config = scenario.sim_config();
-        if record_hz.is_some() {
+        if recording.is_some() {
             check_recordable(req, scenario, targets.len())?;
         }
-        let sampler = record_hz.map(|hz| Sampler::new(model, Sampler::every_for(hz, config.dt)));
         bar.set_length(targets.len() as u64);
         let mut ran = Self {
             seed,
@@ -233,10 +240,15 @@ impl Ran {
             outcomes: Vec::new(),
             rows: Vec::new(),
             simulated_s: 0.0,
+            recorded: None,
         };
-        ran.outcomes = ran
-            .job(scenario, model)
-            .run(&targets, sampler.as_ref(), &|| bar.inc(1))?;
+        let job = ran.job(scenario, model);
+        let tick = || bar.inc(1);
+        let (outcomes, recorded) = match recording {
+            Some(to) => recorded_run(&job, &targets, to, &tick)?,
+            None => (job.run(&targets, None, &tick)?, None),
+        };
+        (ran.outcomes, ran.recorded) = (outcomes, recorded);
         (ran.rows, ran.simulated_s) = rows_of(&ran.outcomes);
         bar.finish_and_clear();
         Ok(ran)
@@ -376,40 +388,48 @@ impl Outputs {
     }
 }
 
-/// Records the job's outcomes to `path`, staged (not yet renamed into
-/// place), and to `viewer`, under an id made of its provenance.
-fn stage_recording(
+/// Runs the job's `targets` and records them as they come, to the file
+/// (staged, not yet renamed into place) and the viewer `to` names, under an
+/// id made of the run's provenance. What is known before the physics is
+/// logged first; each target's run is logged, and its samples let go, as
+/// soon as the targets before it are, while the physics goes on.
+fn recorded_run(
     job: &campaign::Job,
-    run_id: &str,
-    path: Option<&std::path::Path>,
-    viewer: Option<&crate::record::Viewer>,
-    outcomes: &[TargetOutcome],
-    hz: f64,
-) -> Result<Option<crate::files::Staged>, AppError> {
+    targets: &[crate::campaign::TargetSpec],
+    to: &Recording,
+    tick: &(dyn Fn() + Sync),
+) -> Result<(Vec<TargetOutcome>, Option<crate::files::Staged>), AppError> {
     let (scenario, model) = (job.scenario, job.model);
-    let plan: Vec<_> = outcomes.iter().map(TargetOutcome::planned).collect();
+    let planned = job.plan(targets);
+    let plan: Vec<_> = planned.iter().map(TargetOutcome::planned).collect();
     let base = Provenance::new(scenario, model);
     let mut provenance = base.simulation(job.seed, &job.config, &job.control, &plan, true);
-    provenance.run_id = Some(run_id.to_string());
-    let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, job.seed, hz))?;
+    provenance.run_id = Some(to.run_id.to_string());
+    let id_inputs = to_compact(&(&provenance.sim, &provenance.plan, job.seed, to.hz))?;
     let id = base.recording_id("run", &id_inputs);
-    let mut rec = Recorder::open(path, &id, viewer)?;
+    let mut rec = Recorder::open(to.file.as_deref(), &id, to.viewer)?;
     rec.layout(
         crate::record::Layout::Simulation,
         &id,
         Some(scenario.gland_mri()),
     );
-    record::campaign::campaign(
+    let mut log = record::campaign::CampaignLog::start(
         &mut rec,
         model,
         &scenario.mri_from_robot_true(),
         &job.config,
         job.calibration,
-        outcomes,
-        hz,
+        &planned,
+        to.hz,
         &to_text(&provenance)?,
     );
-    Ok(rec.finish_staged()?)
+    let sampler = Sampler::new(model, Sampler::every_for(to.hz, job.config.dt));
+    let outcomes = job.run_in_order(&planned, Some(&sampler), tick, &mut |o| {
+        log.target(o);
+        o.samples = Vec::new();
+    })?;
+    log.finish();
+    Ok((outcomes, rec.finish_staged()?))
 }
 
 /// The calibration the robot works with: from the scenario's simulated

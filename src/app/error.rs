@@ -119,11 +119,13 @@ pub(crate) mod counts {
     /// CSV: each target is about 9 s of simulated motion and keeps its
     /// report row.
     pub const TARGETS: usize = crate::campaign::MAX_TARGETS;
-    /// Targets in one recording (`run`, `simulate --record`): the main job
-    /// keeps every recorded target's samples (about 0.5 MB) until all have
-    /// run, and each adds about 0.36 MB to the file: 1,000 recorded targets
-    /// peaked at 545 MB and wrote 361 MB (`/usr/bin/time -v`). Without a
-    /// recording a run streams: 2,000 targets peaked at 17 MB.
+    /// Targets in one recording (`run`, `simulate --record`): each adds
+    /// about 0.21 MB to the file. The main job records each target as soon
+    /// as the targets before it have run and lets go of its samples, while
+    /// later targets are still in the physics: 495 recorded targets peaked
+    /// at 147 MB and wrote 105 MB (`/usr/bin/time`; 336 MB when it recorded
+    /// after the physics, before issue 32). Without a recording a run
+    /// streams: 2,000 targets peaked at 17 MB.
     pub const RECORDED_TARGETS: usize = 500;
     /// `reach --samples`: streamed in chunks, so bounded in time only
     /// (10^9 samples take about a minute on 2 cores).

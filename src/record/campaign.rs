@@ -10,50 +10,77 @@ use crate::model::RobotModel;
 use crate::sim::SimConfig;
 use nalgebra::Point3;
 
-/// Logs the whole campaign onto `rec`.
-#[allow(clippy::too_many_arguments)]
-pub fn campaign(
-    rec: &mut Recorder,
-    model: &RobotModel,
-    truth: &crate::frames::Transform,
-    config: &SimConfig,
-    calibration: &Calibration,
-    outcomes: &[TargetOutcome],
-    hz: f64,
-    provenance: &str,
-) {
-    rec.document(super::PROVENANCE, provenance, "text/plain");
-    super::calibration::estimated_frame(rec, calibration.method.entity(), &calibration.estimate);
-    if let Some(g) = &config.gland {
-        belief(rec, g, truth, calibration, outcomes);
+/// The main job's recording as its targets come: what is known before any
+/// physics first ([`CampaignLog::start`]), then each target's run in target
+/// order ([`CampaignLog::target`]), then the targets in the colour of their
+/// outcome ([`CampaignLog::finish`]).
+pub struct CampaignLog<'r> {
+    r: SimRecorder<'r>,
+    /// The next target's index.
+    next: usize,
+    /// Where the next target's run starts on `sim_time`, s.
+    offset: f64,
+}
+
+impl<'r> CampaignLog<'r> {
+    /// Logs onto `rec` the provenance, the calibration, the gland as the
+    /// robot believes it and every target as `planned` ([`crate::campaign::Job::plan`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn start(
+        rec: &'r mut Recorder,
+        model: &RobotModel,
+        truth: &crate::frames::Transform,
+        config: &SimConfig,
+        calibration: &Calibration,
+        planned: &[TargetOutcome],
+        hz: f64,
+        provenance: &str,
+    ) -> Self {
+        rec.document(super::PROVENANCE, provenance, "text/plain");
+        super::calibration::estimated_frame(
+            rec,
+            calibration.method.entity(),
+            &calibration.estimate,
+        );
+        if let Some(g) = &config.gland {
+            belief(rec, g, truth, calibration, planned);
+        }
+        if !calibration.observations.is_empty() {
+            super::calibration::observed_markers(rec, &calibration.observations);
+        }
+        let targets: Vec<(usize, Point3<f64>)> = planned
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (i, o.true_robot))
+            .collect();
+        let notes = planned.iter().map(|o| o.reasons()).collect();
+        let mut r = SimRecorder::new(
+            rec,
+            model,
+            truth,
+            config,
+            &targets,
+            planned.len(),
+            notes,
+            hz,
+        );
+        r.set_labels(planned.iter().map(|o| o.spec.label.clone()).collect());
+        Self {
+            r,
+            next: 0,
+            offset: 0.0,
+        }
     }
-    if !calibration.observations.is_empty() {
-        super::calibration::observed_markers(rec, &calibration.observations);
-    }
-    let targets: Vec<(usize, Point3<f64>)> = outcomes
-        .iter()
-        .enumerate()
-        .map(|(i, o)| (i, o.true_robot))
-        .collect();
-    let notes = outcomes.iter().map(|o| o.reasons()).collect();
-    let mut r = SimRecorder::new(
-        rec,
-        model,
-        truth,
-        config,
-        &targets,
-        outcomes.len(),
-        notes,
-        hz,
-    );
-    r.set_labels(outcomes.iter().map(|o| o.spec.label.clone()).collect());
-    let mut offset = 0.0;
-    for (i, o) in outcomes.iter().enumerate() {
-        r.offset = offset;
-        let planned = o.planned();
-        r.start_target(i, &planned, 0.0);
+
+    /// Logs the next target's outcome: its plan and, when it ran, its
+    /// samples, events, landed tip and errors, after the runs before it.
+    pub fn target(&mut self, o: &TargetOutcome) {
+        let (r, i) = (&mut self.r, self.next);
+        self.next += 1;
+        r.offset = self.offset;
+        r.start_target(i, &o.planned(), 0.0);
         let Some(run) = &o.run else {
-            continue;
+            return;
         };
         r.log_samples(i, &o.samples);
         for e in &run.events {
@@ -61,10 +88,14 @@ pub fn campaign(
         }
         let landed = o.tip_robot.unwrap_or(run.tip);
         r.finish_target(i, run, &landed);
-        errors(&mut r, o);
-        offset += run.ended_at;
+        errors(r, o);
+        self.offset += run.ended_at;
     }
-    r.finish();
+
+    /// Ends the recording of the campaign.
+    pub fn finish(self) {
+        self.r.finish();
+    }
 }
 
 /// The robot's belief beside the truth: the gland `g` where its

@@ -610,3 +610,97 @@ fn too_many_targets_to_record_names_the_flag_the_user_gave() {
     );
     assert!(!err.contains("argument --no-record"), "{err}");
 }
+
+/// The main job records each target while the later ones are still in the
+/// physics (`Job::run_in_order`): it is handed the outcomes `Job::run` gives
+/// (a parallel map), each once and in target order, on a pool of one
+/// thread (which must run the targets while it waits for them) and of three.
+#[test]
+fn outcomes_handed_on_as_they_run_are_a_runs_in_target_order_on_any_thread_count() {
+    let s = Scenario::from_file(root().join("assets/scenario.toml")).unwrap();
+    let m = model();
+    // Four random targets and the course notes' cases, some of which the
+    // robot cannot reach: those end at once, ahead of the targets before them.
+    let targets = campaign::targets(&m, &s, Some(4), s.seed).unwrap();
+    assert!(targets.len() >= 6, "{} targets", targets.len());
+    let calibration = campaign::calibrate(&m, &s, s.seed).unwrap();
+    let job = campaign::Job {
+        model: &m,
+        scenario: &s,
+        calibration: &calibration,
+        config: s.sim_config(),
+        control: s.control_config(),
+        seed: s.seed,
+    };
+    let sampler = needle_twin::sim::Sampler::new(&m, 50);
+    let reference = job.run(&targets, Some(&sampler), &|| {}).unwrap();
+    assert!(
+        reference.iter().any(|o| o.run.is_none()),
+        "every target ran"
+    );
+    let key = |o: &campaign::TargetOutcome| {
+        let tip = o
+            .tip_robot
+            .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]);
+        (o.spec.label.clone(), tip, o.samples.len())
+    };
+    let expected: Vec<_> = reference.iter().map(key).collect();
+    for threads in [1, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let planned = job.plan(&targets);
+        let mut handed = Vec::new();
+        let outcomes = pool
+            .install(|| {
+                job.run_in_order(&planned, Some(&sampler), &|| {}, &mut |o| {
+                    handed.push(key(o))
+                })
+            })
+            .unwrap();
+        assert_eq!(handed, expected, "{threads} threads: handed on");
+        let returned: Vec<_> = outcomes.iter().map(key).collect();
+        assert_eq!(returned, expected, "{threads} threads: returned");
+    }
+}
+
+/// The main job writes its recording while its targets are in the physics,
+/// into the output folder, which it may have to make: stopped then
+/// (SIGTERM, as Ctrl-C), it exits 130 and leaves neither its partial file
+/// nor any folder it made.
+#[test]
+fn a_run_stopped_while_it_records_leaves_no_folder_it_made() {
+    let dir = tempfile::tempdir().unwrap();
+    let fresh = dir.path().join("fresh");
+    let out = fresh.join("runs");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_needle-twin"))
+        .args(["run", "--targets", "100", "--out", out.to_str().unwrap()])
+        .current_dir(root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let recording = || {
+        std::fs::read_dir(&out).is_ok_and(|d| {
+            d.flatten()
+                .any(|e| e.file_name().to_string_lossy().ends_with(".partial"))
+        })
+    };
+    let start = std::time::Instant::now();
+    while !recording() && start.elapsed() < std::time::Duration::from_secs(20) {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(recording(), "no partial recording in {}", out.display());
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run had ended when its recording appeared"
+    );
+    let term = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(term.success());
+    assert_eq!(child.wait().unwrap().code(), Some(130));
+    assert!(!fresh.exists(), "left {}", fresh.display());
+}

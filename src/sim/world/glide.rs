@@ -440,5 +440,4 @@ impl SimWorld {
             .map_or(0.0, |b| b.radius);
         Ball::new(radius)
     }
-
 }

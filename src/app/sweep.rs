@@ -148,19 +148,14 @@ pub fn sweep(
     let picture = shard.is_none().then(|| files.picture());
     check_writable(&files, picture.as_deref())?;
     let mine = shard_points(study.point_count(), shard);
+    // The build goes into the tables too, so that `merge` joins only
+    // shards computed from the same robot, targets and program.
     let meta = Meta {
         study: Some(study.provenance(&super::program())),
         shard: shard.map(|(i, n)| format!("{i}/{n}")),
-        build: None,
+        build: Some(build_of(inputs, &study)?),
     };
-    let build = Some(build_of(inputs, &study)?);
-    let journal = Journal::open(
-        &files,
-        &Meta {
-            build,
-            ..meta.clone()
-        },
-    )?;
+    let journal = Journal::open(&files, &meta)?;
     let todo: Vec<usize> = mine
         .iter()
         .copied()
@@ -318,6 +313,8 @@ fn draw(tables: &Tables, axes: &[String], path: &Path) -> Result<Vec<u8>, AppErr
 struct Gathered {
     /// The identity of the study of the first shard.
     study: Option<String>,
+    /// What else the first shard's points depended on (`Meta::build`).
+    build: Option<String>,
     /// The shard count of the first shard.
     total: Option<usize>,
     /// Each shard's number and its target table.
@@ -340,11 +337,26 @@ impl Gathered {
             AppError::input(p.display(), "not a shard (no shard in its metadata)")
         })?;
         match &self.study {
-            None => self.study = Some(this),
+            None => {
+                self.study = Some(this);
+                self.build = meta.build.clone();
+            }
             Some(s) if *s != this => {
                 return Err(AppError::input(
                     p.display(),
                     "comes from another study (or another base scenario or program) than the first shard",
+                ));
+            }
+            Some(_) if self.build != meta.build => {
+                let said = |b: &Option<String>| b.clone().unwrap_or_else(|| "none".into());
+                return Err(AppError::input(
+                    p.display(),
+                    format!(
+                        "was computed from another robot description, targets CSV or build of the program than the first shard (its metadata's {}: {}; the first shard's: {})",
+                        crate::study::BUILD_KEY,
+                        said(&meta.build),
+                        said(&self.build)
+                    ),
                 ));
             }
             _ => {}
@@ -493,7 +505,7 @@ pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
     let picture = files.picture();
     check_writable(&files, Some(&picture))?;
     let tables = g.shards.join(first)?;
-    let study = g.study.unwrap_or_default();
+    let (study, build) = (g.study.unwrap_or_default(), g.build);
     let axes = Study::axis_names_of(&study).ok_or_else(|| {
         AppError::input(first.display(), "the study in its metadata cannot be read")
     })?;
@@ -501,7 +513,7 @@ pub fn merge(req: &MergeRequest) -> Result<MergeReport, AppError> {
     let meta = Meta {
         study: Some(study),
         shard: None,
-        build: None,
+        build,
     };
     let written = tables.write(&files, &meta, Some((&picture, &png)))?;
     Ok(MergeReport {

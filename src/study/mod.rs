@@ -22,6 +22,6 @@ pub use design::MAX_POINTS;
 pub use error::StudyError;
 pub use file::Study;
 pub use journal::{Entries, Journal};
-pub use parquet::Meta;
+pub use parquet::{BUILD_KEY, Meta};
 pub use shards::{Shards, TableRead};
 pub use tables::{Format, Run, Table, TableFiles, Tables};

@@ -13,7 +13,7 @@ const STUDY_KEY: &str = "needle-twin.study";
 /// The metadata key of a shard's `I/N`.
 const SHARD_KEY: &str = "needle-twin.shard";
 /// The metadata key of what else a journal's points depend on (`Meta::build`).
-const BUILD_KEY: &str = "needle-twin.build";
+pub const BUILD_KEY: &str = "needle-twin.build";
 
 /// What a table's Parquet metadata says of the study it comes from.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -23,10 +23,12 @@ pub struct Meta {
     pub study: Option<String>,
     /// The shard, `I/N`: none in an unsharded or merged table.
     pub shard: Option<String>,
-    /// In a journal's entries only: the program's commit and the digests
-    /// of the files the points read (the robot description, the targets'
-    /// CSV), which the study's identity does not hold (a rebuilt program,
-    /// another `--urdf`).
+    /// The program's commit and the digests of the files the points read
+    /// (the robot description, the targets' CSV), which the study's
+    /// identity does not hold (a rebuilt program, another `--urdf`): in a
+    /// journal's entries, so that a run resumes only the same build's
+    /// points, and in the tables, so that `merge` joins only the same
+    /// build's shards. None in tables written before it was kept there.
     pub build: Option<String>,
 }
 

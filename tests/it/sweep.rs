@@ -569,6 +569,23 @@ fn a_shard_killed_or_terminated_part_way_resumes_where_it_stopped_and_merges_to_
     assert_eq!(points, all, "the report lists every point of the shard");
     assert!(!journal.exists(), "a finished shard's journal is removed");
 
+    // Shard 2/2 was computed from another robot description: it does not
+    // belong with shard 1/2, though its study is the same, until it is run
+    // again from the robot the study names.
+    assert_fails(
+        &[
+            "merge",
+            &shard(1),
+            &shard(2),
+            "--out",
+            dir.path().join("mixed").to_str().unwrap(),
+        ],
+        2,
+        &[&shard(2), "another robot description", "needle-twin.build"],
+    );
+    assert!(!dir.path().join("mixed").exists(), "a refused merge wrote");
+    run_ok(&["sweep", &study, "--shard", "2/2", "--out", out]);
+
     // Merged, the stopped shards are the unsharded study, byte for byte.
     let merged = dir.path().join("merged");
     run_ok(&[

@@ -330,9 +330,9 @@ impl<'a> Job<'a> {
     /// threads take the targets one after another, so the outcomes come
     /// nearly in order. The outcomes are the same as [`Job::run`]'s, and
     /// so is `each`'s order on any thread count. A target that fails
-    /// stops the targets not yet started; the error returned is that of the
-    /// first target that failed, in target order, and `each` sees no
-    /// target from it on.
+    /// stops the targets after it not yet started; the error returned is
+    /// that of the first target that fails, in target order, and `each`
+    /// sees no target from it on.
     pub fn run_in_order(
         &self,
         planned: &[TargetOutcome],
@@ -343,24 +343,26 @@ impl<'a> Job<'a> {
         SimWorld::new(self.model, self.config)?;
         let shared = self.shared();
         let next = std::sync::atomic::AtomicUsize::new(0);
-        let failed = std::sync::atomic::AtomicBool::new(false);
+        // The lowest target that failed so far: only those after it are
+        // skipped, so the error is the first in target order whatever the timing.
+        let failed_at = std::sync::atomic::AtomicUsize::new(usize::MAX);
         let (tx, rx) = std::sync::mpsc::channel();
         let mut done = Vec::with_capacity(planned.len());
         let mut first_error: Option<(usize, CampaignError)> = None;
         rayon::in_place_scope(|scope| {
-            let (shared, next, failed) = (&shared, &next, &failed);
+            let (shared, next, failed_at) = (&shared, &next, &failed_at);
             for _ in planned {
                 let tx = tx.clone();
                 scope.spawn(move |_| {
                     use std::sync::atomic::Ordering::Relaxed;
                     let i = next.fetch_add(1, Relaxed);
-                    // Skipped once a target has failed.
-                    let result = (!failed.load(Relaxed)).then(|| {
+                    // Skipped after a target that failed.
+                    let result = (i < failed_at.load(Relaxed)).then(|| {
                         let mut outcome = planned[i].clone();
                         shared.execute(i, &mut outcome, sampler).map(|()| outcome)
                     });
                     if let Some(Err(_)) = result {
-                        failed.store(true, Relaxed);
+                        failed_at.fetch_min(i, Relaxed);
                     }
                     tick();
                     // The receiver outlives every task of the scope.

@@ -60,12 +60,11 @@ pub fn exit_removing_partials(code: i32) -> ! {
     std::process::exit(code)
 }
 
-/// Removes each of `folders` (deepest first) while it is empty.
+/// Removes each of `folders` that is empty, in order (deepest first, so
+/// that a parent is empty once its new children are gone).
 fn remove_empty(folders: &[PathBuf]) {
     for d in folders {
-        if std::fs::remove_dir(d).is_err() {
-            break;
-        }
+        let _ = std::fs::remove_dir(d);
     }
 }
 
@@ -100,12 +99,16 @@ impl NewFolders {
         self.folders.clear();
     }
 
+    /// Unregisters these folders, once each: another run of this process
+    /// may have registered the same ones.
     fn forget(&mut self) {
-        let mine = std::mem::take(&mut self.folders);
         if let Ok(mut all) = NEW_FOLDERS.lock() {
-            all.retain(|d| !mine.contains(d));
+            for d in &self.folders {
+                if let Some(at) = all.iter().position(|a| a == d) {
+                    all.remove(at);
+                }
+            }
         }
-        self.folders = mine;
     }
 }
 

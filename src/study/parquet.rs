@@ -12,7 +12,8 @@ use std::sync::Arc;
 const STUDY_KEY: &str = "needle-twin.study";
 /// The metadata key of a shard's `I/N`.
 const SHARD_KEY: &str = "needle-twin.shard";
-/// The metadata key of what else a journal's points depend on (`Meta::build`).
+/// The metadata key of what else a study's points depend on (`Meta::build`):
+/// in the journal's entries and in the tables.
 pub const BUILD_KEY: &str = "needle-twin.build";
 
 /// What a table's Parquet metadata says of the study it comes from.

@@ -323,7 +323,7 @@ impl SimWorld {
     }
 
     /// Ends a release once the tip is back inside the end effector.
-    pub(super) fn end_release(&mut self) {
+    fn end_release(&mut self) {
         let inside = self.joint_position(JointId::Insertion) <= self.end_effector_exit();
         if let Some(t) = self.tissue.as_mut()
             && t.released

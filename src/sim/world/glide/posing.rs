@@ -44,7 +44,7 @@ fn place_links(
 }
 
 /// Link `i`'s bit in a set of links (none past 64).
-pub(super) fn bit(i: usize) -> u64 {
+fn bit(i: usize) -> u64 {
     1u64.checked_shl(i as u32).unwrap_or(0)
 }
 

@@ -487,26 +487,17 @@ impl Shared<'_> {
         outcome
     }
 
-    /// Inserts the planned `outcome` (target `i`) when its plan allows.
+    /// Executes the plan of `outcome` (target `i`) in a world of its own and
+    /// measures it, when the plan inserts it.
     fn execute(
         &self,
         i: usize,
         outcome: &mut TargetOutcome,
         sampler: Option<&Sampler>,
     ) -> Result<(), CampaignError> {
-        if outcome.inserted() {
-            self.insert(i, outcome, sampler)?;
+        if !outcome.inserted() {
+            return Ok(());
         }
-        Ok(())
-    }
-
-    /// Executes the plan of `outcome` in a world of its own and measures it.
-    fn insert(
-        &self,
-        i: usize,
-        outcome: &mut TargetOutcome,
-        sampler: Option<&Sampler>,
-    ) -> Result<(), CampaignError> {
         let job = self.job;
         let mut world = SimWorld::new(job.model, job.config)?;
         if let Some(bend) = outcome.bend {

@@ -184,28 +184,11 @@ fn run(cli: Cli) -> Exit {
         Command::Limits => emit(json, &needle_twin::limits::RANGES, |_| {
             needle_twin::limits::markdown()
         }),
-        Command::Params => emit(json, &params_json(), |_| {
+        Command::Params => emit(json, &needle_twin::tissue::provenance::json(), |_| {
             needle_twin::tissue::provenance::markdown()
         }),
         Command::Validate(req) => validate(json, &inputs, &req),
     }
-}
-
-/// The tissue parameters as JSON: each field with both presets' values and classes.
-fn params_json() -> serde_json::Value {
-    use needle_twin::tissue::{TissueModel, provenance::PARAMETERS};
-    let (clinical, phantom) = (TissueModel::clinical(), TissueModel::phantom());
-    PARAMETERS
-        .iter()
-        .map(|p| {
-            serde_json::json!({
-                "field": format!("tissue.{}", p.field),
-                "unit": p.unit,
-                "clinical": { "value": (p.value)(&clinical), "source": p.clinical },
-                "phantom": { "value": (p.value)(&phantom), "source": p.phantom },
-            })
-        })
-        .collect()
 }
 
 /// `validate`: a published figure the twin misses is an answer (exit 1),

@@ -431,6 +431,24 @@ pub const PARAMETERS: [Parameter; 29] = [
     },
 ];
 
+/// The table as `needle-twin params --json` prints it: each field with
+/// both presets' values and their sources.
+pub fn json() -> serde_json::Value {
+    use super::TissueModel;
+    let (clinical, phantom) = (TissueModel::clinical(), TissueModel::phantom());
+    PARAMETERS
+        .iter()
+        .map(|p| {
+            serde_json::json!({
+                "field": format!("tissue.{}", p.field),
+                "unit": p.unit,
+                "clinical": { "value": (p.value)(&clinical), "source": p.clinical },
+                "phantom": { "value": (p.value)(&phantom), "source": p.phantom },
+            })
+        })
+        .collect()
+}
+
 /// The table as docs/tissue.md shows it (what `needle-twin params` prints):
 /// a row per parameter, each source once as a numbered note below it.
 pub fn markdown() -> String {

@@ -32,7 +32,8 @@ use rayon::prelude::*;
 mod targets;
 
 pub use targets::{
-    CsvTarget, MAX_TARGETS, TargetSource, TargetSpec, check_units, read_targets_csv, targets,
+    CsvTarget, DefaultFrame, MAX_TARGETS, TargetSource, TargetSpec, check_frames, check_units,
+    read_targets_csv, targets,
 };
 
 /// Why a campaign cannot start.

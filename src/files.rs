@@ -81,12 +81,23 @@ pub struct NewFolders {
 impl NewFolders {
     /// Those of `dir` and its parents that do not exist yet, registered.
     pub fn before_writing_into(dir: &Path) -> Self {
-        let folders: Vec<PathBuf> = dir
-            .ancestors()
-            .filter(|d| !d.as_os_str().is_empty())
-            .take_while(|d| !d.exists())
-            .map(Path::to_path_buf)
+        Self::before_writing_into_all(&[dir])
+    }
+
+    /// Those of `dirs` and their parents that do not exist yet, registered,
+    /// the deepest first (so that each is empty when its turn comes).
+    pub fn before_writing_into_all(dirs: &[&Path]) -> Self {
+        let mut folders: Vec<PathBuf> = dirs
+            .iter()
+            .flat_map(|dir| {
+                dir.ancestors()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .take_while(|d| !d.exists())
+                    .map(Path::to_path_buf)
+            })
             .collect();
+        folders.sort_by_key(|d| std::cmp::Reverse(d.components().count()));
+        folders.dedup();
         if let Ok(mut all) = NEW_FOLDERS.lock() {
             all.extend(folders.iter().cloned());
         }
@@ -339,6 +350,16 @@ pub(crate) fn write_csv<T: serde::Serialize>(
 /// Writes `text` to `path` completely or not at all (a partial file renamed
 /// once written).
 pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
+    // The folders `check_writable` found missing are made now; a write that
+    // fails leaves none of them.
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    let made = dir.map(NewFolders::before_writing_into);
+    if let Some(d) = dir {
+        std::fs::create_dir_all(d).map_err(|cause| WriteError::Io {
+            file: path.display().to_string(),
+            cause,
+        })?;
+    }
     let partial = partial_path(path);
     if let Err(e) = std::fs::write(&partial, text) {
         discard_partial(&partial);
@@ -347,7 +368,11 @@ pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
             cause: csv::Error::from(e),
         });
     }
-    commit_all(vec![Staged::new(partial, path.to_path_buf())]).map(|_| ())
+    commit_all(vec![Staged::new(partial, path.to_path_buf())])?;
+    if let Some(m) = made {
+        m.keep();
+    }
+    Ok(())
 }
 
 /// Writes `rows` as a CSV to a partial file for `path`, complete, not yet renamed.

@@ -8,6 +8,8 @@
 //!
 //! Layers, listed so that each uses only those listed before it (the
 //! imports say so; `ARCHITECTURE.md` draws it):
+//! - [`builtin`]: the project files built into the program (the default
+//!   scenario, its URDF, the presets, the validation data);
 //! - [`limits`], [`geometry`], [`frames`], [`files`], [`csv_input`],
 //!   [`slicer`], [`tissue`], [`igtl`]: the range of every number a user gives, f64 math, named rigid transforms (`a_from_b`), atomic file
 //!   writes, the targets CSV, 3D Slicer's point lists (markups, LPS or RAS), the needle-tissue forces as plain math, and
@@ -47,6 +49,7 @@
 
 pub mod accuracy;
 pub mod app;
+pub mod builtin;
 pub mod calibration;
 pub mod campaign;
 pub mod collision;

@@ -82,16 +82,53 @@ enum Command {
     Params,
     /// Run the published experiments (assets/validation/published.toml) and hold the twin's errors against them; exit 1 when one misses.
     Validate(app::ValidateRequest),
+    /// Write the built-in scenario, its URDF, the presets, the example study and the validation data into a folder, as files to edit.
+    Init(app::InitRequest),
+}
+
+impl Command {
+    /// Whether the command reads the scenario (`--scenario`, else the
+    /// working folder's assets/scenario.toml, else the built-in one).
+    fn reads_scenario(&self) -> bool {
+        !matches!(
+            self,
+            Command::Sweep(_)
+                | Command::Merge(_)
+                | Command::Inspect { .. }
+                | Command::Replay { .. }
+                | Command::Check { .. }
+                | Command::Limits
+                | Command::Params
+                | Command::Init(_)
+        )
+    }
 }
 
 fn main() -> ExitCode {
     // Ctrl-C and SIGTERM: remove the partial outputs, then exit as a shell
     // expects of an interrupted command (128 + SIGINT).
     let _ = ctrlc::set_handler(|| needle_twin::files::exit_removing_partials(130));
+    // Lossy: a path that is not UTF-8 is the parser's to judge, not a panic.
+    let args: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    let hint = app::triple_hint(&args);
+    let json_asked = std::env::args_os().any(|a| a == "--json");
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
+        // `--target 50 0 64`: what clap says of it ("unexpected argument
+        // '0'") does not say what to do.
+        Err(e) if e.kind() == clap::error::ErrorKind::UnknownArgument && hint.is_some() => {
+            let hint = hint.unwrap_or_default();
+            if json_asked {
+                let v = serde_json::json!({ "error": hint, "exit_code": 2 });
+                let _ = write_out(&format!("{v}\n"));
+            }
+            say_error(&hint);
+            return ExitCode::from(2);
+        }
         // --help and --version, and argument errors without --json, as clap says them.
-        Err(e) if !e.use_stderr() || !std::env::args_os().any(|a| a == "--json") => e.exit(),
+        Err(e) if !e.use_stderr() || !json_asked => e.exit(),
         Err(e) => {
             let message = e.kind().to_string();
             let rendered = e.render().to_string();
@@ -149,6 +186,11 @@ fn run(cli: Cli) -> Exit {
     let command = cli
         .command
         .unwrap_or_else(|| Command::Run(RunRequest::default()));
+    if command.reads_scenario()
+        && let Some(note) = inputs.builtin_note()
+    {
+        say(&note);
+    }
     match command {
         Command::Run(req) => emit(
             json,
@@ -188,6 +230,7 @@ fn run(cli: Cli) -> Exit {
             needle_twin::tissue::provenance::markdown()
         }),
         Command::Validate(req) => validate(json, &inputs, &req),
+        Command::Init(req) => emit(json, &app::init(&req)?, |r| r.render()),
     }
 }
 
@@ -294,6 +337,11 @@ fn write_out(text: &str) -> std::io::Result<()> {
 
 /// `error: message` on stderr, if stderr is still there.
 fn say_error(message: &str) {
+    say(&format!("error: {message}"));
+}
+
+/// A line on stderr, if stderr is still there.
+fn say(line: &str) {
     use std::io::Write as _;
-    let _ = writeln!(std::io::stderr().lock(), "error: {message}");
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
 }

@@ -122,6 +122,25 @@ pub fn gland(
     Ok(())
 }
 
+/// A target typed on the command line (`what`, as the user typed it) that
+/// lies outside the gland in millimetres while, read in metres (a
+/// robotics pipeline's SI habit), it would lie in it: `inside(scale)` says
+/// whether the target read with lengths `scale` times larger lies in the
+/// gland. Read in millimetres such a point is within a tenth of a
+/// millimetre of the frame's origin (inside the end effector, for a robot
+/// target), where no gland is. Only metres: centimetres are no unit anyone
+/// types a target in, and a target 10 mm from the pivot read in
+/// centimetres would land in the default gland.
+pub fn point(what: &str, given: [f64; 3], inside: impl Fn(f64) -> bool) -> Result<(), String> {
+    let (unit, size) = SUSPECTS[0];
+    if inside(1.0) || !inside(size) {
+        return Ok(());
+    }
+    Err(format!(
+        "{what} = {given:?} lies outside the gland read in millimetres, and inside it read as {unit}: these numbers look like {unit}; targets are in millimetres"
+    ))
+}
+
 /// Targets of which none lies in the gland while at least half would if
 /// their numbers were read in another unit: `inside(p, scale)` says whether
 /// target `p` read with lengths `scale` times larger lies in the gland.

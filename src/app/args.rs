@@ -41,3 +41,32 @@ pub(crate) fn parse_triple(s: &str) -> Result<[f64; 3], String> {
     }
     Ok(out)
 }
+
+/// A count of `N` given to a flag: a whole number from 0 to `MAX`, or a
+/// message that says so (clap puts the flag's name before it). A negative
+/// count reaches here rather than being taken for a flag of its own.
+pub(crate) fn parse_count<const MAX: usize>(s: &str) -> Result<usize, String> {
+    let range = format!("a count is a whole number from 0 to {MAX}");
+    s.trim()
+        .parse::<usize>()
+        .map_err(|_| format!("{range}, got '{s}'"))
+}
+
+/// The flags that take `X,Y,Z` as one argument.
+const TRIPLE_FLAGS: [&str; 2] = ["--target", "--joints"];
+
+/// What to say of a command line that gives a triple's numbers as three
+/// arguments (`--target 50 0 64`, which the parser answers with
+/// "unexpected argument '0'"): join them with commas. None when the
+/// command line has no such mistake.
+pub fn triple_hint(args: &[String]) -> Option<String> {
+    let number = |s: &String| !s.contains(',') && s.parse::<f64>().is_ok();
+    args.windows(4).find_map(|w| {
+        (TRIPLE_FLAGS.contains(&w[0].as_str()) && w[1..].iter().all(number)).then(|| {
+            format!(
+                "argument {}: takes X,Y,Z as one argument, joined with commas: {} {},{},{}",
+                w[0], w[0], w[1], w[2], w[3]
+            )
+        })
+    })
+}

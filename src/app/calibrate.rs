@@ -43,7 +43,8 @@ pub struct CalibrateRequest {
     #[arg(long, value_enum)]
     pub noise_model: Option<NoiseModelName>,
     /// Monte Carlo trials.
-    #[arg(long, value_name = "N", default_value_t = 10_000)]
+    #[arg(long, value_name = "N", default_value_t = 10_000, allow_negative_numbers = true,
+          value_parser = super::args::parse_count::<{ super::counts::TRIAL_TARGETS }>)]
     pub trials: usize,
     /// Seed (default: the scenario's).
     #[arg(long)]
@@ -58,12 +59,13 @@ pub struct CalibrateRequest {
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub step_mm: Option<f64>,
     /// Gland targets (volume-uniform) over which TRE is measured, besides the centre.
-    #[arg(long, value_name = "N", default_value_t = 100)]
+    #[arg(long, value_name = "N", default_value_t = 100, allow_negative_numbers = true,
+          value_parser = super::args::parse_count::<{ super::counts::TRIAL_TARGETS }>)]
     pub gland_targets: usize,
     /// Calibrate from this observations CSV instead of simulating (the study's flags do not apply).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets"])]
     pub observations: Option<PathBuf>,
-    /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file for `--registration`.
+    /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file (.json) for `--registration`, which also reads a 3D Slicer/ITK transform (.tfm).
     #[arg(long, value_name = "FILE.json")]
     pub write_registration: Option<PathBuf>,
     /// With --observations: a residual beyond this is reported as an outlier (default: 3 times the scenario's markers.noise_mm, at least 0.1 mm).

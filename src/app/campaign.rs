@@ -16,7 +16,8 @@ use std::path::PathBuf;
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct RunRequest {
     /// Random gland targets (default: the scenario's).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true,
+          value_parser = super::args::parse_count::<{ super::counts::TARGETS }>)]
     pub targets: Option<usize>,
     /// Seed (default: the scenario's).
     #[arg(long)]
@@ -30,7 +31,7 @@ pub struct RunRequest {
     /// Logged steps per simulated second in the recording (default: the scenario's).
     #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
     pub record_hz: Option<f64>,
-    /// The robot's registration from a file (`calibrate --write-registration`, or a 3D Slicer `.tfm`) instead of calibrating from simulated markers; the scenario's stays the truth.
+    /// The robot's registration from a file instead of calibrating from simulated markers: the .json `calibrate --write-registration` writes, or a 3D Slicer/ITK transform (.tfm); the scenario's stays the truth.
     #[arg(long, value_name = "FILE")]
     pub registration: Option<PathBuf>,
     /// Also write where each inserted target's tip landed as a 3D Slicer point list (NAME.tips.mrk.json beside the CSV, LPS as Slicer writes), to overlay on the scan.
@@ -105,7 +106,7 @@ pub fn run(
     files.push(manifest);
     crate::files::commit_all(files)?;
     new_folders.keep();
-    out.set.remove_stale(&written);
+    let removed = out.set.remove_stale(&written);
     let path_of = |role: Role| {
         written
             .contains(&role)
@@ -118,6 +119,7 @@ pub fn run(
     summary.recording = path_of(Role::Recording);
     summary.markups = path_of(Role::Tips);
     summary.robot_urdf = path_of(Role::Robot);
+    summary.removed = removed.iter().map(|p| p.display().to_string()).collect();
     Ok(summary)
 }
 

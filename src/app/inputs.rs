@@ -1,13 +1,11 @@
 //! Where a command's scenario and URDF come from: the scenario file (default
-//! `assets/scenario.toml`) and the URDF it names, unless `--urdf` overrides it.
+//! `assets/scenario.toml` in the working folder, else the built-in one) and
+//! the URDF it names, unless `--urdf` overrides it.
 
 use super::AppError;
 use crate::model::RobotModel;
 use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
-
-/// The default scenario, relative to the repository root.
-pub(crate) const DEFAULT_SCENARIO: &str = "assets/scenario.toml";
 
 /// The scenario and URDF files a command was pointed at.
 #[derive(Clone, Debug, Default)]
@@ -29,9 +27,24 @@ impl Inputs {
         }
         let path = match &self.scenario {
             Some(p) => p.clone(),
-            None => default_path(DEFAULT_SCENARIO),
+            None => crate::builtin::default_path(crate::builtin::SCENARIO).0,
         };
         Ok(Scenario::from_file(path)?)
+    }
+
+    /// What to tell a user whose command takes the built-in scenario: none
+    /// when a scenario was given, or the working folder has
+    /// `assets/scenario.toml` (the command's output names it then).
+    pub fn builtin_note(&self) -> Option<String> {
+        let given = self.scenario.is_some() || self.loaded.is_some();
+        let (path, builtin) = crate::builtin::default_path(crate::builtin::SCENARIO);
+        (!given && builtin).then(|| {
+            format!(
+                "note: no {} in this folder: the built-in scenario ({}) is used; `needle-twin init` writes it out to edit",
+                crate::builtin::SCENARIO,
+                path.display()
+            )
+        })
     }
 
     /// The URDF given with `--urdf`, or the scenario's; with a scenario
@@ -62,8 +75,7 @@ impl Inputs {
         let path = scenario.urdf_path();
         match RobotModel::from_file(&path) {
             Err(crate::model::ModelError::Read { source, .. }) => {
-                let text = std::fs::read_to_string(&scenario.path).unwrap_or_default();
-                let line = crate::scenario::field_line(&text, "urdf")
+                let line = crate::scenario::field_line(&scenario.text, "urdf")
                     .map(|l| format!("line {l}: "))
                     .unwrap_or_default();
                 let relative = if scenario.urdf.is_relative() {
@@ -129,21 +141,6 @@ pub(crate) fn record_hz(given: Option<f64>, scenario: &Scenario) -> Result<f64, 
     let hz = given.unwrap_or(scenario.output.record_hz);
     super::in_range("--record-hz", hz)?;
     Ok(hz)
-}
-
-/// A default path relative to the working directory, or else to the
-/// repository the binary was built from, so that the defaults work from anywhere.
-pub(crate) fn default_path(relative: &str) -> PathBuf {
-    let here = Path::new(relative);
-    if here.exists() {
-        return here.to_path_buf();
-    }
-    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join(relative);
-    if built.exists() {
-        built
-    } else {
-        here.to_path_buf()
-    }
 }
 
 /// `path` with its `.` and `..` resolved by name (it need not exist).

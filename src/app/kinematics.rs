@@ -8,6 +8,7 @@ use crate::model::RobotModel;
 use crate::report::{CheckReport, FkReport, IkReport, RomReport};
 use crate::rom::{notes_figures, range_of_motion};
 use crate::scenario::GivenFrame;
+use nalgebra::Point3;
 use std::path::{Path, PathBuf};
 
 /// What `fk` is asked.
@@ -39,7 +40,7 @@ pub struct IkRequest {
     /// The frame the target is given in (mri goes through --registration, else the scenario's mri_from_robot_true).
     #[arg(long, value_enum, ignore_case = true, default_value_t = GivenFrame::Robot)]
     pub frame: GivenFrame,
-    /// The robot's registration (a file from `calibrate --write-registration`) for an MRI target; the scenario's stays the truth.
+    /// The robot's registration for an MRI target: the .json `calibrate --write-registration` writes, or a 3D Slicer/ITK transform (.tfm); the scenario's stays the truth.
     #[arg(long, value_name = "FILE")]
     pub registration: Option<PathBuf>,
 }
@@ -90,6 +91,14 @@ pub fn ik(inputs: &Inputs, req: &IkRequest) -> Result<IkReport, AppError> {
         GivenFrame::Mri => (believed.inverse().apply(&given), Some(given)),
     };
     let gland = scenario.believed_gland(&believed);
+    let to_robot = |p: Point3<f64>| match frame {
+        GivenFrame::Robot => p,
+        GivenFrame::Mri => believed.inverse().apply(&p),
+    };
+    crate::units::point("X Y Z", target_mm, |scale| {
+        gland.contains(&to_robot(Point3::from(given.coords * scale)))
+    })
+    .map_err(|e| argument("X Y Z", e))?;
     let beyond = (robot_p - gland.centre).norm() - gland.radius;
     let scene = Scene::new(&model, gland, scenario.rectal_wall_gap());
     let a = scene.assess_target(&scene.rest(), &robot_p);

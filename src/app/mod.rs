@@ -3,11 +3,13 @@
 //! and turns an [`AppError`] into an exit code; it holds no logic of its own.
 
 pub(crate) mod args;
+pub use args::triple_hint;
 mod batch;
 mod calibrate;
 mod campaign;
 mod error;
 mod export;
+mod init;
 mod inputs;
 mod kinematics;
 mod live;
@@ -28,6 +30,7 @@ pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, results, run};
 pub use error::AppError;
 pub(crate) use error::{argument, counts, finite, in_range};
+pub use init::{InitReport, InitRequest, init};
 pub use inputs::Inputs;
 pub use kinematics::{FkRequest, IkRequest, check, fk, ik, rom};
 pub use live::LiveViewer;

@@ -158,6 +158,16 @@ pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
     if path.is_dir() {
         return Err(bad("is a folder, not a registration file".into()));
     }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if matches!(ext.as_deref(), Some("h5" | "hdf5" | "mat")) {
+        return Err(bad(
+            "HDF5/MAT transforms are not read: in Slicer, save the transform as .tfm (or give the .json `calibrate --write-registration` writes)"
+                .into(),
+        ));
+    }
     let text = std::fs::read_to_string(path)
         .map_err(|e| bad(format!("cannot read the registration: {e}")))?;
     if is_itk(path) {

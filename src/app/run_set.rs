@@ -236,13 +236,13 @@ impl SetNames {
 
     /// Removes the files of this set that the run made again did not write
     /// (a recording, when this time there is none): called once the new
-    /// files are in place.
-    pub fn remove_stale(&self, written: &[Role]) {
-        for (role, _) in SET {
-            if !written.contains(&role) && role != Role::Manifest {
-                let _ = std::fs::remove_file(self.path(role));
-            }
-        }
+    /// files are in place. Returns those it removed.
+    pub fn remove_stale(&self, written: &[Role]) -> Vec<PathBuf> {
+        SET.iter()
+            .filter(|(role, _)| !written.contains(role) && *role != Role::Manifest)
+            .map(|(role, _)| self.path(*role))
+            .filter(|p| std::fs::remove_file(p).is_ok())
+            .collect()
     }
 }
 

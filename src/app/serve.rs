@@ -36,7 +36,8 @@ pub struct ServeRequest {
     #[arg(long)]
     pub true_tip: bool,
     /// Stop after this many sessions (default: serve until killed).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true,
+          value_parser = super::args::parse_count::<{ u32::MAX as usize }>)]
     pub sessions: Option<usize>,
     /// Print every message in and out to stderr as it goes.
     #[arg(long)]
@@ -44,7 +45,7 @@ pub struct ServeRequest {
     /// Record every session (messages in and out, with the robot's tip) to this Rerun file.
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
-    /// Start every session calibrated with this registration file (`calibrate --write-registration`); a CALIBRATION message replaces it.
+    /// Start every session calibrated with this registration file (the .json `calibrate --write-registration` writes, or a 3D Slicer/ITK transform, .tfm); a CALIBRATION message replaces it.
     #[arg(long, value_name = "FILE")]
     pub registration: Option<PathBuf>,
     /// Stream each session to a viewer the moment it ends.

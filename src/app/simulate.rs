@@ -36,11 +36,12 @@ pub struct SimulateRequest {
     /// The frame of --target and of CSV rows without a frame column.
     #[arg(long, value_enum, ignore_case = true, default_value_t = GivenFrame::Robot)]
     pub frame: GivenFrame,
-    /// The robot's registration for MRI targets (a file from `calibrate --write-registration`; default: the scenario's true one).
+    /// The robot's registration for MRI targets: the .json `calibrate --write-registration` writes, or a 3D Slicer/ITK transform (.tfm) (default: the scenario's true one).
     #[arg(long, value_name = "FILE")]
     pub registration: Option<PathBuf>,
     /// N random targets in the scenario's gland, uniform in volume.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, allow_negative_numbers = true,
+          value_parser = super::args::parse_count::<{ counts::TARGETS }>)]
     pub random: usize,
     /// Seed of the random targets (default: the scenario's).
     #[arg(long)]
@@ -55,7 +56,8 @@ pub struct SimulateRequest {
     #[arg(long, value_name = "MS", allow_negative_numbers = true)]
     pub dt_ms: Option<f64>,
     /// Rapier's solver iterations per step (default: the scenario's, 1).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true,
+          value_parser = super::args::parse_count::<{ u32::MAX as usize }>)]
     pub solver_iterations: Option<usize>,
     /// Record the run to this Rerun file (.rrd).
     #[arg(long, value_name = "FILE.rrd")]
@@ -212,6 +214,17 @@ fn given_targets(
     req: &SimulateRequest,
     scenario: &crate::scenario::Scenario,
 ) -> Result<Vec<Given>, AppError> {
+    let (truth, gland) = (scenario.mri_from_robot_true(), scenario.gland());
+    for t in &req.targets {
+        crate::units::point("--target", *t, |scale| {
+            let p = point_m(*t) * scale;
+            gland.contains(&match req.frame {
+                GivenFrame::Robot => p,
+                GivenFrame::Mri => truth.inverse().apply(&p),
+            })
+        })
+        .map_err(|e| argument("--target", e))?;
+    }
     let mut given: Vec<Given> = req
         .targets
         .iter()
@@ -219,10 +232,19 @@ fn given_targets(
         .collect();
     if let Some(path) = &req.targets_csv {
         let mut rows = read_targets_csv(path)?;
+        let default = crate::campaign::DefaultFrame {
+            frame: req.frame,
+            said_by: match req.frame {
+                GivenFrame::Robot => "--frame robot, the default",
+                GivenFrame::Mri => "--frame mri",
+            },
+        };
+        crate::campaign::check_frames(&rows, default, &truth, &gland)
+            .map_err(|e| AppError::input(path.display(), e))?;
         for t in &mut rows {
             t.frame = Some(t.frame.unwrap_or(req.frame));
         }
-        crate::campaign::check_units(&rows, &scenario.mri_from_robot_true(), &scenario.gland())
+        crate::campaign::check_units(&rows, &truth, &gland)
             .map_err(|e| AppError::input(path.display(), e))?;
         given.extend(
             rows.into_iter()

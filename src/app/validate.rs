@@ -7,7 +7,7 @@ use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 /// The published series, unless `--file` names others.
-pub const DEFAULT_FILE: &str = "assets/validation/published.toml";
+pub const DEFAULT_FILE: &str = crate::builtin::PUBLISHED;
 
 /// What `validate` is asked.
 #[derive(Clone, Debug, Default, clap::Args)]
@@ -171,7 +171,7 @@ fn published(inputs: &Inputs, req: &ValidateRequest) -> Result<ValidationReport,
     let path = req
         .file
         .clone()
-        .unwrap_or_else(|| super::inputs::default_path(DEFAULT_FILE));
+        .unwrap_or_else(|| crate::builtin::default_path(DEFAULT_FILE).0);
     let data = read(&path)?;
     let chosen: Vec<&Experiment> = data
         .experiment
@@ -271,7 +271,7 @@ fn run_all(
 /// The data file, checked: every metric known, every set named, spreads
 /// where their statistic has them.
 fn read(path: &Path) -> Result<DataFile, AppError> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::builtin::read_to_string(path)
         .map_err(|e| AppError::input(path.display(), format!("cannot read: {e}")))?;
     let data: DataFile =
         toml::from_str(&text).map_err(|e| AppError::input(path.display(), e.to_string()))?;

@@ -120,10 +120,16 @@ fn csv_targets(
 ) -> Result<Vec<(usize, u64)>, CampaignError> {
     let mut csv_rows = Vec::new();
     let rows = read_targets_csv(path)?;
-    check_units(&rows, truth, gland).map_err(|problem| CampaignError::Targets {
-        file: path.display().to_string(),
-        problem,
-    })?;
+    let csv_mri = DefaultFrame {
+        frame: GivenFrame::Mri,
+        said_by: "targets.csv_mri: rows without a frame column are MRI, RAS",
+    };
+    check_units(&rows, truth, gland)
+        .and_then(|()| check_frames(&rows, csv_mri, truth, gland))
+        .map_err(|problem| CampaignError::Targets {
+            file: path.display().to_string(),
+            problem,
+        })?;
     for t in rows {
         csv_rows.push((out.len(), t.line));
         out.push(TargetSpec {
@@ -158,6 +164,114 @@ pub fn check_units(
         };
         (robot - gland.centre).norm() <= gland.radius
     })
+}
+
+/// How the rows of a targets file without a `frame` column are read, for
+/// [`check_frames`]: their frame and what says so (a flag, a field).
+#[derive(Clone, Copy, Debug)]
+pub struct DefaultFrame {
+    /// The frame.
+    pub frame: GivenFrame,
+    /// What says so, as a user would change it (`--frame robot, the default`).
+    pub said_by: &'static str,
+}
+
+/// Another reading of a targets file than the one asked for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Reading {
+    /// Each row in the other frame (robot for MRI, MRI for robot).
+    OtherFrame,
+    /// MRI rows mirrored through the scanner's z axis (LPS for RAS).
+    Mirrored,
+}
+
+/// Refuses a targets file none of whose targets lies in the gland as read
+/// (rows without a frame column in `default.frame`) while at least half
+/// would in the other frame, or mirrored between LPS and RAS: the two
+/// mistakes a file from a planning tool makes silently (robot rows given
+/// as MRI, DICOM's LPS given as RAS), which otherwise end in every target
+/// refused, or one inserted at the mirrored point. The message names the
+/// frame it was read in, the frame it looks like and what says so.
+pub fn check_frames(
+    rows: &[CsvTarget],
+    default: DefaultFrame,
+    truth: &Transform,
+    gland: &crate::geometry::Gland,
+) -> Result<(), String> {
+    let to_robot = truth.inverse();
+    let inside = |reading: Option<Reading>| {
+        rows.iter()
+            .filter(|t| {
+                let frame = t.frame.unwrap_or(default.frame);
+                let (frame, p) = match reading {
+                    None => (frame, t.point),
+                    Some(Reading::OtherFrame) => (other(frame), t.point),
+                    Some(Reading::Mirrored) => {
+                        (frame, Point3::new(-t.point.x, -t.point.y, t.point.z))
+                    }
+                };
+                let robot = match frame {
+                    GivenFrame::Robot => p,
+                    GivenFrame::Mri => to_robot.apply(&p),
+                };
+                gland.contains(&robot)
+            })
+            .count()
+    };
+    if rows.is_empty() || inside(None) > 0 {
+        return Ok(());
+    }
+    let n = rows.len();
+    let columns = rows.iter().filter(|t| t.frame.is_some()).count();
+    let read_as = if columns == 0 {
+        format!(
+            "read in the {} frame ({})",
+            name(default.frame),
+            default.said_by
+        )
+    } else {
+        "read in the frames its frame column names".to_string()
+    };
+    for reading in [Reading::OtherFrame, Reading::Mirrored] {
+        let would = inside(Some(reading));
+        if 2 * would < n {
+            continue;
+        }
+        let looks = match (reading, columns) {
+            (Reading::OtherFrame, 0) => format!(
+                "{would} would in the {} frame: they look like {} coordinates; say so with a frame column, or give the frame of the rows without one ({})",
+                name(other(default.frame)),
+                name(other(default.frame)),
+                default.said_by
+            ),
+            (Reading::OtherFrame, _) => {
+                format!("{would} would with robot and mri swapped: its frame column looks swapped")
+            }
+            (Reading::Mirrored, _) => format!(
+                "{would} would mirrored (x and y negated): they look like LPS coordinates (DICOM, ITK) read as RAS, or the reverse; give each row its frame column, lps or ras"
+            ),
+        };
+        return Err(format!(
+            "{read_as}, none of its {n} targets lies in the gland, and {looks}"
+        ));
+    }
+    Ok(())
+}
+
+/// The frame a robot/MRI mix-up swaps `f` for.
+fn other(f: GivenFrame) -> GivenFrame {
+    match f {
+        GivenFrame::Robot => GivenFrame::Mri,
+        GivenFrame::Mri => GivenFrame::Robot,
+    }
+}
+
+/// A frame's name in a message.
+fn name(f: GivenFrame) -> &'static str {
+    match f {
+        GivenFrame::Robot => "robot",
+        GivenFrame::Mri => "MRI",
+    }
 }
 
 /// Unlabelled targets are t1, t2, ... by their place in the run; a CSV

@@ -329,7 +329,8 @@ fn xml_depth(text: &str, max: usize) -> Result<usize, String> {
 }
 
 impl RobotModel {
-    /// Reads, parses and validates a URDF file (at most [`MAX_URDF_BYTES`]).
+    /// Reads, parses and validates a URDF file (at most [`MAX_URDF_BYTES`]),
+    /// on disk or built in ([`crate::builtin`]).
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {
         let path = path.as_ref();
         let file = path.display().to_string();
@@ -337,6 +338,9 @@ impl RobotModel {
             file: file.clone(),
             source,
         };
+        if let Some(text) = crate::builtin::text(path) {
+            return Self::from_urdf_str(text, &file);
+        }
         let size = std::fs::metadata(path).map_err(read_err)?.len();
         if size > MAX_URDF_BYTES {
             return Err(ModelError::Parse {

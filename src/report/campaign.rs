@@ -118,6 +118,11 @@ pub struct CampaignSummary {
     /// written beside the results (none without overrides).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robot_urdf: Option<String>,
+    /// The files of this run's set an earlier making of the same run wrote
+    /// and this one did not (a recording, after `--no-record`): removed, so
+    /// that the set holds only this run's files.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub removed: Vec<String>,
     /// The targets not inserted (outside the gland or unreachable), each with its reasons.
     pub not_inserted: Vec<(String, String)>,
 }
@@ -244,6 +249,7 @@ impl CampaignSummary {
             recording: None,
             markups: None,
             robot_urdf: None,
+            removed: Vec::new(),
             not_inserted: rows
                 .iter()
                 .filter(|r| !r.inserted)
@@ -327,6 +333,12 @@ impl CampaignSummary {
         }
         if let Some(r) = &self.recording {
             let _ = writeln!(s, "recording: {r} (open with: rerun {r})");
+        }
+        for r in &self.removed {
+            let _ = writeln!(
+                s,
+                "removed: {r} (the same run made before wrote it; this one did not)"
+            );
         }
         if let (Some(id), Some(m)) = (&self.run_id, &self.manifest) {
             let _ = writeln!(s, "run {id}: its files are listed in {m}");

@@ -84,10 +84,11 @@ impl SweepReport {
     /// The text report.
     pub fn render(&self) -> String {
         let mut out = format!(
-            "needle-twin sweep: {} ({} points x {} trials{})\n",
+            "needle-twin sweep: {} ({} points x {} trial{}{})\n",
             self.study,
             self.points,
             self.trials,
+            if self.trials == 1 { "" } else { "s" },
             self.shard
                 .as_ref()
                 .map(|s| format!(", shard {s}: {} points", self.computed + self.resumed))
@@ -114,7 +115,8 @@ impl SweepReport {
             ));
         }
         for f in &self.files {
-            out.push_str(&format!("table: {f}\n"));
+            let kind = if f.ends_with(".png") { "plot" } else { "table" };
+            out.push_str(&format!("{kind}: {f}\n"));
         }
         out.push_str(&format!("{:.1} s wall\n", self.wall_s));
         out

@@ -244,11 +244,12 @@ pub(crate) fn set_field(
 }
 
 impl Scenario {
-    /// Reads, parses and validates a scenario file.
+    /// Reads, parses and validates a scenario file (on disk or built in:
+    /// [`crate::builtin`]).
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        let text = crate::builtin::read_to_string(path).map_err(|source| ScenarioError::Read {
             file: file.clone(),
             source,
         })?;
@@ -261,7 +262,10 @@ impl Scenario {
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ScenarioError> {
         let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             file: file.to_string(),
-            message: e.to_string().trim_end().to_string(),
+            message: match text.parse::<toml::Table>() {
+                Ok(t) if t.contains_key("axes") => "a study file (it has [axes]), not a scenario: run it with `needle-twin sweep FILE`, which reads the scenario its `scenario = ...` names".to_string(),
+                _ => e.to_string().trim_end().to_string(),
+            },
         })?;
         let mut s = s;
         s.text = text.to_string();

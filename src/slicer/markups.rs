@@ -170,7 +170,7 @@ fn fcsv_points(text: &str) -> Result<Vec<MarkupPoint>, String> {
             continue;
         }
         let system = system.ok_or_else(|| {
-            format!("line {line}: a point before any '# CoordinateSystem = ' line: the twin does not guess LPS or RAS")
+            format!("line {line}: a point before any '# CoordinateSystem = ' line (a Slicer 3 file has none): the twin does not guess LPS or RAS; add the line '# CoordinateSystem = RAS' above the points if the file is Slicer 3's or was written in RAS (Slicer itself reads such files as RAS), or '# CoordinateSystem = LPS' if it was written in LPS")
         })?;
         let cells: Vec<&str> = l.split(',').map(str::trim).collect();
         let col =

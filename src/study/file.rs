@@ -74,8 +74,13 @@ pub(crate) fn scenario_of(table: &toml::Table, base: &Scenario) -> Result<Scenar
 fn parse(path: &Path, file: &str) -> Result<(String, StudyFile), StudyError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| StudyError::input(file, format!("cannot be read: {e}")))?;
-    let study: StudyFile =
-        toml::from_str(&text).map_err(|e| StudyError::input(file, e.to_string().trim_end()))?;
+    let study: StudyFile = toml::from_str(&text).map_err(|e| match text.parse::<toml::Table>() {
+        Ok(t) if t.contains_key("gland") || t.contains_key("registration") => StudyError::input(
+            file,
+            "a scenario (it has [gland]), not a study file: give it to a command with --scenario, or name it in a study file's `scenario = \"...\"` (docs/studies.md)",
+        ),
+        _ => StudyError::input(file, e.to_string().trim_end()),
+    })?;
     Ok((text, study))
 }
 

@@ -6,7 +6,7 @@
 use std::sync::OnceLock;
 
 /// The file, as built in.
-pub const TEXT: &str = include_str!("../../assets/validation/fitted.toml");
+pub const TEXT: &str = crate::builtin::FITTED;
 
 /// The fitted values.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]

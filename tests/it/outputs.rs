@@ -170,3 +170,65 @@ fn inspect_finds_a_csv_and_a_recording_of_different_runs() {
         "{text}"
     );
 }
+
+/// A results CSV edited in place, one digit changed and its size kept, is
+/// caught by its digest: a check of sizes alone passes this.
+#[test]
+fn inspect_catches_a_csv_edited_in_place_with_its_size_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let a = summary(&["run", "--targets", "2", "--no-record", "--out", out]);
+    let csv = a["results_csv"].as_str().unwrap().to_string();
+    run_ok(&["inspect", &csv]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    // The last digit of the data, changed to another digit.
+    let at = text.rfind(|c: char| c.is_ascii_digit()).unwrap();
+    let digit = text.as_bytes()[at];
+    let other = if digit == b'1' { '2' } else { '1' };
+    let edited = format!("{}{other}{}", &text[..at], &text[at + 1..]);
+    assert_eq!(edited.len(), text.len());
+    assert_ne!(edited, text);
+    std::fs::write(&csv, &edited).unwrap();
+    let o = run(&["inspect", &csv]);
+    assert_eq!(o.status.code(), Some(1));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let name = Path::new(&csv)
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .to_string();
+    assert!(stdout.contains(&format!("{name}: differs")), "{stdout}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains(&csv) && stderr.contains("does not match its manifest"),
+        "{stderr}"
+    );
+}
+
+/// `run --no-record` made again over a recorded set says that it removed
+/// the recording, in the text and in `--json`.
+#[test]
+fn a_run_made_again_without_its_recording_says_it_removed_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let a = summary(&["run", "--targets", "1", "--out", out]);
+    let rrd = a["recording"].as_str().unwrap().to_string();
+    assert!(Path::new(&rrd).exists());
+    assert!(
+        a.get("removed").is_none(),
+        "nothing to remove the first time: {a}"
+    );
+    let o = run_ok(&["run", "--targets", "1", "--no-record", "--out", out]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains(&format!(
+            "removed: {rrd} (the same run made before wrote it; this one did not)"
+        )),
+        "{text}"
+    );
+    assert!(!Path::new(&rrd).exists());
+    let b = summary(&["run", "--targets", "1", "--out", out]);
+    assert!(b.get("removed").is_none(), "{b}");
+    let c = summary(&["run", "--targets", "1", "--no-record", "--out", out]);
+    assert_eq!(c["removed"], serde_json::json!([rrd]));
+}

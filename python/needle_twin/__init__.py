@@ -229,8 +229,9 @@ class Robot:
 
     @classmethod
     def load(cls, urdf: Optional[PathLike] = None, scenario: Optional[PathLike] = None) -> "Robot":
-        """The URDF (default: the scenario's), with the scenario (default: the
-        repository's ``assets/scenario.toml``) for the gland and the registration."""
+        """The URDF (default: the scenario's), with the scenario (default:
+        ``assets/scenario.toml`` of the working folder, else the built-in one)
+        for the gland and the registration."""
         return cls(
             _native.Twin.load(
                 None if scenario is None else os.fspath(scenario),
@@ -328,7 +329,8 @@ class Scenario:
 
     @classmethod
     def load(cls, path: Optional[PathLike] = None, urdf: Optional[PathLike] = None) -> "Scenario":
-        """The scenario (default: the repository's ``assets/scenario.toml``) and
+        """The scenario (default: ``assets/scenario.toml`` of the working folder,
+        else the built-in one) and
         the URDF it names (or ``urdf``), checked as the command line checks them."""
         return cls(
             _native.Twin.load(None if path is None else os.fspath(path), None if urdf is None else os.fspath(urdf))

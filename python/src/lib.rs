@@ -188,8 +188,9 @@ struct Twin {
 
 #[pymethods]
 impl Twin {
-    /// Reads and checks the scenario (default: the repository's
-    /// `assets/scenario.toml`) and the URDF (default: the scenario's).
+    /// Reads and checks the scenario (default: `assets/scenario.toml` of
+    /// the working folder, else the built-in one) and the URDF (default:
+    /// the scenario's).
     #[staticmethod]
     #[pyo3(signature = (scenario=None, urdf=None))]
     fn load(scenario: Option<PathBuf>, urdf: Option<PathBuf>) -> PyResult<Self> {

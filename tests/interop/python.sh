@@ -2,16 +2,17 @@
 # The Python package (python/): built by maturin as one abi3 wheel over the
 # release artifacts `cargo test --release` left (only pyo3 and the bindings
 # compile here), installed into a virtual environment made here with pytest,
-# numpy, pyarrow and pandas (failing if any cannot be installed), then its
-# pytest suite against the command line's --json answers, and the ik
-# benchmark printed beside the Rust one.
+# numpy, pyarrow, pandas and matplotlib (failing if any cannot be installed),
+# then its pytest suite against the command line's --json answers and
+# docs/python.md's pasted output, and the ik benchmark printed beside the
+# Rust one.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 venv=target/python/venv
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import maturin, pytest, numpy, pyarrow, pandas' 2>/dev/null; then
-  python3 -m venv "$venv" && "$venv/bin/pip" install -q "maturin>=1.7,<2" pytest numpy pyarrow pandas \
-    || { echo "error: could not install maturin, pytest, numpy, pyarrow and pandas"; exit 1; }
+if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import maturin, pytest, numpy, pyarrow, pandas, matplotlib' 2>/dev/null; then
+  python3 -m venv "$venv" && "$venv/bin/pip" install -q "maturin>=1.7,<2" pytest numpy pyarrow pandas matplotlib \
+    || { echo "error: could not install maturin, pytest, numpy, pyarrow, pandas and matplotlib"; exit 1; }
 fi
 rm -rf target/python/wheels
 PYO3_PYTHON="$venv/bin/python" "$venv/bin/maturin" build --release --quiet \

@@ -1,74 +1,73 @@
-//! The docs' commands run: every fenced block marked `sh runnable` in
-//! README.md and docs/commands.md holds `needle-twin ...` lines, and each
-//! must still run (exit 0) with the built binary, in order, file by file,
-//! from a folder that sees the repository's inputs (so that what they write
-//! stays out of the work tree).
+//! The docs cannot drift: every `console` block of README.md and docs/*.md
+//! is run by trycmd, command by command in the order written, and what each
+//! command prints (stdout and stderr together) is compared with the lines
+//! pasted under it; `? N` under a command is its expected exit code. Each
+//! document runs in a folder of its own that sees the repository's inputs
+//! (assets/, urdf/, examples/), so that a later command may read what an
+//! earlier one of the same document wrote and nothing lands in the work
+//! tree. `[..]` in a pasted line stands for what truly varies (a wall
+//! time), and a line `...` for lines a document leaves out.
+//!
+//! After an intended change of output, one command pastes every block
+//! again from a real run (CONTRIBUTING.md):
+//! `TRYCMD=overwrite cargo test --release --test it docs::`
 
 use crate::common;
 
-use std::path::Path;
-
-/// The commands of the runnable blocks of `text`, with their line numbers.
-fn runnable(text: &str) -> Vec<(usize, String)> {
-    let mut out = Vec::new();
-    let mut inside = false;
-    for (i, line) in text.lines().enumerate() {
-        let t = line.trim();
-        if t.starts_with("```") {
-            inside = !inside && t == "```sh runnable";
-            continue;
-        }
-        if inside && !t.is_empty() && !t.starts_with('#') {
-            out.push((i + 1, t.to_string()));
-        }
-    }
-    out
+/// The documents whose console blocks are run.
+fn documents() -> Vec<String> {
+    let mut docs = vec!["README.md".to_string()];
+    let mut more: Vec<String> = std::fs::read_dir(common::root().join("docs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".md"))
+        .map(|n| format!("docs/{n}"))
+        .collect();
+    more.sort();
+    docs.extend(more);
+    docs
 }
 
 #[test]
-fn the_runnable_blocks_are_found_and_only_name_needle_twin() {
-    let text = "```sh runnable\nneedle-twin rom\n# a comment\n```\n```sh\nneedle-twin x\n```\n";
-    assert_eq!(runnable(text), [(2, "needle-twin rom".to_string())]);
-}
-
-#[test]
-fn every_runnable_command_in_readme_commands_and_accuracy_md_still_runs() {
+fn every_console_block_of_the_docs_prints_what_they_show() {
     let root = common::root();
     let dir = tempfile::tempdir().unwrap();
-    for input in ["assets", "urdf", "examples"] {
-        std::os::unix::fs::symlink(root.join(input), dir.path().join(input)).unwrap();
+    let cases = trycmd::TestCases::new();
+    cases
+        .register_bin(
+            "needle-twin",
+            std::path::Path::new(env!("CARGO_BIN_EXE_needle-twin")),
+        )
+        .env("NO_COLOR", "1");
+    for tool in ["ls", "cp", "head", "cat"] {
+        cases.register_bin(tool, which(tool));
     }
-    let mut ran = 0;
-    for file in ["README.md", "docs/commands.md", "docs/accuracy.md"] {
-        let text = std::fs::read_to_string(root.join(file)).unwrap();
-        let commands = runnable(&text);
-        assert!(!commands.is_empty(), "{file} has no runnable block");
-        for (line, command) in commands {
-            run_one(dir.path(), file, line, &command);
-            ran += 1;
+    let mut blocks = 0;
+    for doc in documents() {
+        let text = std::fs::read_to_string(root.join(&doc)).unwrap();
+        blocks += text.matches("```console").count();
+        // The case is a link to the document (trycmd writes through it when
+        // overwriting); its `.in` folder, beside it, is where it runs.
+        let case = dir.path().join(doc.replace('/', "-"));
+        std::os::unix::fs::symlink(root.join(&doc), &case).unwrap();
+        let folder = case.with_extension("in");
+        std::fs::create_dir(&folder).unwrap();
+        for input in ["assets", "urdf", "examples"] {
+            std::os::unix::fs::symlink(root.join(input), folder.join(input)).unwrap();
         }
+        cases.case(&case);
     }
-    assert!(ran >= 10, "only {ran} runnable commands");
+    assert!(blocks >= 30, "only {blocks} console blocks in the docs");
+    cases.run();
 }
 
-fn run_one(cwd: &Path, file: &str, line: usize, command: &str) {
-    let words: Vec<&str> = command.split_whitespace().collect();
-    assert_eq!(
-        words.first(),
-        Some(&"needle-twin"),
-        "{file}:{line}: a runnable block holds only needle-twin commands: {command}"
-    );
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_needle-twin"))
-        .args(&words[1..])
-        .current_dir(cwd)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{file}:{line}: `{command}` exited {:?}:\n{}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stderr)
-    );
+/// A system tool's path, for the few commands the docs run beside the twin.
+fn which(tool: &str) -> std::path::PathBuf {
+    ["/usr/bin", "/bin"]
+        .iter()
+        .map(|d| std::path::Path::new(d).join(tool))
+        .find(|p| p.exists())
+        .unwrap_or_else(|| panic!("{tool} is not in /usr/bin or /bin"))
 }
 
 #[test]

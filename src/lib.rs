@@ -49,26 +49,22 @@
 
 pub mod accuracy;
 pub mod app;
-pub mod builtin;
 pub mod calibration;
 pub mod campaign;
-pub mod collision;
 pub mod csv_input;
 pub mod files;
-pub mod frames;
-pub mod geometry;
 pub mod igtl;
-pub mod kinematics;
-pub mod limits;
-pub mod model;
-pub mod reach;
 pub mod record;
 pub mod report;
-pub mod rom;
 pub mod scenario;
 pub mod serve;
-pub mod sim;
 pub mod slicer;
 pub mod study;
-pub mod tissue;
 pub mod units;
+
+// The lower layers are crates of their own (crates/): re-exported here under
+// the names the modules above them use.
+pub use needle_twin_domain::{
+    builtin, collision, frames, geometry, kinematics, limits, model, reach, rom, tissue,
+};
+pub use needle_twin_physics::sim;

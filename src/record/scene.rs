@@ -6,7 +6,6 @@ use crate::geometry::Gland;
 use crate::kinematics::JointValues;
 use crate::model::{JointId, RobotModel, urdf_pose};
 use nalgebra::{Isometry3, Point3, UnitQuaternion};
-use rapier3d_urdf::urdf_rs;
 use std::collections::HashMap;
 
 /// Entity paths of the URDF links: `world/robot/<root>/<child>/...`.

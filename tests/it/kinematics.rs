@@ -1,6 +1,6 @@
 //! Closed-form kinematics (docs/model.md S6, S7): the course notes' four cases and
 //! round trips over random configurations and gland targets. The second route
-//! through the raw URDF joint transforms is a unit test in `src/kinematics.rs`.
+//! through the raw URDF joint transforms is a unit test in `crates/domain/src/kinematics.rs`.
 
 use crate::common;
 

@@ -5,6 +5,7 @@
 mod common;
 
 mod accuracy;
+mod architecture;
 mod calibration;
 mod campaign;
 mod cli;

@@ -5,7 +5,6 @@
 //! and nowhere else. Validation names the joint or link at fault.
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use rapier3d_urdf::urdf_rs;
 use std::path::Path;
 use validate::Validator;
 

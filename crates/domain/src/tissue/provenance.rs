@@ -265,7 +265,7 @@ pub const PARAMETERS: [Parameter; 29] = [
             set_by: "the gel's measured k_gel = 2 d / L^2 (below) times F_cut / F_cut,gel, the \
                  scaling of a beam on an elastic foundation under the bevel's lateral load \
                  F_cut cot a (k = k_gel (F_cut / F_cut,gel) (cot a / cot a_ref) (EI_ref / EI)^(3/4), \
-                 src/tissue/bevel.rs; the trends of Misra et al., IJRR 2010); the two cutting \
+                 crates/domain/src/tissue/bevel.rs; the trends of Misra et al., IJRR 2010); the two cutting \
                  forces (0.6 and 0.3 N) are free, so the ratio and this value are too; the needle \
                  is the reference one, its factors 1",
         },

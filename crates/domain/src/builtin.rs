@@ -21,38 +21,47 @@ pub const SCENARIO: &str = "assets/scenario.toml";
 pub const PUBLISHED: &str = "assets/validation/published.toml";
 
 /// The fitted free parameters the tissue presets read.
-pub const FITTED: &str = include_str!("../assets/validation/fitted.toml");
+pub const FITTED: &str = include_str!("../../../assets/validation/fitted.toml");
 
 /// Every built-in file: its path in a project folder and its text.
 pub const FILES: [(&str, &str); 11] = [
-    (SCENARIO, include_str!("../assets/scenario.toml")),
+    (SCENARIO, include_str!("../../../assets/scenario.toml")),
     (
         "assets/clinical.toml",
-        include_str!("../assets/clinical.toml"),
+        include_str!("../../../assets/clinical.toml"),
     ),
     (
         "assets/phantom.toml",
-        include_str!("../assets/phantom.toml"),
+        include_str!("../../../assets/phantom.toml"),
     ),
-    ("assets/rigid.toml", include_str!("../assets/rigid.toml")),
-    ("assets/fired.toml", include_str!("../assets/fired.toml")),
-    ("assets/study.toml", include_str!("../assets/study.toml")),
+    (
+        "assets/rigid.toml",
+        include_str!("../../../assets/rigid.toml"),
+    ),
+    (
+        "assets/fired.toml",
+        include_str!("../../../assets/fired.toml"),
+    ),
+    (
+        "assets/study.toml",
+        include_str!("../../../assets/study.toml"),
+    ),
     (
         "assets/needle_angle_study.toml",
-        include_str!("../assets/needle_angle_study.toml"),
+        include_str!("../../../assets/needle_angle_study.toml"),
     ),
     (
         "assets/observations.csv",
-        include_str!("../assets/observations.csv"),
+        include_str!("../../../assets/observations.csv"),
     ),
     (
         PUBLISHED,
-        include_str!("../assets/validation/published.toml"),
+        include_str!("../../../assets/validation/published.toml"),
     ),
     ("assets/validation/fitted.toml", FITTED),
     (
         "urdf/needle_guide.urdf",
-        include_str!("../urdf/needle_guide.urdf"),
+        include_str!("../../../urdf/needle_guide.urdf"),
     ),
 ];
 
@@ -133,7 +142,7 @@ mod tests {
             .join("../urdf/needle_guide.urdf");
         let on_disk = std::fs::read_to_string(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/urdf/needle_guide.urdf"
+            "/../../urdf/needle_guide.urdf"
         ))
         .unwrap();
         assert_eq!(text(&urdf), Some(on_disk.as_str()));
@@ -147,7 +156,7 @@ mod tests {
     /// fails.
     #[test]
     fn every_asset_is_built_in() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
         let mut on_disk = Vec::new();
         for dir in ["assets", "assets/validation", "urdf"] {
             for e in std::fs::read_dir(root.join(dir)).unwrap() {

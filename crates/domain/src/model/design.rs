@@ -6,7 +6,6 @@
 //! is what `run` writes beside its results.
 
 use super::{ModelError, RobotModel};
-use rapier3d_urdf::urdf_rs;
 use serde::Deserialize;
 
 /// `[robot]`: what to change in the URDF (none: the URDF as written).
@@ -272,7 +271,7 @@ mod tests {
     fn model() -> RobotModel {
         RobotModel::from_file(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/urdf/needle_guide.urdf"
+            "/../../urdf/needle_guide.urdf"
         ))
         .unwrap()
     }

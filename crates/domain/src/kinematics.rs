@@ -313,12 +313,11 @@ mod tests {
     use nalgebra::Vector3;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
-    use rapier3d_urdf::urdf_rs;
 
     fn model() -> RobotModel {
         RobotModel::from_file(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/urdf/needle_guide.urdf"
+            "/../../urdf/needle_guide.urdf"
         ))
         .expect("shipped URDF is valid")
     }

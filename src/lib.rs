@@ -49,22 +49,22 @@
 
 pub mod accuracy;
 pub mod app;
-pub mod calibration;
 pub mod campaign;
 pub mod csv_input;
 pub mod files;
 pub mod igtl;
+pub mod observations;
 pub mod record;
 pub mod report;
 pub mod scenario;
 pub mod serve;
 pub mod slicer;
 pub mod study;
-pub mod units;
 
 // The lower layers are crates of their own (crates/): re-exported here under
 // the names the modules above them use.
 pub use needle_twin_domain::{
-    builtin, collision, frames, geometry, kinematics, limits, model, reach, rom, tissue,
+    builtin, calibration, collision, frames, geometry, kinematics, limits, model, reach, rom,
+    tissue, units,
 };
 pub use needle_twin_physics::sim;

@@ -34,7 +34,7 @@ pub enum AppError {
     Campaign(#[from] crate::campaign::CampaignError),
     /// An observations file.
     #[error(transparent)]
-    Observations(#[from] crate::calibration::ObservationsError),
+    Observations(#[from] crate::observations::ObservationsError),
     /// The physics settings.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),

@@ -434,8 +434,8 @@ fn the_shipped_observations_example_calibrates_near_the_scenario_truth() {
     // shows there), and turn less than S4's 0.506 deg (1 mm at full depth).
     use nalgebra::{Matrix4, Point3, Vector3};
     use needle_twin::calibration::FiducialConfig;
-    use needle_twin::calibration::read_observations;
     use needle_twin::calibration::robot_points;
+    use needle_twin::observations::read_observations;
     let obs = read_observations(&root().join("assets/observations.csv")).unwrap();
     let fiducials = FiducialConfig::new(&robot_points(&common::model(), &obs)).unwrap();
     let m = &v["mri_from_robot_mm"];
@@ -539,8 +539,8 @@ fn simulate_reads_targets_from_a_csv_and_names_a_bad_line() {
 #[test]
 fn write_observations_writes_exactly_the_first_trial_of_the_study_it_names() {
     use needle_twin::calibration::Noise;
-    use needle_twin::calibration::read_observations;
     use needle_twin::calibration::study::{StudyConfig, trial_observations};
+    use needle_twin::observations::read_observations;
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("obs.csv");
     common::run_ok(&[

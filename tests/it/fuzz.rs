@@ -246,7 +246,7 @@ fn a_mutated_csv_is_refused_or_gives_finite_rows() {
     runner(384)
         .run(&(edits(), edits()), |(a, b)| {
             std::fs::write(&obs_path, apply(&observations, &a)).unwrap();
-            if let Ok(rows) = needle_twin::calibration::read_observations(&obs_path) {
+            if let Ok(rows) = needle_twin::observations::read_observations(&obs_path) {
                 prop_assert!(
                     rows.iter()
                         .all(|o| o.mri.coords.iter().all(|v| v.is_finite()))

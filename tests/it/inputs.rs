@@ -165,7 +165,7 @@ fn a_measured_registration_is_written_and_becomes_the_robots_belief() {
     assert_eq!(file["residuals"].as_array().unwrap().len(), 12);
     // The file holds the least-squares estimate made again by the library.
     let model = common::model();
-    let obs = needle_twin::calibration::read_observations(&root().join("assets/observations.csv"))
+    let obs = needle_twin::observations::read_observations(&root().join("assets/observations.csv"))
         .unwrap();
     let ls = needle_twin::calibration::least_squares(&model, &obs).unwrap();
     let mut expected = ls.mri_from_robot.iso.to_homogeneous();

@@ -13,7 +13,11 @@
 //! - [`kinematics`]: closed-form FK and IK with joint-limit checks;
 //! - [`rom`], [`collision`], [`reach`]: the ranges of motion the gland
 //!   needs, the Parry checks of the needle against the gland and the end
-//!   effector, and the part of the gland the robot reaches.
+//!   effector, and the part of the gland the robot reaches;
+//! - [`calibration`]: marker observations, the stepwise and least-squares
+//!   registrations, their predicted and measured errors;
+//! - [`units`]: inputs that look like another unit (metres for
+//!   millimetres), judged against the robot's own geometry.
 //!
 //! Units: SI (metres, radians) inside; millimetres and degrees at every
 //! user-facing surface.
@@ -21,6 +25,7 @@
 #![warn(missing_docs)]
 
 pub mod builtin;
+pub mod calibration;
 pub mod collision;
 pub mod frames;
 pub mod geometry;
@@ -30,3 +35,4 @@ pub mod model;
 pub mod reach;
 pub mod rom;
 pub mod tissue;
+pub mod units;

@@ -8,7 +8,7 @@
 //! their number (`1`, `M1`, `marker 1`, ...) and in the file's own
 //! coordinate system (LPS turned into the MRI frame's RAS).
 
-use super::Observation;
+use crate::calibration::Observation;
 use crate::geometry::{mm, point_m};
 use crate::kinematics::JointValues;
 use crate::model::MARKER_COUNT;

@@ -1,9 +1,9 @@
 //! Where the robot stands in the scanner (docs/model.md S4, S5): simulated marker
 //! observations, the course notes' six-step procedure, a least-squares rigid
 //! registration over every marker and pose, the Fitzpatrick-West-Maurer
-//! error predictions, and the needle-deflection geometry.
+//! error predictions, and the needle-deflection geometry. The observations
+//! file is read and written above the domain (`needle_twin::observations`).
 
-mod file;
 mod least_squares;
 mod method;
 mod needle;
@@ -12,7 +12,6 @@ mod stepwise;
 pub mod study;
 mod tre;
 
-pub use file::{MAX_OBSERVATIONS, ObservationsError, read_observations, write_observations};
 pub use least_squares::robot_points;
 pub use method::Method;
 pub use needle::{chord, deflected_tip, deflection_rotation, max_deflection};

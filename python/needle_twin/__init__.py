@@ -374,7 +374,7 @@ class Scenario:
         """The main job (calibration, planning, physics, errors) with no file
         written: ``targets`` random gland targets and ``seed`` (default: the
         scenario's); ``registration`` instead of calibrating from simulated markers."""
-        args = ["run"]
+        args = ["results"]
         _opt(args, "--targets", targets)
         _opt(args, "--seed", seed)
         _opt(args, "--registration", _registration_path(registration))
@@ -383,7 +383,7 @@ class Scenario:
     def run_files(self, out: Optional[PathLike] = None, record: bool = True, **kw: Any) -> Dict[str, Any]:
         """The main job as ``needle-twin run`` runs it, writing its results CSV
         (and recording, unless ``record=False``) under ``out``; its summary."""
-        args = ["run-files"]
+        args = ["run"]
         _opt(args, "--out", out)
         _opt(args, "--no-record", not record)
         _opt(args, "--targets", kw.pop("targets", None))

@@ -8,10 +8,7 @@
 //! calls run with the GIL released and return at Ctrl-C.
 
 use clap::{Parser, Subcommand};
-use needle_twin::app::{
-    self, AppError, CalibrateRequest, CalibrateResult, FkRequest, IkRequest, Inputs, ReachRequest,
-    RunRequest, SimulateRequest, SweepRequest, ValidateRequest,
-};
+use needle_twin::app::{self, AppError, Command, Inputs, RunRequest, Status};
 use needle_twin::scenario::GivenFrame;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -34,33 +31,22 @@ create_exception!(
     "The program or its environment failed (the command line's exit code 1), e.g. an output that cannot be written."
 );
 
-/// The commands a notebook reaches, as the command line names them.
+/// The commands a notebook reaches: every command of the command line, by
+/// its name and with its arguments, and the main job without its files.
 #[derive(Parser, Debug)]
 #[command(name = "needle-twin", no_binary_name = true)]
 struct Call {
     #[command(subcommand)]
-    command: Command,
+    command: Native,
 }
 
 #[derive(Subcommand, Debug)]
-enum Command {
+enum Native {
     /// The main job without its files: the summary and the results rows.
-    Run(RunRequest),
-    /// The main job with its files, as the command line runs it.
-    RunFiles(RunRequest),
-    Fk(FkRequest),
-    Ik(IkRequest),
-    Rom,
-    Reach(ReachRequest),
-    Calibrate(Box<CalibrateRequest>),
-    Simulate(SimulateRequest),
-    Sweep(SweepRequest),
-    Inspect {
-        file: PathBuf,
-        #[arg(long)]
-        export: Option<PathBuf>,
-    },
-    Validate(ValidateRequest),
+    Results(RunRequest),
+    /// A command of the command line.
+    #[command(flatten)]
+    Command(Command),
 }
 
 /// An error of the library as the Python exception of its class.
@@ -77,11 +63,14 @@ fn json<T: serde::Serialize>(v: &T) -> Result<String, AppError> {
     serde_json::to_string_pretty(v).map_err(|e| AppError::Internal(e.to_string()))
 }
 
-/// `command`, answered as JSON text.
-fn answer(inputs: &Inputs, command: Command) -> Result<String, AppError> {
-    let bar = indicatif::ProgressBar::hidden();
+/// `command`, answered as JSON text: the JSON the command line prints,
+/// with `exit_code` 1 when its exit code would be 1 (an answer that is also
+/// a failure: a published figure missed, a set of files that does not match
+/// its manifest).
+fn answer(inputs: &Inputs, command: Native) -> Result<String, AppError> {
     match command {
-        Command::Run(req) => {
+        Native::Results(req) => {
+            let bar = indicatif::ProgressBar::hidden();
             let (summary, rows) = app::results(inputs, &req, &bar)?;
             // A struct, not a json! map, so that the rows keep the CSV's column order.
             #[derive(serde::Serialize)]
@@ -94,22 +83,18 @@ fn answer(inputs: &Inputs, command: Command) -> Result<String, AppError> {
                 rows: &rows,
             })
         }
-        Command::RunFiles(req) => json(&app::run(inputs, &req, &bar)?),
-        Command::Fk(req) => json(&app::fk(inputs, &req)?),
-        Command::Ik(req) => json(&app::ik(inputs, &req)?),
-        Command::Rom => json(&app::rom(inputs)?),
-        Command::Reach(req) => json(&app::reach(inputs, &req)?),
-        Command::Calibrate(req) => match app::calibrate(inputs, &req, &bar)? {
-            CalibrateResult::Study(r) => json(&*r),
-            CalibrateResult::Observations(r) => json(&*r),
-            CalibrateResult::Written { file, observations } => {
-                json(&serde_json::json!({ "file": file, "observations": observations }))
+        Native::Command(command) => {
+            let outcome = app::execute(inputs, command, &|_| indicatif::ProgressBar::hidden())?;
+            if outcome.status == Status::Done {
+                return Ok(outcome.json);
             }
-        },
-        Command::Simulate(req) => json(&app::simulate(inputs, &req)?),
-        Command::Sweep(req) => json(&app::sweep(inputs, &req, &bar)?),
-        Command::Inspect { file, export } => json(&app::inspect(&file, export.as_deref())?),
-        Command::Validate(req) => json(&app::validate(inputs, &req)?),
+            let mut v: serde_json::Value = serde_json::from_str(&outcome.json)
+                .map_err(|e| AppError::Internal(e.to_string()))?;
+            if v.get("exit_code").is_none() {
+                v["exit_code"] = serde_json::json!(outcome.exit_code());
+            }
+            json(&v)
+        }
     }
 }
 
@@ -148,7 +133,7 @@ fn interruptible<T: Send + 'static>(
 
 /// `args` parsed as the command line parses them; a bad one raises the
 /// command line's message.
-fn parse(args: Vec<String>) -> PyResult<Command> {
+fn parse(args: Vec<String>) -> PyResult<Native> {
     Call::try_parse_from(args).map(|c| c.command).map_err(|e| {
         let rendered = e.render().to_string();
         InputError::new_err(rendered.trim().trim_start_matches("error: ").to_string())

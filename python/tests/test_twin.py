@@ -334,3 +334,43 @@ def test_ctrl_c_interrupts_a_long_call(tmp_path):
     assert "KeyboardInterrupt" in err, err
     assert "finished" not in out
     assert waited < 10.0, f"the call returned {waited:.1f} s after Ctrl-C"
+
+
+def test_validate_and_inspect_give_the_status_the_command_line_exits_with(tmp_path, cli):
+    """An answer that is also a failure (a measured figure the twin misses, a
+    set of files that does not match its manifest) is returned with the
+    command line's exit code 1 as ``exit_code``; a passing one has none."""
+    import json as _json
+    import shutil
+    import subprocess
+
+    from conftest import cli_path
+
+    def exits(*args):
+        p = subprocess.run([str(cli_path()), "--json", *map(str, args)], cwd=ROOT, capture_output=True, text=True)
+        return p.returncode, _json.loads(p.stdout)
+
+    # The example's tips with target c's row missing: the placement misses.
+    tips = (ROOT / "examples/measured/tips.csv").read_text().splitlines(keepends=True)
+    missing = tmp_path / "tips.csv"
+    missing.write_text("".join(l for l in tips if not l.startswith("c,")))
+    scenario = nt.Scenario.load(ROOT / "examples/measured/scenario.toml")
+    got = scenario.validate(measured=missing)
+    code, answer = exits("--scenario", "examples/measured/scenario.toml", "validate", "--measured", missing)
+    assert code == 1 and got["exit_code"] == 1 and not got["all_hold"]
+    assert {k: v for k, v in got.items() if k != "exit_code"} == answer
+
+    # A results CSV edited in place, its size unchanged: it no longer matches
+    # its manifest.
+    out = tmp_path / "runs"
+    scenario.run_files(out=out, record=False, targets=2)
+    csv_file = next(out.glob("*.csv"))
+    got = nt.inspect(csv_file)
+    code, answer = exits("inspect", csv_file)
+    assert code == 0 and "exit_code" not in got and got == answer
+    text = csv_file.read_text()
+    last = max(i for i, ch in enumerate(text) if ch.isdigit())
+    csv_file.write_text(text[:last] + ("1" if text[last] != "1" else "2") + text[last + 1 :])
+    code, answer = exits("inspect", csv_file)
+    got = nt.inspect(csv_file)
+    assert code == 1 and got["exit_code"] == 1 and got == answer

@@ -1,12 +1,15 @@
-//! One function per command: a typed request in, its report out. The command
-//! line (`main.rs`) parses arguments into these requests, prints the reports
-//! and turns an [`AppError`] into an exit code; it holds no logic of its own.
+//! One function per command: a typed request in, its report out, and the
+//! command surface over them ([`Command`], [`execute`]). The command line
+//! (`main.rs`) and the Python package parse their words into a
+//! [`Command`], print or return the [`Outcome`] and turn its status or an
+//! [`AppError`] into an exit code; neither holds logic of its own.
 
 pub(crate) mod args;
 pub use args::triple_hint;
 mod batch;
 mod calibrate;
 mod campaign;
+mod command;
 mod error;
 mod export;
 mod init;
@@ -28,6 +31,7 @@ pub use crate::report::PLOT_PANEL;
 pub use batch::{FkBatch, IkBatch, fk_batch, ik_batch};
 pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, results, run};
+pub use command::{Command, Outcome, Status, execute};
 pub use error::AppError;
 pub(crate) use error::{argument, counts, finite, in_range};
 pub use init::{InitReport, InitRequest, init};

@@ -1,0 +1,240 @@
+//! The command surface: every command as data ([`Command`], parsed by clap
+//! from the command line's words) and the one function that runs it
+//! ([`execute`]), answering with the report as text and as JSON and with
+//! its status. The command line (`main.rs`) and the Python package are
+//! both thin over it: neither runs a command, decides a verdict or renders
+//! a report of its own.
+
+use super::{
+    AppError, CalibrateRequest, CalibrateResult, FkRequest, IkRequest, InitRequest, Inputs,
+    MergeRequest, ReachRequest, RunRequest, ServeRequest, SimulateRequest, SweepRequest,
+    ValidateRequest,
+};
+use clap::Subcommand;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// A command of `needle-twin`, with its request.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// The main job: the scenario end to end (calibration, planning, physics, errors), with a summary, a results CSV and a recording.
+    Run(RunRequest),
+    /// Forward kinematics: the tip and every frame (markers included) in the robot frame.
+    Fk(FkRequest),
+    /// Inverse kinematics: the joint values that put the tip on a target.
+    Ik(IkRequest),
+    /// Ranges of motion the gland needs, derived from the geometry, beside the course notes' figures.
+    Rom,
+    /// Which part of the gland the robot reaches, what stops the rest, and the ranges the gland needs.
+    Reach(ReachRequest),
+    /// Robot-to-MRI calibration from markers: Monte Carlo of both methods, or from an observations file.
+    Calibrate(Box<CalibrateRequest>),
+    /// Execute IK solutions in the physics and measure where the simulated tip lands.
+    Simulate(SimulateRequest),
+    /// Stand in for the robot: serve navigation software (3D Slicer) over OpenIGTLink with the ProstateBRP robot protocol, moving the physics.
+    Serve(Box<ServeRequest>),
+    /// A design study: axes over scenario fields, each point the main job without a recording; tables as Parquet.
+    Sweep(SweepRequest),
+    /// Join the shards of a study (`sweep --shard I/N`) into the tables the unsharded study writes.
+    Merge(MergeRequest),
+    /// Summarise a recording: entities, timelines, final tip error per target.
+    Inspect {
+        /// The recording, or a run's results CSV (its run and whether its set of files matches its manifest).
+        file: PathBuf,
+        /// Also write its time series as Parquet tables in this folder (NAME.scalars, NAME.motion, NAME.events; docs/recordings.md).
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
+    },
+    /// Re-run what a recording recorded and say whether the physics reproduces it exactly.
+    Replay {
+        /// The recording.
+        file: PathBuf,
+    },
+    /// Validate a URDF as a needle guide.
+    Check {
+        /// The URDF file.
+        file: PathBuf,
+    },
+    /// The range of every number a scenario, a flag or a study axis gives, and why (docs/limits.md's table).
+    Limits,
+    /// Every tissue parameter of the presets, with where its value comes from: measured, derived or free (docs/tissue.md's table).
+    Params,
+    /// Run the published experiments (assets/validation/published.toml) and hold the twin's errors against them; exit 1 when one misses.
+    Validate(ValidateRequest),
+    /// Write the built-in scenario, its URDF, the presets, the example study and the validation data into a folder, as files to edit.
+    Init(InitRequest),
+}
+
+impl Command {
+    /// Whether the command reads the scenario (`--scenario`, else the
+    /// working folder's assets/scenario.toml, else the built-in one).
+    pub fn reads_scenario(&self) -> bool {
+        !matches!(
+            self,
+            Command::Sweep(_)
+                | Command::Merge(_)
+                | Command::Inspect { .. }
+                | Command::Replay { .. }
+                | Command::Check { .. }
+                | Command::Limits
+                | Command::Params
+                | Command::Init(_)
+        )
+    }
+}
+
+/// How a command that answered ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Status {
+    /// Done (exit code 0).
+    Done,
+    /// The answer is also a failure (exit code 1): a published figure the
+    /// twin misses, a recording the physics does not reproduce, a set of
+    /// files that does not match its manifest. `message` is said on stderr
+    /// after the answer, and the JSON carries it as `error`.
+    Failed {
+        /// Why, when the report itself does not say it.
+        message: Option<String>,
+    },
+}
+
+/// A command's answer: its report as text and as `--json` prints it, and
+/// its status.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The report as text.
+    pub text: String,
+    /// The report as one pretty-printed JSON object, with its final newline.
+    pub json: String,
+    /// Done, or an answer that is also a failure.
+    pub status: Status,
+}
+
+impl Outcome {
+    /// The command line's exit code for this answer: 0, or 1 for a failure.
+    pub fn exit_code(&self) -> u8 {
+        match self.status {
+            Status::Done => 0,
+            Status::Failed { .. } => 1,
+        }
+    }
+
+    /// A report, done.
+    fn done<T: Serialize>(report: &T, render: impl Fn(&T) -> String) -> Result<Self, AppError> {
+        Ok(Outcome {
+            text: render(report),
+            json: pretty(report)?,
+            status: Status::Done,
+        })
+    }
+
+    /// A report that is a failure too when `failed` says why: its JSON
+    /// carries `error` and `exit_code` 1.
+    fn verdict<T: Serialize>(
+        report: &T,
+        failed: Option<String>,
+        render: impl Fn(&T) -> String,
+    ) -> Result<Self, AppError> {
+        let Some(message) = failed else {
+            return Self::done(report, render);
+        };
+        let mut v = serde_json::to_value(report).map_err(unserialisable)?;
+        v["error"] = serde_json::json!(message);
+        v["exit_code"] = serde_json::json!(1);
+        Ok(Outcome {
+            text: render(report),
+            json: pretty(&v)?,
+            status: Status::Failed {
+                message: Some(message),
+            },
+        })
+    }
+}
+
+fn unserialisable(e: serde_json::Error) -> AppError {
+    AppError::Internal(format!("the report cannot be serialised: {e}"))
+}
+
+fn pretty<T: Serialize>(report: &T) -> Result<String, AppError> {
+    Ok(serde_json::to_string_pretty(report).map_err(unserialisable)? + "\n")
+}
+
+/// Runs `command` on `inputs`; `progress` makes the progress bar of a
+/// long command, given the unit it counts (`targets`, `trials`, `points`).
+pub fn execute(
+    inputs: &Inputs,
+    command: Command,
+    progress: &dyn Fn(&str) -> indicatif::ProgressBar,
+) -> Result<Outcome, AppError> {
+    match command {
+        Command::Run(req) => Outcome::done(&super::run(inputs, &req, &progress("targets"))?, |r| {
+            r.render()
+        }),
+        Command::Fk(req) => Outcome::done(&super::fk(inputs, &req)?, |r| r.render()),
+        Command::Ik(req) => Outcome::done(&super::ik(inputs, &req)?, |r| r.render()),
+        Command::Rom => Outcome::done(&super::rom(inputs)?, |r| r.render()),
+        Command::Reach(req) => Outcome::done(&super::reach(inputs, &req)?, |r| r.render()),
+        Command::Calibrate(req) => calibrate(inputs, &req, &progress("trials")),
+        Command::Simulate(req) => Outcome::done(&super::simulate(inputs, &req)?, |r| r.render()),
+        Command::Serve(req) => Outcome::done(&super::serve(inputs, &req)?, |r| r.render()),
+        Command::Sweep(req) => {
+            Outcome::done(&super::sweep(inputs, &req, &progress("points"))?, |r| {
+                r.render()
+            })
+        }
+        Command::Merge(req) => Outcome::done(&super::merge(&req)?, |r| r.render()),
+        Command::Inspect { file, export } => {
+            let report = super::inspect(&file, export.as_deref())?;
+            let failed = (!report.matches()).then(|| {
+                format!(
+                    "{}: its set of files does not match its manifest (files of different runs, or changed)",
+                    file.display()
+                )
+            });
+            Outcome::verdict(&report, failed, |r| r.render())
+        }
+        Command::Replay { file } => {
+            let report = super::replay(&file)?;
+            let failed = (!report.reproduced).then(|| {
+                format!(
+                    "{}: the physics did not reproduce the recorded tips",
+                    file.display()
+                )
+            });
+            Outcome::verdict(&report, failed, |r| r.render())
+        }
+        Command::Check { file } => Outcome::done(&super::check(&file)?, |r| r.render()),
+        Command::Limits => Outcome::done(&crate::limits::RANGES, |_| crate::limits::markdown()),
+        Command::Params => Outcome::done(&crate::tissue::provenance::json(), |_| {
+            crate::tissue::provenance::markdown()
+        }),
+        Command::Validate(req) => {
+            // A published figure the twin misses is an answer: the table
+            // says which, so there is nothing more to say on stderr.
+            let report = super::validate(inputs, &req)?;
+            let mut outcome = Outcome::done(&report, |r| r.render())?;
+            if !report.all_hold {
+                outcome.status = Status::Failed { message: None };
+            }
+            Ok(outcome)
+        }
+        Command::Init(req) => Outcome::done(&super::init(&req)?, |r| r.render()),
+    }
+}
+
+/// `calibrate`: a study, a registration from observations, or the
+/// observations written.
+fn calibrate(
+    inputs: &Inputs,
+    req: &CalibrateRequest,
+    bar: &indicatif::ProgressBar,
+) -> Result<Outcome, AppError> {
+    match super::calibrate(inputs, req, bar)? {
+        CalibrateResult::Study(r) => Outcome::done(&*r, |r| r.render()),
+        CalibrateResult::Observations(r) => Outcome::done(&*r, |r| r.render()),
+        CalibrateResult::Written { file, observations } => Outcome::done(
+            &serde_json::json!({ "file": file, "observations": observations }),
+            |_| format!("{file}: {observations} observations written\n"),
+        ),
+    }
+}

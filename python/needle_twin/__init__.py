@@ -283,14 +283,19 @@ class Robot:
 
     def reach(
         self,
-        samples: int = 1_000_000,
+        samples: Optional[int] = None,
         seed: Optional[int] = None,
-        sampling: str = "volume",
-        limits: str = "urdf",
+        sampling: Optional[str] = None,
+        limits: Optional[str] = None,
     ) -> Dict[str, Any]:
-        """Which part of the gland the robot reaches (``needle-twin reach --json``)."""
-        args = ["reach", "--samples", str(int(samples)), "--sampling", sampling, "--limits", limits]
+        """Which part of the gland the robot reaches (``needle-twin reach --json``);
+        each argument left out takes the command line's default (1,000,000
+        samples, ``volume`` sampling, the ``urdf`` limits, the scenario's seed)."""
+        args = ["reach"]
+        _opt(args, "--samples", None if samples is None else int(samples))
         _opt(args, "--seed", seed)
+        _opt(args, "--sampling", sampling)
+        _opt(args, "--limits", limits)
         return self._json(args)
 
 

@@ -8,7 +8,7 @@
 //! calls run with the GIL released and return at Ctrl-C.
 
 use clap::{Parser, Subcommand};
-use needle_twin::app::{self, AppError, Command, Inputs, RunRequest, Status};
+use needle_twin::app::{self, AppError, Command, ExitClass, Inputs, RunRequest, Status};
 use needle_twin::scenario::GivenFrame;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -51,10 +51,9 @@ enum Native {
 
 /// An error of the library as the Python exception of its class.
 fn raise(e: AppError) -> PyErr {
-    if e.exit_code() == 2 {
-        InputError::new_err(e.to_string())
-    } else {
-        TwinError::new_err(e.to_string())
+    match e.class() {
+        ExitClass::BadInput => InputError::new_err(e.to_string()),
+        ExitClass::Fault => TwinError::new_err(e.to_string()),
     }
 }
 

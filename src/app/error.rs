@@ -61,6 +61,27 @@ pub enum AppError {
     Internal(String),
 }
 
+/// The class of a failure, and so the command line's exit code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExitClass {
+    /// The program or its environment failed: an output that cannot be
+    /// written, a fault of the program (exit code 1).
+    Fault,
+    /// Bad input: a file, field, line or argument the user gave (exit
+    /// code 2).
+    BadInput,
+}
+
+impl ExitClass {
+    /// The exit code of the class.
+    pub fn code(self) -> u8 {
+        match self {
+            ExitClass::Fault => 1,
+            ExitClass::BadInput => 2,
+        }
+    }
+}
+
 /// A study's error keeps its class: bad input stays bad input (exit 2), a
 /// table that cannot be written stays an output fault (exit 1).
 impl From<crate::study::StudyError> for AppError {
@@ -80,12 +101,26 @@ impl AppError {
     /// The process exit code: 2 for bad input, 1 for a fault of the program
     /// or of writing its outputs.
     pub fn exit_code(&self) -> u8 {
+        self.class().code()
+    }
+
+    /// Whose the failure is: the input's or the program's. Every variant
+    /// is named, so a new one must be given its class.
+    pub fn class(&self) -> ExitClass {
         match self {
+            AppError::Argument { .. }
+            | AppError::Usage(_)
+            | AppError::Input { .. }
+            | AppError::Model(_)
+            | AppError::Scenario(_)
+            | AppError::Campaign(_)
+            | AppError::Observations(_)
+            | AppError::Sim(_)
+            | AppError::Read(_) => ExitClass::BadInput,
             AppError::Record(_)
             | AppError::Write(_)
             | AppError::Output { .. }
-            | AppError::Internal(_) => 1,
-            _ => 2,
+            | AppError::Internal(_) => ExitClass::Fault,
         }
     }
 

@@ -32,7 +32,7 @@ pub use batch::{FkBatch, IkBatch, fk_batch, ik_batch};
 pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, results, run};
 pub use command::{Command, Outcome, Status, execute};
-pub use error::AppError;
+pub use error::{AppError, ExitClass};
 pub(crate) use error::{argument, counts, finite, in_range};
 pub use init::{InitReport, InitRequest, init};
 pub use inputs::Inputs;

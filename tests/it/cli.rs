@@ -1,20 +1,11 @@
 //! The command line as a user types it: negative numbers as plain arguments,
 //! `--json` on every subcommand, exit 2 with the culprit named on bad input.
+use crate::common::json;
 
 use crate::common;
 
 use common::{assert_close, root, run};
 use serde_json::Value;
-
-fn json(args: &[&str]) -> Value {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "{args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
-}
 
 fn f(v: &Value) -> f64 {
     v.as_f64().expect("a number")

@@ -29,13 +29,13 @@ fn gland_mm(centre: [f64; 3], radius_mm: f64) -> Gland {
     }
 }
 
-fn default_scene() -> Scene {
+fn scene_by_hand() -> Scene {
     Scene::new(&model(), gland_mm([50.0, 0.0, CZ_MM], 30.0), 5e-3)
 }
 
 #[test]
 fn a_tip_at_the_gland_centre_is_inside_and_enters_where_the_line_meets_the_sphere() {
-    let scene = default_scene();
+    let scene = scene_by_hand();
     let target = point_m([50.0, 0.0, CZ_MM]);
     let a = scene.assess_target(&scene.rest(), &target);
     assert!(a.ok(), "reasons: {:?}", a.reasons().collect::<Vec<_>>());
@@ -89,7 +89,7 @@ fn a_tip_at_the_gland_centre_is_inside_and_enters_where_the_line_meets_the_spher
 
 #[test]
 fn a_needle_through_the_gland_enters_and_leaves_it_on_the_sphere() {
-    let scene = default_scene();
+    let scene = scene_by_hand();
     // Through the centre and 10 mm beyond the far side: 100 mm of needle.
     let q = JointValues {
         translation: (CZ_MM - 50.0) / 1e3,
@@ -105,7 +105,7 @@ fn a_needle_through_the_gland_enters_and_leaves_it_on_the_sphere() {
 
 #[test]
 fn a_target_10_mm_from_the_pivot_is_rejected_because_the_tip_is_inside_the_end_effector() {
-    let scene = default_scene();
+    let scene = scene_by_hand();
     let target = point_m([10.0 * SQRT_HALF, 0.0, 10.0 * SQRT_HALF]);
     let a = scene.assess_target(&scene.rest(), &target);
     assert!(!a.ok());
@@ -187,7 +187,7 @@ fn the_clearance_is_checked_along_the_motion_not_only_at_its_end() {
 
 #[test]
 fn the_default_gland_sits_exactly_on_the_rectal_wall_gap_and_passes() {
-    let scene = default_scene();
+    let scene = scene_by_hand();
     // Translation 50 mm: the end effector spans the centre height, so the
     // clearance is 50 - 15 - 30 = 5 mm, the gap itself.
     let q = JointValues::from_user(50.0, 0.0, 60.0);
@@ -219,7 +219,7 @@ fn random_configuration(rng: &mut StdRng) -> JointValues {
 
 #[test]
 fn parry_and_the_closed_form_agree_on_10000_random_configurations() {
-    let scene = default_scene();
+    let scene = scene_by_hand();
     let mut rng = StdRng::seed_from_u64(4);
     let tol = 1e-9; // metres: 1e-6 mm
     let (mut entries, mut exits, mut inside) = (0, 0, 0);
@@ -294,7 +294,7 @@ fn the_fast_classification_agrees_with_the_parry_assessment() {
     let mut rng = StdRng::seed_from_u64(5);
     // A gland close enough to the axis that the clearance constraint bites.
     for scene in [
-        default_scene(),
+        scene_by_hand(),
         Scene::new(&m, gland_mm([44.0, 3.0, 60.0], 30.0), 5e-3),
     ] {
         let mut seen = std::collections::HashSet::new();

@@ -63,6 +63,21 @@ pub fn run(args: &[&str]) -> std::process::Output {
         .expect("binary runs")
 }
 
+/// The `--json` answer of a command that must succeed (`--json` put
+/// first when `args` lack it, before any `--`).
+pub fn json(args: &[&str]) -> serde_json::Value {
+    let mut all = args.to_vec();
+    if !all.contains(&"--json") {
+        all.insert(0, "--json");
+    }
+    serde_json::from_slice(&run_ok(&all).stdout).expect("stdout is one JSON object")
+}
+
+/// The default scenario, as the repository holds it.
+pub fn scenario() -> needle_twin::scenario::Scenario {
+    needle_twin::scenario::Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
+}
+
 /// [`run`], which must succeed (its stderr shown if not).
 #[track_caller]
 pub fn run_ok(args: &[&str]) -> std::process::Output {

@@ -1,12 +1,9 @@
 //! Verdicts with their margins: how far each reachability verdict is from
 //! flipping, and the count of those closer to their limit than the
 //! registration's predicted TRE at the gland.
+use crate::common::json;
 
 use crate::common::{self, run_ok};
-
-fn json(args: &[&str]) -> serde_json::Value {
-    serde_json::from_slice(&run_ok(&[args, &["--json"]].concat()).stdout).unwrap()
-}
 
 /// The default scenario with the robot-frame gland centre at x = `x` mm.
 fn gland_at(dir: &std::path::Path, x: &str) -> String {

@@ -3,6 +3,7 @@
 //! and the commands that take it; a scenario's registration as a 4x4
 //! matrix; observation outliers; flags that do not apply; one definition
 //! of reachable.
+use crate::common::json;
 
 use crate::common;
 
@@ -10,10 +11,6 @@ use common::{assert_close, assert_fails, root, run_ok};
 use nalgebra::{Isometry3, Matrix4, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde_json::Value;
 use std::collections::HashMap;
-
-fn json(args: &[&str]) -> Value {
-    serde_json::from_slice(&run_ok(args).stdout).unwrap()
-}
 
 /// The default scenario's true registration, by hand: Rz(90) Ry(15) and
 /// (2, -45, -80) mm (rpy (0, 15, 90) about fixed X, Y, Z).

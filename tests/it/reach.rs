@@ -1,20 +1,16 @@
 //! Reach analysis (docs/model.md S8): Monte Carlo coverage of the gland, checked
 //! against the closed-form ranges of `rom`, the course notes' ranges, a quadrature of
 //! the volume one constraint removes, and Wilson's interval as published.
+use crate::common::scenario;
 
 use crate::common;
 
-use common::{assert_close, model, root};
+use common::{assert_close, model};
 use needle_twin::collision::{Constraint, Scene};
 use needle_twin::geometry::{Gland, Sampling, point_m};
 use needle_twin::model::JointId;
 use needle_twin::reach::{Fraction, Ranges, ReachConfig, analyse, place_spans};
 use needle_twin::rom::{notes_figures, range_of_motion, urdf_interval};
-use needle_twin::scenario::Scenario;
-
-fn scenario() -> Scenario {
-    Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
-}
 
 fn default_scene() -> Scene {
     let s = scenario();

@@ -1,18 +1,15 @@
 //! The event schedule (issue 32): the physics steps only where something
 //! can happen, and the answers are the fixed schedule's, every step taken:
 //! the same events at the same steps, landed tips within 0.005 mm.
+use crate::common::scenario;
 
-use crate::common::{self, model, root, run_ok};
+use crate::common::{self, model, run_ok};
 use nalgebra::Point3;
 use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::scenario::Scenario;
 use needle_twin::sim::{
     ControlConfig, Controller, EventKind, Schedule, SimConfig, SimWorld, TargetRun,
 };
-
-fn scenario() -> Scenario {
-    Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
-}
 
 /// The scenario's physics without tissue: the rigid world.
 fn rigid(s: &Scenario) -> SimConfig {

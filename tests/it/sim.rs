@@ -2,26 +2,22 @@
 //! same URDF; the tip read from the simulated needle link must land on the
 //! closed-form FK of the setpoints, joints must stop at their limits, and the
 //! same inputs must give bit-identical results.
+use crate::common::scenario;
 
 use crate::common;
 
-use common::{assert_close, model, root};
+use common::{assert_close, model};
 use nalgebra::Point3;
 use needle_twin::collision::Scene;
 use needle_twin::geometry::{Sampling, sample_in_gland};
 use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::model::JointId;
-use needle_twin::scenario::Scenario;
 use needle_twin::sim::{
     ControlConfig, Controller, EventKind, Outcome, Phase, Planned, SimConfig, SimWorld, Trapezoid,
     simulate,
 };
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-
-fn scenario() -> Scenario {
-    Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
-}
 
 fn gland_plan(n: usize, seed: u64) -> Vec<Planned> {
     let m = model();

@@ -1,14 +1,9 @@
 //! 3D Slicer's files: point lists (`.mrk.json`, `.fcsv`) as targets, ITK
 //! transform files (`.tfm`) as registrations, and the landed tips written
 //! back as a point list. An LPS file gives the same answers as its RAS twin.
+use crate::common::json;
 
 use crate::common::{self, run_ok};
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let mut all = vec!["--json"];
-    all.extend_from_slice(args);
-    serde_json::from_slice(&run_ok(&all).stdout).unwrap()
-}
 
 /// MRI targets in the default gland (its centre is MRI (0, 20, -30) mm).
 const TARGETS_RAS: [(&str, [f64; 3]); 3] = [

@@ -3,6 +3,7 @@
 //! against Hooke's law, the bent tip against the constant-curvature arc, a
 //! stall where the force model says, the presets against the published
 //! ranges, and bad parameters refused by name and line.
+use crate::common::scenario;
 
 use crate::common;
 
@@ -13,10 +14,6 @@ use needle_twin::model::RobotModel;
 use needle_twin::scenario::Scenario;
 use needle_twin::sim::{ControlConfig, Controller, EventKind, Outcome, SimConfig, SimWorld};
 use needle_twin::tissue::{LayerKind, TissueModel, curvature_for, needle::dahl};
-
-fn scenario() -> Scenario {
-    Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
-}
 
 /// The needle's line at translation 0 and rotation 0: from the pivot (the
 /// origin) along (sin 45, 0, cos 45). It leaves the 15 mm end effector at

@@ -157,6 +157,50 @@ pub fn split(v: &Vector3<f64>, d: &Vector3<f64>) -> (f64, Vector3<f64>) {
     (along, v - d * along)
 }
 
+/// One insertion's errors as the clinic measures them, in the user's unit
+/// (mm): a [`ClinicalError`] as the reports and `serve` give it.
+#[derive(Clone, Copy, Debug, serde::Serialize, PartialEq)]
+pub struct ClinicalUser {
+    /// The tip to the moved target, in 3D.
+    pub total_mm: f64,
+    /// Needle placement error: the planned target to the needle's line.
+    pub placement_mm: f64,
+    /// Biopsy error: the moved target to the needle's line.
+    pub biopsy_mm: f64,
+    /// Target displacement: the planned target to the moved one.
+    pub displacement_mm: f64,
+    /// The tip beyond the moved target along the needle (negative: short).
+    pub depth_mm: f64,
+    /// The displacement along the needle, signed.
+    pub displacement_along_mm: f64,
+    /// The displacement across the needle.
+    pub displacement_across_mm: f64,
+}
+
+impl From<&ClinicalError> for ClinicalUser {
+    fn from(c: &ClinicalError) -> Self {
+        Self {
+            total_mm: crate::geometry::mm(c.total),
+            placement_mm: crate::geometry::mm(c.placement),
+            biopsy_mm: crate::geometry::mm(c.biopsy),
+            displacement_mm: crate::geometry::mm(c.displacement),
+            depth_mm: crate::geometry::mm(c.depth),
+            displacement_along_mm: crate::geometry::mm(c.displacement_along),
+            displacement_across_mm: crate::geometry::mm(c.displacement_across),
+        }
+    }
+}
+
+impl ClinicalUser {
+    /// The line a terminal shows: the 3D error, then the clinic's.
+    pub fn line(&self) -> String {
+        format!(
+            "{:.3} mm from the moved target (biopsy {:.3}, placement {:.3}, depth {:+.3}; target moved {:.3})",
+            self.total_mm, self.biopsy_mm, self.placement_mm, self.depth_mm, self.displacement_mm
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -475,3 +475,25 @@ pub(crate) fn rows_of(outcomes: &[TargetOutcome]) -> (Vec<TargetRow>, f64) {
         .collect();
     (rows, simulated_s)
 }
+
+/// The main job of `scenario` at its seed, with the registration file
+/// `registration` when one is given, without a recording: its outcomes.
+pub(super) fn outcomes(
+    inputs: &Inputs,
+    scenario: &crate::scenario::Scenario,
+    registration: Option<&std::path::Path>,
+) -> Result<Vec<crate::campaign::TargetOutcome>, AppError> {
+    let model = inputs.model_for(scenario)?;
+    let seed = scenario.seed;
+    let targets = crate::campaign::targets(&model, scenario, None, seed)?;
+    let calibration = calibration_for(&model, scenario, seed, registration)?;
+    let job = crate::campaign::Job {
+        model: &model,
+        scenario,
+        calibration: &calibration,
+        config: scenario.sim_config(),
+        control: scenario.control_config(),
+        seed,
+    };
+    Ok(job.run(&targets, None, &|| {})?)
+}

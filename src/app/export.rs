@@ -36,7 +36,7 @@ pub(crate) fn export(recording: &Recording, dir: &Path) -> Result<Vec<PathBuf>, 
         RECORDING_KEY.to_string(),
         recording.recording_id.clone(),
     )];
-    if let Some(run_id) = super::replay::run_id_of(recording) {
+    if let Some(run_id) = recording.run_id() {
         pairs.push(parquet::file::metadata::KeyValue::new(
             RUN_KEY.to_string(),
             run_id,

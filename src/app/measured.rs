@@ -2,13 +2,14 @@
 //! measured tips (from confirmation scans), target by target, with the
 //! clinic's metrics, and `--fit` of the scenario's free parameter to them.
 
-use super::validate::{bisect, run_main_job, write_fitted};
+use super::campaign::outcomes;
 use super::{AppError, Inputs, argument};
 use crate::accuracy::split;
 use crate::campaign::TargetOutcome;
 use crate::report::{MeasuredRow, Published, Statistic, ValidationReport, ValidationRow};
 use crate::scenario::Scenario;
 use crate::tissue::TissuePreset;
+use crate::tissue::fitted::{FITTED_TO, bisect};
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
 
@@ -237,7 +238,7 @@ fn fit(
     let at = |v: f64| -> Result<f64, AppError> {
         let mut s = scenario.clone();
         s.tissue.bending.wander_per_m_sqrt_m = Some(v);
-        last = compare(path, measured, &run_main_job(inputs, &s, registration)?)?;
+        last = compare(path, measured, &outcomes(inputs, &s, registration)?)?;
         Ok(summary(id, &last)
             .iter()
             .find(|r| r.metric == "placement")
@@ -273,7 +274,7 @@ pub fn validate_measured(
     let id = file
         .file_stem()
         .map_or("measured".into(), |s| s.to_string_lossy().to_string());
-    let outcomes = run_main_job(inputs, &scenario, registration)?;
+    let outcomes = outcomes(inputs, &scenario, registration)?;
     let measured = with_directions(file, measured, &outcomes)?;
     let mut rows = compare(file, &measured, &outcomes)?;
     let mut fits = Vec::new();
@@ -297,7 +298,7 @@ pub fn validate_measured(
         )?;
         let mut fitted = *crate::tissue::fitted::fitted();
         let what = format!("the mean placement error of {}", file.display());
-        let mut to = super::validate::CALIBRATION_ROWS;
+        let mut to = FITTED_TO;
         if scenario.tissue.model == TissuePreset::Phantom {
             fitted.phantom.wander_per_m_sqrt_m = value;
             to[2] = &what;
@@ -305,7 +306,7 @@ pub fn validate_measured(
             fitted.clinical.wander_per_m_sqrt_m = value;
             to[0] = &what;
         }
-        write_fitted(out, &fitted, to)?;
+        crate::files::write_text(out, &fitted.to_toml(to))?;
         fits.push(crate::report::FitResult::new(
             ("tissue.bending.wander_per_m_sqrt_m", &id, "placement"),
             goal,

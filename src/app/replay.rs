@@ -89,7 +89,7 @@ pub fn inspect(file: &Path, export: Option<&Path>) -> Result<Inspected, AppError
             .map(|p| p.display().to_string())
             .collect();
     }
-    let run_id = run_id_of(&recording);
+    let run_id = recording.run_id();
     let set = match &run_id {
         Some(id) => run_set::check_set(file, Some(id))?,
         None => None,
@@ -99,13 +99,6 @@ pub fn inspect(file: &Path, export: Option<&Path>) -> Result<Inspected, AppError
         run_id,
         set,
     })
-}
-
-/// The run a recording names in its provenance, if it names one.
-pub(crate) fn run_id_of(recording: &crate::record::Recording) -> Option<String> {
-    let text = recording.document(PROVENANCE)?;
-    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    v["run_id"].as_str().map(str::to_string)
 }
 
 /// Re-runs the simulation a recording describes and compares its tips with the recorded ones.

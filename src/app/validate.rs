@@ -78,10 +78,6 @@ const FITS: [FitSpec; 3] = [
     },
 ];
 
-/// Bisection steps: the range over 2^14, a thousandth of a millimetre of
-/// motion, about 0.001 /m of curvature.
-const FIT_STEPS: usize = 14;
-
 #[derive(Debug, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 struct DataFile {
@@ -234,7 +230,8 @@ fn fit_all(
             }
         }
     }
-    write_fitted(out, &fitted_from(&fits), CALIBRATION_ROWS)?;
+    let text = fitted_from(&fits).to_toml(crate::tissue::fitted::FITTED_TO);
+    crate::files::write_text(out, &text)?;
     Ok(fits)
 }
 
@@ -329,29 +326,7 @@ fn scenario_of(file: &Path, e: &Experiment) -> Result<Scenario, AppError> {
 
 /// The main job of `scenario` at its seed, without a recording: its rows.
 fn run_experiment(inputs: &Inputs, scenario: &Scenario) -> Result<Vec<TargetRow>, AppError> {
-    Ok(super::campaign::rows_of(&run_main_job(inputs, scenario, None)?).0)
-}
-
-/// The main job of `scenario` at its seed, with the registration file
-/// `registration` when one is given, without a recording: its outcomes.
-pub(super) fn run_main_job(
-    inputs: &Inputs,
-    scenario: &Scenario,
-    registration: Option<&Path>,
-) -> Result<Vec<crate::campaign::TargetOutcome>, AppError> {
-    let model = inputs.model_for(scenario)?;
-    let seed = scenario.seed;
-    let targets = crate::campaign::targets(&model, scenario, None, seed)?;
-    let calibration = super::campaign::calibration_for(&model, scenario, seed, registration)?;
-    let job = crate::campaign::Job {
-        model: &model,
-        scenario,
-        calibration: &calibration,
-        config: scenario.sim_config(),
-        control: scenario.control_config(),
-        seed,
-    };
-    Ok(job.run(&targets, None, &|| {})?)
+    Ok(super::campaign::rows_of(&super::campaign::outcomes(inputs, scenario, None)?).0)
 }
 
 /// Fits `f` by bisection: the value, the twin's statistic there and the
@@ -401,27 +376,8 @@ fn fit(
         let row = row_of(e, m, &run_experiment(inputs, &s)?);
         Ok(row.twin.map_or(f64::NAN, |t| t.value(m.statistic)))
     };
-    let (value, achieved) = bisect(f.range, m.published, at)?;
+    let (value, achieved) = crate::tissue::fitted::bisect(f.range, m.published, at)?;
     Ok((value, achieved, m.published))
-}
-
-/// The value in `range` at which `at` (growing over the range) reaches
-/// `goal`, by [`FIT_STEPS`] halvings, and `at` there.
-pub(super) fn bisect(
-    [mut lo, mut hi]: [f64; 2],
-    goal: f64,
-    mut at: impl FnMut(f64) -> Result<f64, AppError>,
-) -> Result<(f64, f64), AppError> {
-    for _ in 0..FIT_STEPS {
-        let mid = 0.5 * (lo + hi);
-        if at(mid)? < goal {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    let value = 0.5 * (lo + hi);
-    Ok((value, at(value)?))
 }
 
 /// The values `fits` fitted, over the built-in ones for what they leave.
@@ -442,43 +398,6 @@ fn fitted_from(fits: &[crate::report::FitResult]) -> crate::tissue::fitted::Fitt
     }
     out
 }
-
-/// Writes fitted values as assets/validation/fitted.toml holds them, saying
-/// what each was fitted to (`to`: the calibration rows' names, or the
-/// user's file).
-pub(super) fn write_fitted(
-    out: &Path,
-    v: &crate::tissue::fitted::Fitted,
-    to: [&str; 3],
-) -> Result<(), AppError> {
-    let text = format!(
-        "# The free parameters fitted by `needle-twin validate --fit` (the presets\n\
-         # read assets/validation/fitted.toml; rerun the fit after changing the model).\n\n\
-         [clinical]\n\
-         # The curvature's white noise along the path, fitted to {}.\n\
-         wander_per_m_sqrt_m = {:?}\n\
-         # RMS per axis of the gland's motion before an insertion, fitted to {}.\n\
-         motion_rms_mm = {:?}\n\n\
-         [phantom]\n\
-         # The curvature's white noise along the path, fitted to {}.\n\
-         wander_per_m_sqrt_m = {:?}\n",
-        to[0],
-        v.clinical.wander_per_m_sqrt_m,
-        to[1],
-        v.clinical.motion_rms_mm,
-        to[2],
-        v.phantom.wander_per_m_sqrt_m,
-    );
-    crate::files::write_text(out, &text)?;
-    Ok(())
-}
-
-/// What the calibration set fits each value to, in [`write_fitted`]'s order.
-pub(super) const CALIBRATION_ROWS: [&str; 3] = [
-    "the median tip deflection of halstuch2018",
-    "the mean target displacement of xu2010",
-    "the mean overall error of seifabadi2013",
-];
 
 fn row_of(e: &Experiment, m: &MetricSpec, twin: &[TargetRow]) -> ValidationRow {
     // `read` refused a metric the row has not.

@@ -303,6 +303,14 @@ impl Recording {
             .next_back()
     }
 
+    /// The run the recording names in its provenance
+    /// ([`super::PROVENANCE`]'s `run_id`), if it names one.
+    pub fn run_id(&self) -> Option<String> {
+        let text = self.document(super::PROVENANCE)?;
+        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+        v["run_id"].as_str().map(str::to_string)
+    }
+
     /// Every `TextLog` line at `entity`, with its `sim_time`.
     pub fn text_log(&self, entity: &str) -> Vec<(Option<f64>, String)> {
         self.text_log_on(entity, "sim_time")

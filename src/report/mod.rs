@@ -63,50 +63,6 @@ impl From<&JointValues> for JointsUser {
     }
 }
 
-/// One insertion's errors as the clinic measures them, mm (see
-/// [`crate::accuracy`]).
-#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
-pub struct ClinicalUser {
-    /// The tip to the moved target, in 3D.
-    pub total_mm: f64,
-    /// Needle placement error: the planned target to the needle's line.
-    pub placement_mm: f64,
-    /// Biopsy error: the moved target to the needle's line.
-    pub biopsy_mm: f64,
-    /// Target displacement: the planned target to the moved one.
-    pub displacement_mm: f64,
-    /// The tip beyond the moved target along the needle (negative: short).
-    pub depth_mm: f64,
-    /// The displacement along the needle, signed.
-    pub displacement_along_mm: f64,
-    /// The displacement across the needle.
-    pub displacement_across_mm: f64,
-}
-
-impl From<&crate::accuracy::ClinicalError> for ClinicalUser {
-    fn from(c: &crate::accuracy::ClinicalError) -> Self {
-        Self {
-            total_mm: mm(c.total),
-            placement_mm: mm(c.placement),
-            biopsy_mm: mm(c.biopsy),
-            displacement_mm: mm(c.displacement),
-            depth_mm: mm(c.depth),
-            displacement_along_mm: mm(c.displacement_along),
-            displacement_across_mm: mm(c.displacement_across),
-        }
-    }
-}
-
-impl ClinicalUser {
-    /// The line a terminal shows: the 3D error, then the clinic's.
-    pub fn line(&self) -> String {
-        format!(
-            "{:.3} mm from the moved target (biopsy {:.3}, placement {:.3}, depth {:+.3}; target moved {:.3})",
-            self.total_mm, self.biopsy_mm, self.placement_mm, self.depth_mm, self.displacement_mm
-        )
-    }
-}
-
 /// Why a target or configuration is refused, for JSON.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ReasonUser {

@@ -32,7 +32,7 @@ pub struct SimTargetReport {
     pub target_now_mri_mm: Option<[f64; 3]>,
     /// The errors as the clinic measures them (the same function as `run`'s).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub clinical: Option<super::ClinicalUser>,
+    pub clinical: Option<crate::accuracy::ClinicalUser>,
     /// The tip target, robot frame, mm (none when joints were given directly).
     pub target_mm: Option<[f64; 3]>,
     /// The setpoints.

@@ -104,7 +104,7 @@ impl Protocol<'_> {
             (&planned, &self.truth.inverse().apply(&planned)),
         );
         let e = crate::accuracy::ClinicalError::of(&landing, &planned);
-        let c = crate::report::ClinicalUser::from(&e);
+        let c = crate::accuracy::ClinicalUser::from(&e);
         let text = format!(
             "total_mm={:.4} placement_mm={:.4} biopsy_mm={:.4} displacement_mm={:.4} depth_mm={:.4} displacement_across_mm={:.4}",
             c.total_mm,

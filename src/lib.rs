@@ -47,19 +47,7 @@
 
 #![warn(missing_docs)]
 
-pub mod accuracy;
 pub mod app;
-pub mod campaign;
-pub mod csv_input;
-pub mod files;
-pub mod igtl;
-pub mod observations;
-pub mod record;
-pub mod report;
-pub mod scenario;
-pub mod serve;
-pub mod slicer;
-pub mod study;
 
 // The lower layers are crates of their own (crates/): re-exported here under
 // the names the modules above them use.
@@ -67,4 +55,7 @@ pub use needle_twin_domain::{
     builtin, calibration, collision, frames, geometry, kinematics, limits, model, reach, rom,
     tissue, units,
 };
+pub use needle_twin_engine::{accuracy, campaign, scenario, serve};
+pub use needle_twin_formats::{csv_input, files, igtl, observations, slicer};
+pub use needle_twin_io::{record, report, study};
 pub use needle_twin_physics::sim;

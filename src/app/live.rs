@@ -12,7 +12,7 @@ pub struct LiveViewer {
         long,
         value_name = "URL",
         num_args = 0..=1,
-        default_missing_value = rerun::DEFAULT_CONNECT_URL,
+        default_missing_value = crate::record::DEFAULT_CONNECT_URL,
         conflicts_with = "spawn"
     )]
     pub connect: Option<String>,

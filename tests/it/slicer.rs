@@ -173,7 +173,7 @@ fn a_registration_written_as_an_itk_transform_reads_back_as_the_json_one() {
 fn a_slicer_transform_by_hand_places_the_robot_where_its_matrix_says() {
     // The robot node 10, 20, 30 mm from the scanner's origin, turned 90
     // degrees about S; Slicer saves its transform from the parent in LPS
-    // (derived by hand in src/slicer/itk.rs's unit test). A robot point p lands
+    // (derived by hand in crates/formats/src/slicer/itk.rs's unit test). A robot point p lands
     // at R p + t in the scanner, so the MRI point (10, 20, 30) + R (5, 0, 0)
     // = (10, 25, 30) is the robot point (5, 0, 0).
     let dir = tempfile::tempdir().unwrap();

@@ -66,7 +66,7 @@ pub(crate) fn parquet_of(batch: &RecordBatch, meta: &Meta) -> Result<Vec<u8>, St
 
 /// `batch` as Parquet bytes: one row group, Snappy, `pairs` as key-value
 /// metadata.
-pub(crate) fn parquet_with(
+pub fn parquet_with(
     batch: &RecordBatch,
     pairs: Vec<parquet::file::metadata::KeyValue>,
 ) -> Result<Vec<u8>, String> {

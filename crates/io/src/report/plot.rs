@@ -17,7 +17,7 @@ use std::collections::BTreeMap;
 
 /// The font the plot's text is drawn in (DejaVu Sans, its licence in
 /// assets/fonts/), built in so that a plot is the same on every machine.
-const PLOT_FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+const PLOT_FONT: &[u8] = include_bytes!("../../../../assets/fonts/DejaVuSans.ttf");
 
 /// Pixels of one panel of the study plot.
 pub const PLOT_PANEL: (u32, u32) = (520, 420);

@@ -13,7 +13,7 @@ mod design;
 mod error;
 mod file;
 mod journal;
-pub(crate) mod parquet;
+pub mod parquet;
 mod shards;
 mod tables;
 

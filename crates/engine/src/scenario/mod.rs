@@ -58,14 +58,14 @@ pub enum ScenarioError {
 }
 
 /// The 1-based line of the dotted `field` in TOML `text`, if it is there.
-pub(crate) fn field_line(text: &str, field: &str) -> Option<usize> {
+pub fn field_line(text: &str, field: &str) -> Option<usize> {
     key_line(text, &field.split('.').collect::<Vec<_>>())
 }
 
 /// The 1-based line of the value at the key path `keys` in TOML `text`
 /// (each key whole: `["axes", "markers.noise_mm"]` is the quoted key
 /// under `[axes]`), if it can be found.
-pub(crate) fn key_line(text: &str, keys: &[&str]) -> Option<usize> {
+pub fn key_line(text: &str, keys: &[&str]) -> Option<usize> {
     let root = toml::de::DeTable::parse(text).ok()?;
     let (first, rest) = keys.split_first()?;
     let mut node = root.get_ref().get(*first)?;
@@ -143,7 +143,7 @@ impl RigidMm {
 }
 
 /// Four rows of four numbers.
-pub(crate) fn four_by_four(rows: &[Vec<f64>]) -> Result<[[f64; 4]; 4], String> {
+pub fn four_by_four(rows: &[Vec<f64>]) -> Result<[[f64; 4]; 4], String> {
     if rows.len() != 4 {
         return Err(format!(
             "expected 4 rows of 4 numbers, got {} rows",
@@ -219,11 +219,7 @@ pub struct Scenario {
 }
 
 /// `value` at the dotted `field` of `table`, creating tables on the way.
-pub(crate) fn set_field(
-    table: &mut toml::Table,
-    field: &str,
-    value: toml::Value,
-) -> Result<(), String> {
+pub fn set_field(table: &mut toml::Table, field: &str, value: toml::Value) -> Result<(), String> {
     let mut keys: Vec<&str> = field.split('.').collect();
     let last = keys
         .pop()

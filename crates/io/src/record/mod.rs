@@ -13,6 +13,7 @@
 pub mod calibration;
 pub mod campaign;
 pub mod digest;
+pub mod export;
 pub mod layout;
 mod provenance;
 mod read;
@@ -24,6 +25,8 @@ pub mod study;
 
 pub use provenance::{PROVENANCE, PlanEntry, RESULTS, SimProvenance, SimResults, SimSettings};
 pub use read::{EntityRows, ReadError, Recording, Strip, read, target_and_landing};
+/// Rerun's default address of a viewer to stream to (`--connect` without a URL).
+pub use rerun::DEFAULT_CONNECT_URL;
 pub use scene::{BELIEVED_GLAND, BELIEVED_TARGETS, link_poses, outcome_colour, target_path};
 pub use series::Series;
 pub use sim::{

@@ -237,7 +237,7 @@ impl TargetOutcome {
 /// Draws the needle's bend at the pivot for target `index` of a run seeded
 /// `seed` (angle and azimuth, radians; none when the scenario's needle is
 /// straight at the pivot): `run` and `simulate` draw the same.
-pub(crate) fn pivot_bend(scenario: &Scenario, seed: u64, index: usize) -> Option<(f64, f64)> {
+pub fn pivot_bend(scenario: &Scenario, seed: u64, index: usize) -> Option<(f64, f64)> {
     let d = &scenario.deflection;
     let mut rng = rng_stream(seed, DEFLECTION_STREAM, index as u64);
     let azimuth = rng.random_range(0.0..std::f64::consts::TAU);

@@ -24,7 +24,7 @@ fn unregister(p: &Path) {
 
 /// Where a file for `path` is written before it is complete: beside it,
 /// unique to this process and call, and registered for removal on a signal.
-pub(crate) fn partial_path(path: &Path) -> PathBuf {
+pub fn partial_path(path: &Path) -> PathBuf {
     let mut p = path.as_os_str().to_owned();
     p.push(format!(
         ".{}-{}.partial",
@@ -39,7 +39,7 @@ pub(crate) fn partial_path(path: &Path) -> PathBuf {
 }
 
 /// Removes a partial file and forgets it.
-pub(crate) fn discard_partial(p: &Path) {
+pub fn discard_partial(p: &Path) {
     let _ = std::fs::remove_file(p);
     unregister(p);
 }
@@ -140,7 +140,7 @@ pub(crate) fn is_partial(name: &str) -> bool {
 
 /// Removes the partial files in `dir` that an earlier run, killed without
 /// a chance to clean up (SIGKILL, a lost node), left there.
-pub(crate) fn remove_stale_partials(dir: &Path) {
+pub fn remove_stale_partials(dir: &Path) {
     for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
         if is_partial(&e.file_name().to_string_lossy()) {
             let _ = std::fs::remove_file(e.path());
@@ -151,7 +151,7 @@ pub(crate) fn remove_stale_partials(dir: &Path) {
 /// `bytes` written to `path` durably: to a partial file, synced to disk,
 /// renamed into place, and the rename synced with its folder. A kill at
 /// any instant leaves the whole file at `path` or none.
-pub(crate) fn write_durable(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+pub fn write_durable(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let fail = |cause: std::io::Error| WriteError::Io {
         file: path.display().to_string(),
         cause,
@@ -224,7 +224,7 @@ impl Drop for Staged {
 /// name that is a folder is refused before anything moves; a rename that
 /// fails anyway removes those already moved and the rest, so that a run
 /// leaves all its files or none.
-pub(crate) fn commit_all(staged: Vec<Staged>) -> Result<Vec<PathBuf>, WriteError> {
+pub fn commit_all(staged: Vec<Staged>) -> Result<Vec<PathBuf>, WriteError> {
     if let Some(s) = staged.iter().find(|s| s.path.is_dir()) {
         return Err(WriteError::Rename {
             file: s.path.display().to_string(),
@@ -291,7 +291,7 @@ pub enum WriteError {
 /// a folder, and the nearest folder above it that exists takes a new file
 /// (a probe, created and removed at once). Nothing is left behind: the
 /// missing folders are made only when the output is written.
-pub(crate) fn check_writable(path: &Path) -> Result<(), WriteError> {
+pub fn check_writable(path: &Path) -> Result<(), WriteError> {
     let fail = |cause: std::io::Error| WriteError::Unwritable {
         file: path.display().to_string(),
         cause,
@@ -349,7 +349,7 @@ pub(crate) fn write_csv<T: serde::Serialize>(
 
 /// Writes `text` to `path` completely or not at all (a partial file renamed
 /// once written).
-pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
+pub fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
     // The folders `check_writable` found missing are made now; a write that
     // fails leaves none of them.
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
@@ -377,7 +377,7 @@ pub(crate) fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
 
 /// Writes `rows` as a CSV to a partial file for `path`, complete, not yet renamed.
 /// `bytes` written to a partial file for `path`, to be committed with the rest.
-pub(crate) fn stage_bytes(path: &Path, bytes: &[u8]) -> Result<Staged, WriteError> {
+pub fn stage_bytes(path: &Path, bytes: &[u8]) -> Result<Staged, WriteError> {
     let partial = partial_path(path);
     match std::fs::write(&partial, bytes) {
         Ok(()) => Ok(Staged::new(partial, path.to_path_buf())),
@@ -392,7 +392,7 @@ pub(crate) fn stage_bytes(path: &Path, bytes: &[u8]) -> Result<Staged, WriteErro
 }
 
 /// Rows written as CSV to a partial file for `path`.
-pub(crate) fn stage_csv<T: serde::Serialize>(
+pub fn stage_csv<T: serde::Serialize>(
     path: &Path,
     rows: impl IntoIterator<Item = T>,
 ) -> Result<Staged, WriteError> {
@@ -401,7 +401,7 @@ pub(crate) fn stage_csv<T: serde::Serialize>(
 
 /// Rows written as CSV to a partial file for `path`, after `comment` (whole
 /// `# ...` lines, or nothing).
-pub(crate) fn stage_commented_csv<T: serde::Serialize>(
+pub fn stage_commented_csv<T: serde::Serialize>(
     path: &Path,
     comment: &str,
     rows: impl IntoIterator<Item = T>,

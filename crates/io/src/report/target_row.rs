@@ -228,7 +228,7 @@ pub(crate) type Column = fn(&TargetRow) -> Option<f64>;
 
 /// The row's errors by the names the summary, the study tables and
 /// `validate`'s data file use for them, mm (signed where the column is).
-pub(crate) const METRICS: [(&str, Column); 8] = [
+pub const METRICS: [(&str, Column); 8] = [
     ("placement", |r| r.placement_error_mm),
     ("biopsy", |r| r.biopsy_error_mm),
     ("displacement", |r| r.target_displacement_mm),
@@ -240,6 +240,6 @@ pub(crate) const METRICS: [(&str, Column); 8] = [
 ];
 
 /// The column of metric `name`, if it is one of [`METRICS`].
-pub(crate) fn metric(name: &str) -> Option<Column> {
+pub fn metric(name: &str) -> Option<Column> {
     METRICS.iter().find(|(n, _)| *n == name).map(|(_, c)| *c)
 }

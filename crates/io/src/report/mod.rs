@@ -30,7 +30,7 @@ pub use simulate::{SimEventUser, SimReport, SimSummary, SimTargetReport, SimTiss
 pub use stats::Stats;
 pub use study::{MergeReport, PointRow, SweepReport};
 pub use target_row::TargetRow;
-pub(crate) use target_row::{METRICS, metric};
+pub use target_row::{METRICS, metric};
 pub use validate::{
     FIT_TOLERANCE_MM, FitResult, MeasuredRow, Published, Statistic, TwinSummary, ValidationReport,
     ValidationRow,

@@ -1,0 +1,25 @@
+//! needle-twin's file formats and wire, over the domain: the CSV inputs
+//! read alike, 3D Slicer's point lists and ITK transforms, outputs written
+//! completely or not at all, the OpenIGTLink codec, and the marker
+//! observations file. No recording, table or physics.
+//!
+//! - [`csv_input`]: the targets and observations CSVs read alike, problems
+//!   named by physical line and column;
+//! - [`slicer`]: 3D Slicer's point lists (markups, LPS or RAS) and linear
+//!   transforms (`.tfm`);
+//! - [`files`]: atomic file writes, the writability probe, the partial
+//!   files removed on SIGINT/SIGTERM;
+//! - [`igtl`]: the OpenIGTLink codec (the only module that knows the wire);
+//! - [`observations`]: the marker observations file, read and written.
+
+#![warn(missing_docs)]
+
+// The domain's modules, named at this crate's root as they are in the
+// domain's, so that `crate::model` reads the same in every crate.
+use needle_twin_domain::{calibration, geometry, kinematics, model};
+
+pub mod csv_input;
+pub mod files;
+pub mod igtl;
+pub mod observations;
+pub mod slicer;

@@ -347,8 +347,8 @@ fn study_targets(gland: &Gland, seed: u64, n: usize) -> Vec<nalgebra::Point3<f64
     targets
 }
 
-/// The most outliers looked for (each a refit of every observation).
-pub const MAX_OUTLIERS: usize = 20;
+/// The one table's `limits::counts::OUTLIERS`, under this module's name for it.
+pub use crate::limits::counts::OUTLIERS as MAX_OUTLIERS;
 
 /// The smallest default outlier threshold, mm: with noiseless markers
 /// rounding alone would make outliers of every residual.

@@ -144,31 +144,14 @@ pub(crate) fn argument(arg: &str, problem: impl std::fmt::Display) -> AppError {
 /// The largest counts the commands accept, refused before anything is
 /// allocated. Each bounds the memory a command holds at once (its per-item
 /// results are kept for the report) or, where the work streams, its time.
+/// The count limits the commands check, under the names `app` uses for
+/// them; the values are the one table's ([`crate::limits::counts`]).
 pub(crate) mod counts {
-    /// `calibrate --trials` times its targets (`--gland-targets` + 1): the
-    /// study keeps every trial's TRE at every target for both methods,
-    /// about 53 bytes each (measured: 10^5 trials of 101 targets peak at
-    /// 530 MB), so 10^7 of them stay near half a gigabyte.
-    pub const TRIAL_TARGETS: usize = 10_000_000;
-    /// `simulate --random` and `run --targets`, and the rows of a targets
-    /// CSV: each target is about 9 s of simulated motion and keeps its
-    /// report row.
-    pub const TARGETS: usize = crate::campaign::MAX_TARGETS;
-    /// Targets in one recording (`run`, `simulate --record`): each adds
-    /// about 0.21 MB to the file. The main job records each target as soon
-    /// as the targets before it have run and lets go of its samples, while
-    /// later targets are still in the physics: 495 recorded targets peaked
-    /// at 147 MB and wrote 105 MB (`/usr/bin/time`; 336 MB when it recorded
-    /// after the physics, before issue 32). Without a recording a run
-    /// streams: 2,000 targets peaked at 17 MB.
-    pub const RECORDED_TARGETS: usize = 500;
-    /// `reach --samples`: streamed in chunks, so bounded in time only
-    /// (10^9 samples take about a minute on 2 cores).
-    pub const SAMPLES: usize = 1_000_000_000;
-    /// Rows of one `fk` or `ik` batch (the Python package's `Robot.fk` and
-    /// `Robot.ik`): 24 bytes in and about 51 out each, so 10^8 rows hold
-    /// some 7.5 GB at once.
-    pub const BATCH: usize = 100_000_000;
+    pub use crate::limits::counts::BATCH_ROWS as BATCH;
+    pub use crate::limits::counts::REACH_SAMPLES as SAMPLES;
+    pub use crate::limits::counts::RECORDED_TARGETS;
+    pub use crate::limits::counts::TARGETS;
+    pub use crate::limits::counts::TRIAL_TARGETS;
 }
 
 /// `value` of argument `name` within `1..=max`.

@@ -488,6 +488,67 @@ pub fn markdown() -> String {
     out
 }
 
+/// Every count and size limit, in one place beside the ranges: how many
+/// of a thing one input or command may hold, each with what it guards
+/// against (docs/limits.md's second table gives the measurements). The
+/// modules that check them name them here.
+pub mod counts {
+    /// The most targets one run or `simulate` takes, from every source
+    /// together: each keeps its report row (the time they take is in
+    /// BENCHMARKS.md).
+    pub const TARGETS: usize = 100_000;
+    /// Entries a `serve` session's log keeps (about 40 hours of streaming at 10 Hz).
+    pub const SESSION_LOG: usize = 1_000_000;
+    /// Messages waiting between `serve`'s reader and its session.
+    pub const SESSION_QUEUE: usize = 1024;
+    /// The most rows an observations file may hold: four markers at each of a
+    /// few poses make tens; each row read is kept with its index entries:
+    /// 1,000,000 rows read in 1.3 s at a 163 MB peak (`/usr/bin/time -v`).
+    pub const OBSERVATIONS: usize = 1_000_000;
+    /// The most points one study may hold (a grid's product of axis lengths),
+    /// and the most runs (points times trials).
+    pub const STUDY_POINTS: usize = 1_000_000;
+    /// Most links a URDF may hold: the shipped guide has 10; a robot with every
+    /// part a link has tens. Each is a body in the physics and an entity in
+    /// every recorded frame.
+    pub const URDF_LINKS: usize = 1000;
+    /// Deepest link below `base_link`, in joints: the shipped guide's deepest is
+    /// 4. Each link's entity path in a recording names every link above it.
+    pub const URDF_TREE_DEPTH: usize = 64;
+    /// The largest URDF read, bytes: the shipped needle guide is 12 kB; a
+    /// 50 MB file of 2.4 M links took 2.7 GB to parse.
+    pub const URDF_BYTES: u64 = 1 << 20;
+    /// The deepest element nesting accepted: a URDF nests six deep
+    /// (robot, link, visual, material, color); the XML parser recurses per
+    /// level and a document nested 30,000 deep overflowed its stack.
+    pub const URDF_NESTING: usize = 64;
+    /// The most outliers looked for (each a refit of every observation).
+    pub const OUTLIERS: usize = 20;
+    /// The largest OpenIGTLink body accepted, bytes: the robot protocol's bodies are at
+    /// most a few hundred bytes; anything larger cannot be framed safely.
+    pub const IGTL_BODY: u64 = 64 * 1024;
+    /// `calibrate --trials` times its targets (`--gland-targets` + 1): the
+    /// study keeps every trial's TRE at every target for both methods,
+    /// about 53 bytes each (measured: 10^5 trials of 101 targets peak at
+    /// 530 MB), so 10^7 of them stay near half a gigabyte.
+    pub const TRIAL_TARGETS: usize = 10_000_000;
+    /// Targets in one recording (`run`, `simulate --record`): each adds
+    /// about 0.21 MB to the file. The main job records each target as soon
+    /// as the targets before it have run and lets go of its samples, while
+    /// later targets are still in the physics: 495 recorded targets peaked
+    /// at 147 MB and wrote 105 MB (`/usr/bin/time`; 336 MB when it recorded
+    /// after the physics, before issue 32). Without a recording a run
+    /// streams: 2,000 targets peaked at 17 MB.
+    pub const RECORDED_TARGETS: usize = 500;
+    /// `reach --samples`: streamed in chunks, so bounded in time only
+    /// (10^9 samples take about a minute on 2 cores).
+    pub const REACH_SAMPLES: usize = 1_000_000_000;
+    /// Rows of one `fk` or `ik` batch (the Python package's `Robot.fk` and
+    /// `Robot.ik`): 24 bytes in and about 51 out each, so 10^8 rows hold
+    /// some 7.5 GB at once.
+    pub const BATCH_ROWS: usize = 100_000_000;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

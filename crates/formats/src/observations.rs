@@ -49,10 +49,8 @@ struct Row {
     z_mm: f64,
 }
 
-/// The most rows an observations file may hold: four markers at each of a
-/// few poses make tens; each row read is kept with its index entries:
-/// 1,000,000 rows read in 1.3 s at a 163 MB peak (`/usr/bin/time -v`).
-pub const MAX_OBSERVATIONS: usize = 1_000_000;
+/// The one table's `limits::counts::OBSERVATIONS`, under this module's name for it.
+pub use crate::limits::counts::OBSERVATIONS as MAX_OBSERVATIONS;
 
 /// The columns of an observations file.
 pub const OBSERVATION_COLUMNS: [&str; 8] = [

@@ -271,13 +271,10 @@ pub fn urdf_pose(p: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
-/// The largest URDF read, bytes: the shipped needle guide is 12 kB; a
-/// 50 MB file of 2.4 M links took 2.7 GB to parse.
-pub const MAX_URDF_BYTES: u64 = 1 << 20;
-/// The deepest element nesting accepted: a URDF nests six deep
-/// (robot, link, visual, material, color); the XML parser recurses per
-/// level and a document nested 30,000 deep overflowed its stack.
-pub const MAX_URDF_DEPTH: usize = 64;
+/// The one table's `limits::counts::URDF_BYTES`, under this module's name for it.
+pub use crate::limits::counts::URDF_BYTES as MAX_URDF_BYTES;
+/// The one table's `limits::counts::URDF_NESTING`, under this module's name for it.
+pub use crate::limits::counts::URDF_NESTING as MAX_URDF_DEPTH;
 
 /// How deep `text`'s elements nest, walked without recursion, or where it
 /// passes `max` or a second root element opens (`urdf-rs` reads the first

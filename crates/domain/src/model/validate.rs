@@ -15,13 +15,10 @@ const MAX_EFFORT_N: f64 = 1e5;
 const MAX_VELOCITY: f64 = 100.0;
 /// Smallest joint velocity, m/s (rad/s): 0.1 mm/s.
 const MIN_VELOCITY: f64 = 1e-4;
-/// Most links a URDF may hold: the shipped guide has 10; a robot with every
-/// part a link has tens. Each is a body in the physics and an entity in
-/// every recorded frame.
-pub const MAX_LINKS: usize = 1000;
-/// Deepest link below `base_link`, in joints: the shipped guide's deepest is
-/// 4. Each link's entity path in a recording names every link above it.
-pub const MAX_TREE_DEPTH: usize = 64;
+/// The one table's `limits::counts::URDF_LINKS`, under this module's name for it.
+pub use crate::limits::counts::URDF_LINKS as MAX_LINKS;
+/// The one table's `limits::counts::URDF_TREE_DEPTH`, under this module's name for it.
+pub use crate::limits::counts::URDF_TREE_DEPTH as MAX_TREE_DEPTH;
 /// How far marker 4 may sit off the needle axis, m: 1 um.
 const MARKER_AXIS_TOL_M: f64 = 1e-6;
 

@@ -309,10 +309,8 @@ fn label_targets(
     Ok(())
 }
 
-/// The most targets one run or `simulate` takes, from every source
-/// together: each keeps its report row (the time they take is in
-/// BENCHMARKS.md).
-pub const MAX_TARGETS: usize = 100_000;
+/// The one table's `limits::counts::TARGETS`, under this module's name for it.
+pub use crate::limits::counts::TARGETS as MAX_TARGETS;
 
 /// One row of a targets CSV.
 #[derive(Clone, Debug, PartialEq)]

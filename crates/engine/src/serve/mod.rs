@@ -32,10 +32,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-/// Messages waiting between the reader and the session.
-pub const QUEUE: usize = 1024;
-/// Entries a session's log keeps (about 40 hours of streaming at 10 Hz).
-pub const MAX_LOG: usize = 1_000_000;
+/// The one table's `limits::counts::SESSION_LOG`, under this module's name for it.
+pub use crate::limits::counts::SESSION_LOG as MAX_LOG;
+/// The one table's `limits::counts::SESSION_QUEUE`, under this module's name for it.
+pub use crate::limits::counts::SESSION_QUEUE as QUEUE;
 
 /// Faults to inject into the robot.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

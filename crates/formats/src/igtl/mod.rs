@@ -16,9 +16,8 @@ use crc::{CRC_64_ECMA_182, Crc};
 
 /// Bytes of a header.
 pub const HEADER_SIZE: usize = 58;
-/// The largest body accepted, bytes: the robot protocol's bodies are at
-/// most a few hundred bytes; anything larger cannot be framed safely.
-pub const MAX_BODY: u64 = 64 * 1024;
+/// The one table's `limits::counts::IGTL_BODY`, under this module's name for it.
+pub use crate::limits::counts::IGTL_BODY as MAX_BODY;
 
 const CRC64: Crc<u64> = Crc::<u64>::new(&CRC_64_ECMA_182);
 

@@ -5,9 +5,8 @@
 use super::Axis;
 use serde::Deserialize;
 
-/// The most points one study may hold (a grid's product of axis lengths),
-/// and the most runs (points times trials).
-pub const MAX_POINTS: usize = 1_000_000;
+/// The one table's `limits::counts::STUDY_POINTS`, under this module's name for it.
+pub use crate::limits::counts::STUDY_POINTS as MAX_POINTS;
 
 /// One point of a design: a value for each axis, in the axes' order.
 pub(crate) type Point = Vec<toml::Value>;

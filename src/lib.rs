@@ -6,8 +6,10 @@
 //! loads the robot's URDF, solves its kinematics in closed form and answers
 //! where the needle tip lands.
 //!
-//! Layers, listed so that each uses only those listed before it (the
-//! imports say so; `ARCHITECTURE.md` draws it):
+//! Layers, listed so that each uses only those listed before it; all but
+//! `app` are crates of their own under `crates/` (domain, physics,
+//! formats, engine, io), re-exported here under these names, so that the
+//! compiler holds the order between crates (`ARCHITECTURE.md` draws it):
 //! - [`builtin`]: the project files built into the program (the default
 //!   scenario, its URDF, the presets, the validation data);
 //! - [`limits`], [`geometry`], [`frames`], [`files`], [`csv_input`],
@@ -37,7 +39,7 @@
 //! - [`report`]: what each command reports, as text and JSON, and the
 //!   study's plot;
 //! - [`study`]: design studies: the study file and its checks, the designs'
-//!   points, and the tables (the only module that knows Arrow and Parquet);
+//!   points, and the tables (with `record::export` the only modules that know Arrow and Parquet);
 //! - [`app`]: one function per command, typed request in, report out.
 //!
 //! The model and its derivations are stated in `docs/model.md`.

@@ -336,12 +336,11 @@ def test_ctrl_c_interrupts_a_long_call(tmp_path):
     assert waited < 10.0, f"the call returned {waited:.1f} s after Ctrl-C"
 
 
-def test_validate_and_inspect_give_the_status_the_command_line_exits_with(tmp_path, cli):
+def test_validate_and_inspect_give_the_status_the_command_line_exits_with(tmp_path):
     """An answer that is also a failure (a measured figure the twin misses, a
     set of files that does not match its manifest) is returned with the
     command line's exit code 1 as ``exit_code``; a passing one has none."""
     import json as _json
-    import shutil
     import subprocess
 
     from conftest import cli_path

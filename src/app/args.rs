@@ -42,14 +42,16 @@ pub(crate) fn parse_triple(s: &str) -> Result<[f64; 3], String> {
     Ok(out)
 }
 
-/// A count of `N` given to a flag: a whole number from 0 to `MAX`, or a
+/// A count of `N` given to a flag: a whole number from `MIN` to `MAX`, or a
 /// message that says so (clap puts the flag's name before it). A negative
 /// count reaches here rather than being taken for a flag of its own.
-pub(crate) fn parse_count<const MAX: usize>(s: &str) -> Result<usize, String> {
-    let range = format!("a count is a whole number from 0 to {MAX}");
-    s.trim()
-        .parse::<usize>()
-        .map_err(|_| format!("{range}, got '{s}'"))
+pub(crate) fn parse_count<const MIN: usize, const MAX: usize>(s: &str) -> Result<usize, String> {
+    let range = format!("a count is a whole number from {MIN} to {MAX}");
+    match s.trim().parse::<usize>() {
+        Ok(n) if (MIN..=MAX).contains(&n) => Ok(n),
+        Ok(n) => Err(format!("{range}, got {n}")),
+        Err(_) => Err(format!("{range}, got '{s}'")),
+    }
 }
 
 /// The flags that take `X,Y,Z` as one argument.

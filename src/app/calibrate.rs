@@ -44,7 +44,7 @@ pub struct CalibrateRequest {
     pub noise_model: Option<NoiseModelName>,
     /// Monte Carlo trials.
     #[arg(long, value_name = "N", default_value_t = 10_000, allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<{ super::counts::TRIAL_TARGETS }>)]
+          value_parser = super::args::parse_count::<1, { super::counts::TRIAL_TARGETS }>)]
     pub trials: usize,
     /// Seed (default: the scenario's).
     #[arg(long)]
@@ -60,7 +60,7 @@ pub struct CalibrateRequest {
     pub step_mm: Option<f64>,
     /// Gland targets (volume-uniform) over which TRE is measured, besides the centre.
     #[arg(long, value_name = "N", default_value_t = 100, allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<{ super::counts::TRIAL_TARGETS }>)]
+          value_parser = super::args::parse_count::<1, { super::counts::TRIAL_TARGETS }>)]
     pub gland_targets: usize,
     /// Calibrate from this observations CSV instead of simulating (the study's flags do not apply).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets"])]

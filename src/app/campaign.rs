@@ -17,7 +17,7 @@ use std::path::PathBuf;
 pub struct RunRequest {
     /// Random gland targets (default: the scenario's).
     #[arg(long, value_name = "N", allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<{ super::counts::TARGETS }>)]
+          value_parser = super::args::parse_count::<0, { super::counts::TARGETS }>)]
     pub targets: Option<usize>,
     /// Seed (default: the scenario's).
     #[arg(long)]

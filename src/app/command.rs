@@ -69,6 +69,11 @@ impl Command {
     /// Whether the command reads the scenario (`--scenario`, else the
     /// working folder's assets/scenario.toml, else the built-in one).
     pub fn reads_scenario(&self) -> bool {
+        // `validate` of the published series reads the scenarios its data
+        // file names; only `--measured` reads `--scenario`'s.
+        if let Command::Validate(req) = self {
+            return req.measured.is_some();
+        }
         !matches!(
             self,
             Command::Sweep(_)

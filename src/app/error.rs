@@ -142,10 +142,8 @@ pub(crate) fn argument(arg: &str, problem: impl std::fmt::Display) -> AppError {
 }
 
 /// The largest counts the commands accept, refused before anything is
-/// allocated. Each bounds the memory a command holds at once (its per-item
-/// results are kept for the report) or, where the work streams, its time.
-/// The count limits the commands check, under the names `app` uses for
-/// them; the values are the one table's ([`crate::limits::counts`]).
+/// allocated, under the names `app` uses for them; the values and what
+/// each bounds are the one table's ([`crate::limits::counts`]).
 pub(crate) mod counts {
     pub use crate::limits::counts::BATCH_ROWS as BATCH;
     pub use crate::limits::counts::REACH_SAMPLES as SAMPLES;

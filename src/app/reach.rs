@@ -14,7 +14,7 @@ use crate::rom::{notes_figures, range_of_motion, urdf_interval};
 pub struct ReachRequest {
     /// Gland samples.
     #[arg(long, value_name = "N", default_value_t = 1_000_000, allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<{ super::counts::SAMPLES }>)]
+          value_parser = super::args::parse_count::<1, { super::counts::SAMPLES }>)]
     pub samples: usize,
     /// Seed of the samples (default: the scenario's).
     #[arg(long)]

@@ -37,7 +37,7 @@ pub struct ServeRequest {
     pub true_tip: bool,
     /// Stop after this many sessions (default: serve until killed).
     #[arg(long, value_name = "N", allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<{ u32::MAX as usize }>)]
+          value_parser = super::args::parse_count::<0, { u32::MAX as usize }>)]
     pub sessions: Option<usize>,
     /// Print every message in and out to stderr as it goes.
     #[arg(long)]

@@ -41,7 +41,7 @@ pub struct SimulateRequest {
     pub registration: Option<PathBuf>,
     /// N random targets in the scenario's gland, uniform in volume.
     #[arg(long, value_name = "N", default_value_t = 0, allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<{ counts::TARGETS }>)]
+          value_parser = super::args::parse_count::<0, { counts::TARGETS }>)]
     pub random: usize,
     /// Seed of the random targets (default: the scenario's).
     #[arg(long)]
@@ -57,7 +57,7 @@ pub struct SimulateRequest {
     pub dt_ms: Option<f64>,
     /// Rapier's solver iterations per step (default: the scenario's, 1).
     #[arg(long, value_name = "N", allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<{ u32::MAX as usize }>)]
+          value_parser = super::args::parse_count::<0, { u32::MAX as usize }>)]
     pub solver_iterations: Option<usize>,
     /// Record the run to this Rerun file (.rrd).
     #[arg(long, value_name = "FILE.rrd")]
@@ -231,7 +231,7 @@ fn given_targets(
         .map(|t| (None, req.frame, point_m(*t)))
         .collect();
     if let Some(path) = &req.targets_csv {
-        let mut rows = read_targets_csv(path)?;
+        let rows = read_targets_csv(path)?;
         let default = crate::campaign::DefaultFrame {
             frame: req.frame,
             said_by: match req.frame {
@@ -239,15 +239,23 @@ fn given_targets(
                 GivenFrame::Mri => "--frame mri",
             },
         };
+        // The unit first, then the frame, as `run` checks a targets file;
+        // the frame check needs to know which rows gave no frame.
+        let filled: Vec<_> = rows
+            .iter()
+            .cloned()
+            .map(|mut t| {
+                t.frame = Some(t.frame.unwrap_or(req.frame));
+                t
+            })
+            .collect();
+        crate::campaign::check_units(&filled, &truth, &gland)
+            .map_err(|e| AppError::input(path.display(), e))?;
         crate::campaign::check_frames(&rows, default, &truth, &gland)
             .map_err(|e| AppError::input(path.display(), e))?;
-        for t in &mut rows {
-            t.frame = Some(t.frame.unwrap_or(req.frame));
-        }
-        crate::campaign::check_units(&rows, &truth, &gland)
-            .map_err(|e| AppError::input(path.display(), e))?;
         given.extend(
-            rows.into_iter()
+            filled
+                .into_iter()
                 .map(|t| (t.label, t.frame.unwrap_or(req.frame), t.point)),
         );
     }

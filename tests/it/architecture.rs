@@ -99,8 +99,8 @@ fn workspace() -> BTreeMap<String, (String, BTreeSet<String>, BTreeSet<String>)>
         .collect()
 }
 
-/// The modules a crate's `lib.rs` declares (`pub mod x;`) or re-exports
-/// from a lower crate (`pub use lower::{x, y}`), as a caller sees them.
+/// The modules a crate's `lib.rs` declares (`pub mod x;`); the lower
+/// crates' modules it re-exports are not its own.
 fn declared_modules(lib: &str) -> BTreeSet<String> {
     lib.lines()
         .filter_map(|l| l.strip_prefix("pub mod "))

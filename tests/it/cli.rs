@@ -806,20 +806,20 @@ fn argument_errors_name_the_flag_and_with_json_are_one_object_on_stdout() {
 fn counts_past_their_stated_maximum_are_refused_before_anything_is_allocated() {
     let huge = "18446744073709551615";
     for (args, culprit) in [
-        (vec!["calibrate", "--trials", huge], "argument --trials"),
+        (vec!["calibrate", "--trials", huge], "'--trials <N>'"),
         (
             vec!["calibrate", "--trials", "10", "--gland-targets", huge],
-            "argument --gland-targets",
+            "'--gland-targets <N>'",
         ),
         (
             vec!["calibrate", "--trials", "1000", "--gland-targets", "100000"],
             "argument --trials",
         ),
-        (vec!["simulate", "--random", huge], "argument --random"),
-        (vec!["reach", "--samples", huge], "argument --samples"),
+        (vec!["simulate", "--random", huge], "'--random <N>'"),
+        (vec!["reach", "--samples", huge], "'--samples <N>'"),
         (
             vec!["run", "--targets", "1000000000", "--no-record"],
-            "argument --targets",
+            "'--targets <N>'",
         ),
     ] {
         common::assert_fails(&args, 2, &[culprit]);

@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// The release binary copied into `dir/bin` (as `cargo install` or an
-/// image would place it): nothing beside it, no build tree it may lean on.
+/// image would place it), nothing beside it. The build tree stays where it
+/// is, so what shows the binary does not read it is the `<built-in>/...`
+/// path each answer names, not the numbers alone.
 fn copied_binary(dir: &Path) -> PathBuf {
     let bin = dir.join("bin");
     std::fs::create_dir(&bin).unwrap();
@@ -175,4 +177,46 @@ fn rom_reach_fk_and_validate_run_from_an_empty_folder_on_built_in_files() {
     );
     let model = needle_twin::model::RobotModel::from_file(built.urdf_path()).unwrap();
     assert_eq!(model.urdf_text, common::urdf_text());
+}
+
+/// The built-in example observations and study are read from the program
+/// as the scenario is, so the binary alone calibrates from them and runs
+/// the example study: the same registration as the repository's file.
+#[test]
+fn the_built_in_observations_and_study_are_read_where_no_file_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = copied_binary(dir.path());
+    let empty = dir.path().join("anywhere");
+    std::fs::create_dir(&empty).unwrap();
+    let built_in = "<built-in>/assets/observations.csv";
+    let alone = run_in(
+        &bin,
+        &empty,
+        &["calibrate", "--observations", built_in, "--json"],
+    );
+    let mut alone: serde_json::Value = serde_json::from_slice(&alone.stdout).unwrap();
+    let mut repo = common::json(&["calibrate", "--observations", "assets/observations.csv"]);
+    assert_eq!(alone["file"], built_in);
+    assert_eq!(repo["observations"], 12);
+    // Where the files came from: the observations and the scenario that
+    // names the marker noise the outlier threshold is made of.
+    for v in [&mut alone, &mut repo] {
+        let o = v.as_object_mut().unwrap();
+        o.remove("file");
+        o.remove("outlier_threshold_from");
+    }
+    assert_eq!(alone, repo);
+    let out = empty.join("study");
+    let study = run_in(
+        &bin,
+        &empty,
+        &[
+            "sweep",
+            "<built-in>/assets/study.toml",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(String::from_utf8_lossy(&study.stdout).contains("plot:"));
+    assert!(out.join("study.targets.parquet").exists());
 }

@@ -245,7 +245,7 @@ fn negative_and_fractional_counts_name_the_flag_and_the_range() {
     assert_fails(
         &["calibrate", "--trials", "-1"],
         2,
-        &["--trials", "whole number from 0 to 10000000"],
+        &["--trials", "whole number from 1 to 10000000"],
     );
     assert_fails(
         &["reach", "--samples", "1e6"],
@@ -326,4 +326,23 @@ fn a_slicer_3_fcsv_without_a_coordinate_system_says_what_to_add() {
     )
     .unwrap();
     assert_eq!(v["results"].as_array().unwrap().len(), 1);
+}
+
+/// Robot rows have no LPS or RAS: mirrored through the robot's axis they
+/// are not taken for LPS (the mirrored reading is of MRI rows alone), and
+/// `simulate` answers each as the planner does.
+#[test]
+fn robot_rows_mirrored_are_not_called_lps() {
+    let dir = tempfile::tempdir().unwrap();
+    let mirrored: Vec<[f64; 3]> = gland_targets_robot()
+        .into_iter()
+        .map(|p| [-p[0], -p[1], p[2]])
+        .collect();
+    let path = dir.path().join("mirrored.csv");
+    std::fs::write(&path, csv(&mirrored, None)).unwrap();
+    let out = common::run(&["simulate", "--targets-csv", path.to_str().unwrap()]);
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(!text.contains("LPS"), "{text}");
+    assert_eq!(out.status.code(), Some(0), "{text}");
 }

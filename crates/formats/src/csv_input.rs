@@ -34,7 +34,15 @@ impl Input {
         if path.is_dir() {
             return Err(format!("is a folder, not a CSV file of {what}"));
         }
-        let file = std::fs::File::open(path).map_err(|e| format!("cannot read the {what}: {e}"))?;
+        // A built-in file (the example observations) is read from the
+        // program's copy, as every other reader of a project file does.
+        let file: Box<dyn std::io::Read> = if crate::builtin::is_builtin(path) {
+            let text = crate::builtin::read_to_string(path)
+                .map_err(|e| format!("cannot read the {what}: {e}"))?;
+            Box::new(std::io::Cursor::new(text.into_bytes()))
+        } else {
+            Box::new(std::fs::File::open(path).map_err(|e| format!("cannot read the {what}: {e}"))?)
+        };
         let lines = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
         // The csv crate's own comments would not count toward its line
         // numbers; blank lines do.
@@ -168,7 +176,7 @@ impl Row<'_> {
 /// csv crate counts a record's line from the end of the record before it,
 /// so it would not count what lies between.
 struct Uncommented {
-    inner: std::io::BufReader<std::fs::File>,
+    inner: std::io::BufReader<Box<dyn std::io::Read>>,
     pending: Vec<u8>,
     at: usize,
     /// Physical lines read so far.

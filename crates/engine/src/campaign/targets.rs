@@ -206,9 +206,11 @@ pub fn check_frames(
                 let (frame, p) = match reading {
                     None => (frame, t.point),
                     Some(Reading::OtherFrame) => (other(frame), t.point),
-                    Some(Reading::Mirrored) => {
+                    // Only MRI rows have an LPS/RAS to confuse.
+                    Some(Reading::Mirrored) if frame == GivenFrame::Mri => {
                         (frame, Point3::new(-t.point.x, -t.point.y, t.point.z))
                     }
+                    Some(Reading::Mirrored) => (frame, t.point),
                 };
                 let robot = match frame {
                     GivenFrame::Robot => p,

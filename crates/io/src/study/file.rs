@@ -72,7 +72,7 @@ pub(crate) fn scenario_of(table: &toml::Table, base: &Scenario) -> Result<Scenar
 
 /// The study file at `path`: its text and fields.
 fn parse(path: &Path, file: &str) -> Result<(String, StudyFile), StudyError> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::builtin::read_to_string(path)
         .map_err(|e| StudyError::input(file, format!("cannot be read: {e}")))?;
     let study: StudyFile = toml::from_str(&text).map_err(|e| match text.parse::<toml::Table>() {
         Ok(t) if t.contains_key("gland") || t.contains_key("registration") => StudyError::input(

@@ -49,7 +49,7 @@ fn main() -> ExitCode {
         Err(e) if e.kind() == clap::error::ErrorKind::UnknownArgument && hint.is_some() => {
             let hint = hint.unwrap_or_default();
             if json_asked {
-                let v = serde_json::json!({ "error": hint, "exit_code": 2 });
+                let v = serde_json::json!({ "error": hint, "kind": e.kind().to_string(), "exit_code": 2 });
                 let _ = write_out(&format!("{v}\n"));
             }
             say_error(&hint);

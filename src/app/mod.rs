@@ -9,6 +9,7 @@ pub use args::triple_hint;
 mod batch;
 mod calibrate;
 mod campaign;
+pub mod cli;
 mod command;
 mod error;
 mod export;

@@ -84,11 +84,12 @@ fn answer(inputs: &Inputs, command: Native) -> Result<String, AppError> {
         }
         Native::Command(command) => {
             let outcome = app::execute(inputs, command, &|_| indicatif::ProgressBar::hidden())?;
+            let answer = outcome.json()?;
             if outcome.status == Status::Done {
-                return Ok(outcome.json);
+                return Ok(answer);
             }
-            let mut v: serde_json::Value = serde_json::from_str(&outcome.json)
-                .map_err(|e| AppError::Internal(e.to_string()))?;
+            let mut v: serde_json::Value =
+                serde_json::from_str(&answer).map_err(|e| AppError::Internal(e.to_string()))?;
             if v.get("exit_code").is_none() {
                 v["exit_code"] = serde_json::json!(outcome.exit_code());
             }

@@ -131,10 +131,10 @@ pub fn ik_batch(
 }
 
 fn check_len(arg: &str, n: usize) -> Result<(), AppError> {
-    if n > counts::BATCH {
+    if n > counts::BATCH_ROWS {
         return Err(argument(
             arg,
-            format!("at most {} rows, got {n}", counts::BATCH),
+            format!("at most {} rows, got {n}", counts::BATCH_ROWS),
         ));
     }
     Ok(())

@@ -2,7 +2,7 @@
 //! scenario's marker noise, a least-squares registration from an
 //! observations file, or one simulated observation set written out.
 
-use super::error::{count, counts};
+use super::error::count;
 use super::provenance::to_compact;
 use super::{AppError, Inputs, Provenance, argument};
 use crate::calibration::study::{Method, Study, StudyConfig, trial_observations};
@@ -10,6 +10,7 @@ use crate::calibration::{least_squares, stepwise, study};
 use crate::frames::Transform;
 use crate::geometry::{Gland, Sampling, sample_in_gland};
 use crate::kinematics::JointValues;
+use crate::limits::counts;
 use crate::model::RobotModel;
 use crate::observations::{read_observations, write_observations};
 use crate::record::{self, Recorder};

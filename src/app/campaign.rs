@@ -1,12 +1,12 @@
 //! `run`, the main job: the scenario end to end (calibration, planning,
 //! physics, errors), with a summary, a results CSV and a recording.
 
-use super::error::counts;
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
 use super::run_set::{self, FileDigest, RegistrationSource, Role, RunInputs, SetNames};
 use super::{AppError, Inputs, Provenance, argument};
 use crate::campaign::{self, TargetOutcome};
+use crate::limits::counts;
 use crate::record::{self, Recorder};
 use crate::report::{CampaignSummary, TargetRow};
 use crate::sim::Sampler;

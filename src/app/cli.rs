@@ -124,7 +124,12 @@ fn run(cli: Cli) -> Exit {
         say(&note);
     }
     let outcome = app::execute(&inputs, command, &|unit| progress_bar(json, unit))?;
-    write_out(if json { &outcome.json } else { &outcome.text }).map_err(|e| {
+    let text = if json {
+        outcome.json()?
+    } else {
+        outcome.text()
+    };
+    write_out(&text).map_err(|e| {
         if e.kind() != std::io::ErrorKind::BrokenPipe {
             say_error(&format!("cannot write the output: {e}"));
         }

@@ -103,19 +103,57 @@ pub enum Status {
     },
 }
 
-/// A command's answer: its report as text and as `--json` prints it, and
-/// its status.
-#[derive(Debug, Clone)]
+/// A command's answer: its report, rendered as text or as `--json` prints
+/// it only when asked (one of the two is wanted, and a large report's
+/// other rendering would be work thrown away), and its status.
 pub struct Outcome {
-    /// The report as text.
-    pub text: String,
-    /// The report as one pretty-printed JSON object, with its final newline.
-    pub json: String,
+    answer: Box<dyn Answer>,
     /// Done, or an answer that is also a failure.
     pub status: Status,
 }
 
+/// A report with the ways to render it.
+trait Answer {
+    fn text(&self) -> String;
+    fn json(&self) -> Result<String, AppError>;
+}
+
+/// `report`, its text `render`ing, and why it is a failure too, if it is.
+struct Report<T, F> {
+    report: T,
+    render: F,
+    failed: Option<String>,
+}
+
+impl<T: Serialize, F: Fn(&T) -> String> Answer for Report<T, F> {
+    fn text(&self) -> String {
+        (self.render)(&self.report)
+    }
+
+    /// Pretty JSON with its final newline; a failure's carries `error` and
+    /// `exit_code` 1.
+    fn json(&self) -> Result<String, AppError> {
+        let Some(message) = &self.failed else {
+            return pretty(&self.report);
+        };
+        let mut v = serde_json::to_value(&self.report).map_err(unserialisable)?;
+        v["error"] = serde_json::json!(message);
+        v["exit_code"] = serde_json::json!(1);
+        pretty(&v)
+    }
+}
+
 impl Outcome {
+    /// The report as text.
+    pub fn text(&self) -> String {
+        self.answer.text()
+    }
+
+    /// The report as one pretty-printed JSON object, with its final newline.
+    pub fn json(&self) -> Result<String, AppError> {
+        self.answer.json()
+    }
+
     /// The command line's exit code for this answer: 0, or 1 for a failure.
     pub fn exit_code(&self) -> u8 {
         match self.status {
@@ -125,34 +163,30 @@ impl Outcome {
     }
 
     /// A report, done.
-    fn done<T: Serialize>(report: &T, render: impl Fn(&T) -> String) -> Result<Self, AppError> {
-        Ok(Outcome {
-            text: render(report),
-            json: pretty(report)?,
-            status: Status::Done,
-        })
+    fn done<T: Serialize + 'static>(report: T, render: impl Fn(&T) -> String + 'static) -> Self {
+        Self::verdict(report, None, render)
     }
 
-    /// A report that is a failure too when `failed` says why: its JSON
-    /// carries `error` and `exit_code` 1.
-    fn verdict<T: Serialize>(
-        report: &T,
+    /// A report that is a failure too when `failed` says why.
+    fn verdict<T: Serialize + 'static>(
+        report: T,
         failed: Option<String>,
-        render: impl Fn(&T) -> String,
-    ) -> Result<Self, AppError> {
-        let Some(message) = failed else {
-            return Self::done(report, render);
-        };
-        let mut v = serde_json::to_value(report).map_err(unserialisable)?;
-        v["error"] = serde_json::json!(message);
-        v["exit_code"] = serde_json::json!(1);
-        Ok(Outcome {
-            text: render(report),
-            json: pretty(&v)?,
-            status: Status::Failed {
-                message: Some(message),
+        render: impl Fn(&T) -> String + 'static,
+    ) -> Self {
+        let status = match &failed {
+            None => Status::Done,
+            Some(message) => Status::Failed {
+                message: Some(message.clone()),
             },
-        })
+        };
+        Outcome {
+            answer: Box::new(Report {
+                report,
+                render,
+                failed,
+            }),
+            status,
+        }
     }
 }
 
@@ -160,7 +194,7 @@ fn unserialisable(e: serde_json::Error) -> AppError {
     AppError::Internal(format!("the report cannot be serialised: {e}"))
 }
 
-fn pretty<T: Serialize>(report: &T) -> Result<String, AppError> {
+fn pretty<T: Serialize + ?Sized>(report: &T) -> Result<String, AppError> {
     Ok(serde_json::to_string_pretty(report).map_err(unserialisable)? + "\n")
 }
 
@@ -171,23 +205,23 @@ pub fn execute(
     command: Command,
     progress: &dyn Fn(&str) -> indicatif::ProgressBar,
 ) -> Result<Outcome, AppError> {
-    match command {
-        Command::Run(req) => Outcome::done(&super::run(inputs, &req, &progress("targets"))?, |r| {
+    Ok(match command {
+        Command::Run(req) => Outcome::done(super::run(inputs, &req, &progress("targets"))?, |r| {
             r.render()
         }),
-        Command::Fk(req) => Outcome::done(&super::fk(inputs, &req)?, |r| r.render()),
-        Command::Ik(req) => Outcome::done(&super::ik(inputs, &req)?, |r| r.render()),
-        Command::Rom => Outcome::done(&super::rom(inputs)?, |r| r.render()),
-        Command::Reach(req) => Outcome::done(&super::reach(inputs, &req)?, |r| r.render()),
-        Command::Calibrate(req) => calibrate(inputs, &req, &progress("trials")),
-        Command::Simulate(req) => Outcome::done(&super::simulate(inputs, &req)?, |r| r.render()),
-        Command::Serve(req) => Outcome::done(&super::serve(inputs, &req)?, |r| r.render()),
+        Command::Fk(req) => Outcome::done(super::fk(inputs, &req)?, |r| r.render()),
+        Command::Ik(req) => Outcome::done(super::ik(inputs, &req)?, |r| r.render()),
+        Command::Rom => Outcome::done(super::rom(inputs)?, |r| r.render()),
+        Command::Reach(req) => Outcome::done(super::reach(inputs, &req)?, |r| r.render()),
+        Command::Calibrate(req) => calibrate(inputs, &req, &progress("trials"))?,
+        Command::Simulate(req) => Outcome::done(super::simulate(inputs, &req)?, |r| r.render()),
+        Command::Serve(req) => Outcome::done(super::serve(inputs, &req)?, |r| r.render()),
         Command::Sweep(req) => {
-            Outcome::done(&super::sweep(inputs, &req, &progress("points"))?, |r| {
+            Outcome::done(super::sweep(inputs, &req, &progress("points"))?, |r| {
                 r.render()
             })
         }
-        Command::Merge(req) => Outcome::done(&super::merge(&req)?, |r| r.render()),
+        Command::Merge(req) => Outcome::done(super::merge(&req)?, |r| r.render()),
         Command::Inspect { file, export } => {
             let report = super::inspect(&file, export.as_deref())?;
             let failed = (!report.matches()).then(|| {
@@ -196,7 +230,7 @@ pub fn execute(
                     file.display()
                 )
             });
-            Outcome::verdict(&report, failed, |r| r.render())
+            Outcome::verdict(report, failed, |r| r.render())
         }
         Command::Replay { file } => {
             let report = super::replay(&file)?;
@@ -206,25 +240,26 @@ pub fn execute(
                     file.display()
                 )
             });
-            Outcome::verdict(&report, failed, |r| r.render())
+            Outcome::verdict(report, failed, |r| r.render())
         }
-        Command::Check { file } => Outcome::done(&super::check(&file)?, |r| r.render()),
-        Command::Limits => Outcome::done(&crate::limits::RANGES, |_| crate::limits::markdown()),
-        Command::Params => Outcome::done(&crate::tissue::provenance::json(), |_| {
+        Command::Check { file } => Outcome::done(super::check(&file)?, |r| r.render()),
+        Command::Limits => Outcome::done(crate::limits::RANGES, |_| crate::limits::markdown()),
+        Command::Params => Outcome::done(crate::tissue::provenance::json(), |_| {
             crate::tissue::provenance::markdown()
         }),
         Command::Validate(req) => {
             // A published figure the twin misses is an answer: the table
             // says which, so there is nothing more to say on stderr.
             let report = super::validate(inputs, &req)?;
-            let mut outcome = Outcome::done(&report, |r| r.render())?;
-            if !report.all_hold {
+            let all_hold = report.all_hold;
+            let mut outcome = Outcome::done(report, |r| r.render());
+            if !all_hold {
                 outcome.status = Status::Failed { message: None };
             }
-            Ok(outcome)
+            outcome
         }
-        Command::Init(req) => Outcome::done(&super::init(&req)?, |r| r.render()),
-    }
+        Command::Init(req) => Outcome::done(super::init(&req)?, |r| r.render()),
+    })
 }
 
 /// `calibrate`: a study, a registration from observations, or the
@@ -234,12 +269,15 @@ fn calibrate(
     req: &CalibrateRequest,
     bar: &indicatif::ProgressBar,
 ) -> Result<Outcome, AppError> {
-    match super::calibrate(inputs, req, bar)? {
-        CalibrateResult::Study(r) => Outcome::done(&*r, |r| r.render()),
-        CalibrateResult::Observations(r) => Outcome::done(&*r, |r| r.render()),
-        CalibrateResult::Written { file, observations } => Outcome::done(
-            &serde_json::json!({ "file": file, "observations": observations }),
-            |_| format!("{file}: {observations} observations written\n"),
-        ),
-    }
+    Ok(match super::calibrate(inputs, req, bar)? {
+        CalibrateResult::Study(r) => Outcome::done(r, |r| r.render()),
+        CalibrateResult::Observations(r) => Outcome::done(r, |r| r.render()),
+        CalibrateResult::Written { file, observations } => {
+            let text = format!("{file}: {observations} observations written\n");
+            Outcome::done(
+                serde_json::json!({ "file": file, "observations": observations }),
+                move |_| text.clone(),
+            )
+        }
+    })
 }

@@ -141,17 +141,6 @@ pub(crate) fn argument(arg: &str, problem: impl std::fmt::Display) -> AppError {
     }
 }
 
-/// The largest counts the commands accept, refused before anything is
-/// allocated, under the names `app` uses for them; the values and what
-/// each bounds are the one table's ([`crate::limits::counts`]).
-pub(crate) mod counts {
-    pub use crate::limits::counts::BATCH_ROWS as BATCH;
-    pub use crate::limits::counts::REACH_SAMPLES as SAMPLES;
-    pub use crate::limits::counts::RECORDED_TARGETS;
-    pub use crate::limits::counts::TARGETS;
-    pub use crate::limits::counts::TRIAL_TARGETS;
-}
-
 /// `value` of argument `name` within `1..=max`.
 pub(crate) fn count(name: &str, value: usize, max: usize) -> Result<(), AppError> {
     if value == 0 {

@@ -28,13 +28,14 @@ mod simulate;
 mod sweep;
 mod validate;
 
+pub(crate) use crate::limits::counts;
 pub use crate::report::PLOT_PANEL;
 pub use batch::{FkBatch, IkBatch, fk_batch, ik_batch};
 pub use calibrate::{CalibrateRequest, CalibrateResult, Methods, calibrate};
 pub use campaign::{RunRequest, results, run};
 pub use command::{Command, Outcome, Status, execute};
 pub use error::{AppError, ExitClass};
-pub(crate) use error::{argument, counts, finite, in_range};
+pub(crate) use error::{argument, finite, in_range};
 pub use init::{InitReport, InitRequest, init};
 pub use inputs::Inputs;
 pub use kinematics::{FkRequest, IkRequest, check, fk, ik, rom};

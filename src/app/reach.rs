@@ -1,9 +1,10 @@
 //! `reach`: which part of the gland the robot reaches, and what stops the rest.
 
-use super::error::{count, counts};
+use super::error::count;
 use super::{AppError, Inputs};
 use crate::collision::Scene;
 use crate::geometry::Sampling;
+use crate::limits::counts;
 use crate::model::JointId;
 use crate::reach::{Limits, Ranges, ReachConfig, analyse, place_spans};
 use crate::report::ReachReport;
@@ -14,7 +15,7 @@ use crate::rom::{notes_figures, range_of_motion, urdf_interval};
 pub struct ReachRequest {
     /// Gland samples.
     #[arg(long, value_name = "N", default_value_t = 1_000_000, allow_negative_numbers = true,
-          value_parser = super::args::parse_count::<1, { super::counts::SAMPLES }>)]
+          value_parser = super::args::parse_count::<1, { super::counts::REACH_SAMPLES }>)]
     pub samples: usize,
     /// Seed of the samples (default: the scenario's).
     #[arg(long)]
@@ -29,7 +30,7 @@ pub struct ReachRequest {
 
 /// Runs the reach analysis.
 pub fn reach(inputs: &Inputs, req: &ReachRequest) -> Result<ReachReport, AppError> {
-    count("--samples", req.samples, counts::SAMPLES)?;
+    count("--samples", req.samples, counts::REACH_SAMPLES)?;
     let (scenario, model) = inputs.load()?;
     let gland = scenario.gland();
     let rom =

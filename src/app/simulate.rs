@@ -1,7 +1,7 @@
 //! `simulate`: tip targets (robot frame) or raw setpoints executed one after
 //! another in one world, optionally recorded.
 
-use super::error::{count, counts};
+use super::error::count;
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
 use super::{AppError, Inputs, Provenance, argument};
@@ -11,6 +11,7 @@ use crate::collision::{Assessment, Scene};
 use crate::frames::Transform;
 use crate::geometry::{Sampling, point_m, point_mm, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
+use crate::limits::counts;
 use crate::model::RobotModel;
 use crate::record::Recorder;
 use crate::record::{Live, PROVENANCE, SimProvenance, SimRecorder};

@@ -81,17 +81,27 @@ def _triple(v: Sequence[float]) -> str:
     return ",".join(_num(x) for x in t)
 
 
-def _opt(args: List[str], flag: str, value: Any) -> None:
-    """Appends ``flag value`` to ``args`` when ``value`` is given."""
-    if value is None:
-        return
-    if isinstance(value, bool):
-        if value:
-            args.append(flag)
-        return
-    if isinstance(value, float):
-        value = _num(value)
-    args.extend([flag, os.fspath(value) if isinstance(value, os.PathLike) else str(value)])
+def _value(v: Any) -> Any:
+    """A keyword argument's value as the request's JSON takes it."""
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, Registration):
+        return v.path
+    if isinstance(v, os.PathLike):
+        return os.fspath(v)
+    if isinstance(v, (list, tuple)):
+        return [_value(x) for x in v]
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    return str(v)
+
+
+def _request(**kwargs: Any) -> str:
+    """Keyword arguments as the JSON request the library parses: each named
+    as the command's request names it, its defaults left to the library."""
+    return json.dumps({k: _value(v) for k, v in kwargs.items() if v is not None})
 
 
 def _registration_path(registration: Any) -> Optional[str]:
@@ -239,8 +249,8 @@ class Robot:
             )
         )
 
-    def _json(self, args: List[str]) -> Dict[str, Any]:
-        return json.loads(self._twin.command(args))
+    def _json(self, command: str, **kwargs: Any) -> Dict[str, Any]:
+        return json.loads(self._twin.command(command, _request(**kwargs)))
 
     def fk(self, q: Any) -> Dict[str, np.ndarray]:
         """Forward kinematics of joint values, rows of ``[translation mm,
@@ -252,15 +262,10 @@ class Robot:
     def fk_report(self, translation_mm: float, rotation_deg: float, insertion_mm: float) -> Dict[str, Any]:
         """``needle-twin fk --json`` of one set of joint values (every frame)."""
         return self._json(
-            [
-                "fk",
-                "--translation-mm",
-                _num(translation_mm),
-                "--rotation-deg",
-                _num(rotation_deg),
-                "--insertion-mm",
-                _num(insertion_mm),
-            ]
+            "fk",
+            translation_mm=float(translation_mm),
+            rotation_deg=float(rotation_deg),
+            insertion_mm=float(insertion_mm),
         )
 
     def ik(self, points: Any, frame: str = "robot", registration: Any = None) -> IkResult:
@@ -272,14 +277,11 @@ class Robot:
     def ik_report(self, point: Sequence[float], frame: str = "robot", registration: Any = None) -> Dict[str, Any]:
         """``needle-twin ik --json`` of one target (collisions and reasons in full)."""
         x, y, z = (float(v) for v in point)
-        args = ["ik", "--frame", frame.lower()]
-        _opt(args, "--registration", _registration_path(registration))
-        args += ["--", _num(x), _num(y), _num(z)]
-        return self._json(args)
+        return self._json("ik", x=x, y=y, z=z, frame=frame.lower(), registration=registration)
 
     def rom(self) -> Dict[str, Any]:
         """The ranges of motion the gland needs (``needle-twin rom --json``)."""
-        return self._json(["rom"])
+        return self._json("rom")
 
     def reach(
         self,
@@ -291,12 +293,13 @@ class Robot:
         """Which part of the gland the robot reaches (``needle-twin reach --json``);
         each argument left out takes the command line's default (1,000,000
         samples, ``volume`` sampling, the ``urdf`` limits, the scenario's seed)."""
-        args = ["reach"]
-        _opt(args, "--samples", None if samples is None else int(samples))
-        _opt(args, "--seed", seed)
-        _opt(args, "--sampling", sampling)
-        _opt(args, "--limits", limits)
-        return self._json(args)
+        return self._json(
+            "reach",
+            samples=None if samples is None else int(samples),
+            seed=seed,
+            sampling=sampling,
+            limits=limits,
+        )
 
 
 class RunResult:
@@ -367,8 +370,8 @@ class Scenario:
         """The scenario's robot."""
         return Robot(self._twin)
 
-    def _json(self, args: List[str]) -> Dict[str, Any]:
-        return json.loads(self._twin.command(args))
+    def _json(self, command: str, **kwargs: Any) -> Dict[str, Any]:
+        return json.loads(self._twin.command(command, _request(**kwargs)))
 
     def run(
         self,
@@ -379,25 +382,15 @@ class Scenario:
         """The main job (calibration, planning, physics, errors) with no file
         written: ``targets`` random gland targets and ``seed`` (default: the
         scenario's); ``registration`` instead of calibrating from simulated markers."""
-        args = ["results"]
-        _opt(args, "--targets", targets)
-        _opt(args, "--seed", seed)
-        _opt(args, "--registration", _registration_path(registration))
-        return RunResult(self._json(args))
+        return RunResult(self._json("results", targets=targets, seed=seed, registration=registration))
 
     def run_files(self, out: Optional[PathLike] = None, record: bool = True, **kw: Any) -> Dict[str, Any]:
         """The main job as ``needle-twin run`` runs it, writing its results CSV
         (and recording, unless ``record=False``) under ``out``; its summary."""
-        args = ["run"]
-        _opt(args, "--out", out)
-        _opt(args, "--no-record", not record)
-        _opt(args, "--targets", kw.pop("targets", None))
-        _opt(args, "--seed", kw.pop("seed", None))
-        _opt(args, "--record-hz", kw.pop("record_hz", None))
-        _opt(args, "--registration", _registration_path(kw.pop("registration", None)))
-        if kw:
-            raise InputError(f"argument {next(iter(kw))}: not an argument of run_files")
-        return self._json(args)
+        for k in kw:
+            if k not in ("targets", "seed", "record_hz", "registration"):
+                raise InputError(f"argument {k}: not an argument of run_files")
+        return self._json("run", out=out, no_record=not record, **kw)
 
     def simulate(
         self,
@@ -416,23 +409,22 @@ class Scenario:
         """IK solutions executed in the physics (``needle-twin simulate``):
         ``targets`` (N x 3 mm in ``frame``), ``random`` gland targets, or raw
         ``joints`` setpoints (N x 3: mm, deg, mm)."""
-        args = ["simulate", "--frame", frame.lower()]
-        if targets is not None:
-            for t in _rows3("targets", targets):
-                args.extend(["--target", _triple(t)])
-        if joints is not None:
-            for q in _rows3("joints", joints):
-                args.extend(["--joints", _triple(q)])
-        if random:
-            args.extend(["--random", str(int(random))])
-        _opt(args, "--seed", seed)
-        _opt(args, "--registration", _registration_path(registration))
-        _opt(args, "--record", record)
-        _opt(args, "--record-hz", record_hz)
-        _opt(args, "--stiffness", stiffness)
-        _opt(args, "--dt-ms", dt_ms)
-        _opt(args, "--solver-iterations", solver_iterations)
-        return SimulateResult(self._json(args))
+        return SimulateResult(
+            self._json(
+                "simulate",
+                frame=frame.lower(),
+                targets=None if targets is None else [_triple(t) for t in _rows3("targets", targets)],
+                joints=None if joints is None else [_triple(q) for q in _rows3("joints", joints)],
+                random=int(random) if random else None,
+                seed=seed,
+                registration=registration,
+                record=record,
+                record_hz=record_hz,
+                stiffness=stiffness,
+                dt_ms=dt_ms,
+                solver_iterations=solver_iterations,
+            )
+        )
 
     def calibrate(
         self,
@@ -450,29 +442,26 @@ class Scenario:
         (``trials``, ``seed``, ``noise_mm``, ``noise_model``, ``method``,
         ``noisy_markers``, ``step_mm``, ``gland_targets``), its report."""
         if observations is None:
-            args = ["calibrate"]
-            for k, v in study.items():
-                if k == "noisy_markers" and not isinstance(v, str):
-                    v = ",".join(str(int(m)) for m in v)
-                _opt(args, "--" + k.replace("_", "-"), v)
-            return self._json(args)
+            if "noisy_markers" in study and not isinstance(study["noisy_markers"], str):
+                study["noisy_markers"] = ",".join(str(int(m)) for m in study["noisy_markers"])
+            return self._json("calibrate", **study)
         if study:
             raise InputError(f"argument {next(iter(study))}: applies to the Monte Carlo study, not to observations")
         keep = tempfile.TemporaryDirectory(prefix="needle-twin-")
         source = _observations_file(observations, keep.name)
         target = os.fspath(write_registration) if write_registration is not None else os.path.join(keep.name, "registration.json")
-        args = ["calibrate", "--observations", source, "--write-registration", target]
-        _opt(args, "--outlier-mm", outlier_mm)
-        _opt(args, "--max-fre-mm", max_fre_mm)
-        report = self._json(args)
+        report = self._json(
+            "calibrate",
+            observations=source,
+            write_registration=target,
+            outlier_mm=outlier_mm,
+            max_fre_mm=max_fre_mm,
+        )
         return Registration(target, report, _keep=keep if write_registration is None else None)
 
     def validate(self, **kw: Any) -> Dict[str, Any]:
         """``needle-twin validate --json`` (``file``, ``set``, ``measured``, ``registration``)."""
-        args = ["validate"]
-        for k, v in kw.items():
-            _opt(args, "--" + k.replace("_", "-"), v)
-        return self._json(args)
+        return self._json("validate", **kw)
 
 
 def _observations_file(observations: Any, folder: str) -> str:
@@ -526,16 +515,12 @@ class StudyResult:
 def sweep(study: PathLike, out: Optional[PathLike] = None, shard: Optional[str] = None, csv: bool = False) -> StudyResult:
     """Runs a design study (``needle-twin sweep``): its tables under ``out``
     (default ``studies``), read back as Arrow tables."""
-    args = ["sweep", os.fspath(study)]
-    _opt(args, "--out", out)
-    _opt(args, "--shard", shard)
-    _opt(args, "--csv", csv)
-    return StudyResult(json.loads(_native.command(args)))
+    return StudyResult(json.loads(_native.command("sweep", _request(study=study, out=out, shard=shard, csv=csv))))
 
 
 def inspect(path: PathLike) -> Dict[str, Any]:
     """``needle-twin inspect --json`` of a recording."""
-    return json.loads(_native.command(["inspect", os.fspath(path)]))
+    return json.loads(_native.command("inspect", _request(file=path)))
 
 
 class Recording:

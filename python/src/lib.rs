@@ -1,8 +1,9 @@
 //! `needle_twin._native`: the extension module under the Python package.
 //!
-//! It holds no model of its own. A command is asked with the command line's
-//! own words (the same requests, parsed by the same `clap` definitions, so
-//! the same defaults and the same messages) and answers with the JSON the
+//! It holds no model of its own. A command is asked by its name and its
+//! keyword arguments, named as the command's request types name them and
+//! parsed by the same `clap` definitions (so the same defaults and the
+//! same messages) and answers with the JSON the
 //! command line prints with `--json`; the batched `fk` and `ik` take and
 //! give raw little arrays of `f64` that numpy reads without a copy. Long
 //! calls run with the GIL released and return at Ctrl-C.
@@ -131,6 +132,83 @@ fn interruptible<T: Send + 'static>(
     }
 }
 
+/// The command `name` asked with `kwargs`, a JSON object whose keys are its
+/// arguments' names as the request types spell them (`record_hz`,
+/// `no_record`, the positional `x`): each becomes the command line's own
+/// words, from the `Command`'s own definitions, and is parsed as the
+/// command line parses it, so that every default and every message is the
+/// command line's. `null` and `false` leave an argument out (its default),
+/// `true` sets a flag, a list repeats an argument that takes many.
+fn request(name: &str, kwargs: &str) -> PyResult<Native> {
+    let mut cli = <Call as clap::CommandFactory>::command();
+    // Built, so that the positional arguments have their places.
+    cli.build();
+    let Some(sub) = cli.find_subcommand(name) else {
+        return Err(InputError::new_err(format!("'{name}' is not a command")));
+    };
+    let kwargs: serde_json::Map<String, serde_json::Value> = serde_json::from_str(kwargs)
+        .map_err(|e| InputError::new_err(format!("the arguments of {name}: {e}")))?;
+    let mut words = vec![name.to_string()];
+    let mut positional: Vec<(usize, String)> = Vec::new();
+    for (key, value) in &kwargs {
+        let Some(arg) = sub.get_arguments().find(|a| a.get_id() == key.as_str()) else {
+            let known: Vec<&str> = sub
+                .get_arguments()
+                .map(|a| a.get_id().as_str())
+                .filter(|id| *id != "help")
+                .collect();
+            return Err(InputError::new_err(format!(
+                "argument {key}: not an argument of {name} (it takes {})",
+                known.join(", ")
+            )));
+        };
+        let values = match value {
+            serde_json::Value::Null | serde_json::Value::Bool(false) => continue,
+            serde_json::Value::Array(items) => items.iter().map(word).collect::<PyResult<_>>()?,
+            one => vec![word(one)?],
+        };
+        match (arg.get_long(), arg.get_index()) {
+            (Some(long), _) => {
+                for v in values {
+                    words.push(format!("--{long}"));
+                    if value != &serde_json::Value::Bool(true) {
+                        words.push(v);
+                    }
+                }
+            }
+            (None, Some(index)) => positional.extend(values.into_iter().map(|v| (index, v))),
+            (None, None) => {
+                return Err(TwinError::new_err(format!(
+                    "argument {key} of {name} has neither a flag nor a place"
+                )));
+            }
+        }
+    }
+    positional.sort_by_key(|(index, _)| *index);
+    if !positional.is_empty() {
+        words.push("--".into());
+        words.extend(positional.into_iter().map(|(_, v)| v));
+    }
+    parse(words)
+}
+
+/// One argument's value as the command line's word: a number exactly (the
+/// shortest text that reads back as the same `f64`), a string as it is.
+fn word(v: &serde_json::Value) -> PyResult<String> {
+    match v {
+        serde_json::Value::String(s) => Ok(s.clone()),
+        serde_json::Value::Number(n) => Ok(match (n.as_i64(), n.as_f64()) {
+            (Some(i), _) => i.to_string(),
+            (None, Some(f)) => format!("{f:?}"),
+            (None, None) => n.to_string(),
+        }),
+        serde_json::Value::Bool(b) => Ok(b.to_string()),
+        other => Err(InputError::new_err(format!(
+            "{other} is not a value of a command's argument"
+        ))),
+    }
+}
+
 /// `args` parsed as the command line parses them; a bad one raises the
 /// command line's message.
 fn parse(args: Vec<String>) -> PyResult<Native> {
@@ -219,10 +297,10 @@ impl Twin {
         self.scenario().text.clone()
     }
 
-    /// Runs the command named by the command line's words `args`
-    /// (`["simulate", "--target", "1,2,3"]`) on this scenario; its `--json` answer.
-    fn command(&self, py: Python<'_>, args: Vec<String>) -> PyResult<String> {
-        let command = parse(args)?;
+    /// Runs the command `name` with the JSON object `kwargs` of its
+    /// arguments ([`request`]) on this scenario; its `--json` answer.
+    fn command(&self, py: Python<'_>, name: &str, kwargs: &str) -> PyResult<String> {
+        let command = request(name, kwargs)?;
         let inputs = self.inputs.clone();
         interruptible(py, move || answer(&inputs, command))?.map_err(raise)
     }
@@ -297,11 +375,11 @@ impl Twin {
     }
 }
 
-/// A command that needs no scenario (`sweep`, `inspect`), from the command
-/// line's words; its `--json` answer.
+/// A command that needs no scenario (`sweep`, `inspect`), with the JSON
+/// object `kwargs` of its arguments ([`request`]); its `--json` answer.
 #[pyfunction]
-fn command(py: Python<'_>, args: Vec<String>) -> PyResult<String> {
-    let command = parse(args)?;
+fn command(py: Python<'_>, name: &str, kwargs: &str) -> PyResult<String> {
+    let command = request(name, kwargs)?;
     interruptible(py, move || answer(&Inputs::default(), command))?.map_err(raise)
 }
 

@@ -373,3 +373,19 @@ def test_validate_and_inspect_give_the_status_the_command_line_exits_with(tmp_pa
     code, answer = exits("inspect", csv_file)
     got = nt.inspect(csv_file)
     assert code == 1 and got["exit_code"] == 1 and got == answer
+
+
+def test_keyword_arguments_are_the_requests_own_names(scenario):
+    """Keyword arguments reach the library as a request named by the
+    command's own argument names: a number keeps its last bit, a name the
+    command does not have is refused naming it and listing those it has."""
+    with pytest.raises(nt.InputError) as e:
+        scenario.validate(sett="calibration")
+    msg = str(e.value)
+    assert msg.startswith("argument sett: not an argument of validate (it takes "), msg
+    assert "set" in msg.split("it takes ")[1]
+    # 0.1 + 0.2 is not 0.3 in binary: the fk answer is the CLI's for the same bits.
+    a = scenario.robot.fk_report(0.1 + 0.2, 0.0, 10.0)
+    b = scenario.robot.fk_report(0.30000000000000004, 0.0, 10.0)
+    c = scenario.robot.fk_report(0.3, 0.0, 10.0)
+    assert a == b and a != c

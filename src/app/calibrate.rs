@@ -288,7 +288,7 @@ fn markers(
             ));
         }
     }
-    if let Err(problem) = crate::limits::check("markers.noise_mm", &[noise_mm]) {
+    if let Err(problem) = crate::limits::MARKERS_NOISE_MM.check(&[noise_mm]) {
         return Err(bad(
             "--noise-mm",
             "markers.noise_mm",

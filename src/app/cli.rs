@@ -39,7 +39,7 @@ struct Cli {
 pub fn main() -> ExitCode {
     // Ctrl-C and SIGTERM: remove the partial outputs, then exit as a shell
     // expects of an interrupted command (128 + SIGINT).
-    let _ = ctrlc::set_handler(|| crate::files::exit_removing_partials(130));
+    let _ = crate::files::remove_partials_on_interrupt();
     // Lossy: a path that is not UTF-8 is the parser's to judge, not a panic.
     let args: Vec<String> = std::env::args_os()
         .map(|a| a.to_string_lossy().into_owned())

@@ -1,6 +1,9 @@
 //! The error of a command, and its class: bad input (exit 2) or a fault of
 //! the program or its environment while writing outputs (exit 1).
 
+pub use crate::problem::ExitClass;
+use crate::problem::Located;
+
 /// Why a command failed.
 #[derive(Debug, thiserror::Error)]
 pub enum AppError {
@@ -15,14 +18,10 @@ pub enum AppError {
     /// The command was given nothing to do, or contradictory instructions.
     #[error("{0}")]
     Usage(String),
-    /// An input file is unusable (the message names the file and field).
-    #[error("{file}: {problem}")]
-    Input {
-        /// The file.
-        file: String,
-        /// What is wrong, naming the line and field where known.
-        problem: String,
-    },
+    /// An input file is unusable (an observations file, a registration;
+    /// the problem names the file, and the line and field where known).
+    #[error(transparent)]
+    Input(#[from] Located),
     /// The URDF.
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
@@ -32,9 +31,6 @@ pub enum AppError {
     /// The campaign's targets or calibration.
     #[error(transparent)]
     Campaign(#[from] crate::campaign::CampaignError),
-    /// An observations file.
-    #[error(transparent)]
-    Observations(#[from] crate::observations::ObservationsError),
     /// The physics settings.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
@@ -44,6 +40,9 @@ pub enum AppError {
     /// A recording that cannot be written.
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+    /// A study: its class is its own.
+    #[error(transparent)]
+    Study(#[from] crate::study::StudyError),
     /// A results or observations file that cannot be written.
     #[error(transparent)]
     Write(#[from] crate::files::WriteError),
@@ -59,42 +58,6 @@ pub enum AppError {
     /// study that failed on valid input).
     #[error("{0}")]
     Internal(String),
-}
-
-/// The class of a failure, and so the command line's exit code.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ExitClass {
-    /// The program or its environment failed: an output that cannot be
-    /// written, a fault of the program (exit code 1).
-    Fault,
-    /// Bad input: a file, field, line or argument the user gave (exit
-    /// code 2).
-    BadInput,
-}
-
-impl ExitClass {
-    /// The exit code of the class.
-    pub fn code(self) -> u8 {
-        match self {
-            ExitClass::Fault => 1,
-            ExitClass::BadInput => 2,
-        }
-    }
-}
-
-/// A study's error keeps its class: bad input stays bad input (exit 2), a
-/// table that cannot be written stays an output fault (exit 1).
-impl From<crate::study::StudyError> for AppError {
-    fn from(e: crate::study::StudyError) -> Self {
-        use crate::study::StudyError;
-        match e {
-            StudyError::Input { file, problem } => AppError::Input { file, problem },
-            StudyError::Scenario(e) => AppError::Scenario(e),
-            StudyError::Write(e) => AppError::Write(e),
-            StudyError::Output { file, problem } => AppError::Output { file, problem },
-            StudyError::Internal(e) => AppError::Internal(e),
-        }
-    }
 }
 
 impl AppError {
@@ -114,9 +77,9 @@ impl AppError {
             | AppError::Model(_)
             | AppError::Scenario(_)
             | AppError::Campaign(_)
-            | AppError::Observations(_)
             | AppError::Sim(_)
             | AppError::Read(_) => ExitClass::BadInput,
+            AppError::Study(e) => e.class(),
             AppError::Record(_)
             | AppError::Write(_)
             | AppError::Output { .. }
@@ -126,10 +89,7 @@ impl AppError {
 
     /// Bad input in `file`.
     pub fn input(file: impl std::fmt::Display, problem: impl std::fmt::Display) -> Self {
-        AppError::Input {
-            file: file.to_string(),
-            problem: problem.to_string(),
-        }
+        AppError::Input(Located::new(file, problem))
     }
 }
 
@@ -160,11 +120,14 @@ pub(crate) fn finite(args: &[(&str, f64)]) -> Result<(), AppError> {
     }
 }
 
-/// `value` of `flag` within the range [`crate::limits`] gives the quantity
-/// the flag sets, or a bad argument naming the flag, the range and why.
-pub(crate) fn in_range(flag: &str, value: f64) -> Result<(), AppError> {
-    match crate::limits::of_flag(flag) {
-        Some(range) => range.check(&[value]).map_err(|p| argument(flag, p)),
-        None => Err(AppError::Internal(format!("{flag} has no range"))),
+/// `value` of the flag that sets `range`'s quantity within that range, or
+/// a bad argument naming the flag, the range and why.
+pub(crate) fn in_range(range: &crate::limits::Range, value: f64) -> Result<(), AppError> {
+    match range.flags.first() {
+        Some(flag) => range.check(&[value]).map_err(|p| argument(flag, p)),
+        None => Err(AppError::Internal(format!(
+            "{} is set by no flag",
+            range.name
+        ))),
     }
 }

@@ -139,7 +139,7 @@ fn check_gland_units(scenario: &Scenario, model: &RobotModel) -> Result<(), AppE
 /// scenario's `[output]`; positive and finite.
 pub(crate) fn record_hz(given: Option<f64>, scenario: &Scenario) -> Result<f64, AppError> {
     let hz = given.unwrap_or(scenario.output.record_hz);
-    super::in_range("--record-hz", hz)?;
+    super::in_range(&crate::limits::OUTPUT_RECORD_HZ, hz)?;
     Ok(hz)
 }
 

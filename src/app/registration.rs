@@ -151,10 +151,7 @@ pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
         observations: Option<usize>,
     }
     let file = path.display().to_string();
-    let bad = |problem: String| AppError::Input {
-        file: file.clone(),
-        problem,
-    };
+    let bad = |problem: String| AppError::input(&file, problem);
     if path.is_dir() {
         return Err(bad("is a folder, not a registration file".into()));
     }

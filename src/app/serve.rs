@@ -175,8 +175,8 @@ fn serve_config(
     let sv = &scenario.serve;
     let speed = req.speed.unwrap_or(sv.speed);
     let stream_hz = req.stream_hz.unwrap_or(sv.stream_hz);
-    super::in_range("--speed", speed)?;
-    super::in_range("--stream-hz", stream_hz)?;
+    super::in_range(&crate::limits::SERVE_SPEED, speed)?;
+    super::in_range(&crate::limits::SERVE_STREAM_HZ, stream_hz)?;
     let from_scenario = parse_faults(&sv.faults, Faults::default())?;
     let faults = parse_faults(&req.faults, from_scenario)?;
     Ok(ServeConfig {

@@ -310,15 +310,15 @@ fn sim_config(
 ) -> Result<SimConfig, AppError> {
     let mut config = scenario.sim_config();
     if let Some(k) = req.stiffness {
-        super::in_range("--stiffness", k)?;
+        super::in_range(&crate::limits::PHYSICS_STIFFNESS_PER_S2, k)?;
         config = config.with_stiffness(k);
     }
     if let Some(dt) = req.dt_ms {
-        super::in_range("--dt-ms", dt)?;
+        super::in_range(&crate::limits::PHYSICS_DT_MS, dt)?;
         config.dt = dt / 1e3;
     }
     if let Some(n) = req.solver_iterations {
-        super::in_range("--solver-iterations", n as f64)?;
+        super::in_range(&crate::limits::PHYSICS_SOLVER_ITERATIONS, n as f64)?;
         config.solver_iterations = n;
     }
     Ok(config)

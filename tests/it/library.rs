@@ -154,13 +154,13 @@ fn a_scenario_field_set_by_name_is_checked_as_the_file_checks_it() {
     assert_eq!(int.markers.noise_mm, 2.0);
     // Out of its range: the field named, with no line (it is not in the file).
     match base.with_field("markers.noise_mm", toml::Value::Float(-2.0)) {
-        Err(ScenarioError::Invalid {
+        Err(ScenarioError::Invalid(needle_twin::problem::Located {
             field,
             line,
             problem,
             ..
-        }) => {
-            assert_eq!(field, "markers.noise_mm");
+        })) => {
+            assert_eq!(field.as_deref(), Some("markers.noise_mm"));
             assert_eq!(line, None);
             assert!(problem.starts_with("must be from 0 to 100 mm"), "{problem}");
         }

@@ -6,6 +6,8 @@
 //! Modules, listed so that each uses only those listed before it:
 //! - [`builtin`]: the project files built into the program (the default
 //!   scenario, its URDF, the presets, the validation data);
+//! - [`problem`]: what is wrong with an input, located (file, line,
+//!   field), and the class of a failure;
 //! - [`limits`], [`geometry`], [`frames`], [`tissue`]: the range of every
 //!   number a user gives, f64 math, named rigid transforms (`a_from_b`),
 //!   the needle-tissue forces;
@@ -32,6 +34,7 @@ pub mod geometry;
 pub mod kinematics;
 pub mod limits;
 pub mod model;
+pub mod problem;
 pub mod reach;
 pub mod rom;
 pub mod tissue;

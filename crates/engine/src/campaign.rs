@@ -39,14 +39,9 @@ pub use targets::{
 /// Why a campaign cannot start.
 #[derive(Debug, thiserror::Error)]
 pub enum CampaignError {
-    /// The targets file is unusable.
-    #[error("{file}: {problem}")]
-    Targets {
-        /// The file.
-        file: String,
-        /// What is wrong, naming the line and field.
-        problem: String,
-    },
+    /// The targets file is unusable (the problem names the line and field).
+    #[error(transparent)]
+    Targets(#[from] crate::problem::Located),
     /// The calibration refused its observations.
     #[error(transparent)]
     Calibration(#[from] crate::calibration::CalibrationError),

@@ -4,7 +4,9 @@
 //! so that two runs writing one path never share one) and renamed to its name
 //! only once it, and every file written with it, is complete ([`Staged`]).
 //! The partial files alive are registered, so that an interrupted run
-//! (SIGINT, SIGTERM) removes them before it exits ([`exit_removing_partials`]).
+//! (SIGINT, SIGTERM) removes them before it exits, once a program's `main`
+//! has asked for it ([`remove_partials_on_interrupt`]); a library user (the
+//! Python extension) keeps its host's own signal handling.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -44,10 +46,18 @@ pub fn discard_partial(p: &Path) {
     unregister(p);
 }
 
+/// Makes Ctrl-C and SIGTERM remove every partial file and new folder this
+/// process still has, then exit as a shell expects of an interrupted
+/// command (130, 128 + SIGINT). For a program's `main`, once: the handler
+/// is the process's.
+pub fn remove_partials_on_interrupt() -> Result<(), String> {
+    ctrlc::set_handler(|| exit_removing_partials(130)).map_err(|e| e.to_string())
+}
+
 /// Removes every partial file this process still has and exits with
 /// `code` (an interrupted run). The registry stays locked until the exit,
 /// so that no other thread starts a partial file after the removal.
-pub fn exit_removing_partials(code: i32) -> ! {
+fn exit_removing_partials(code: i32) -> ! {
     let live = LIVE.lock();
     if let Ok(live) = &live {
         for p in live.iter() {
@@ -71,7 +81,7 @@ fn remove_empty(folders: &[PathBuf]) {
 /// The folders that writing into `dir` will create, for outputs written
 /// before the run has finished (a recording written while the physics
 /// runs): a run that fails ([`Drop`]) or is interrupted
-/// ([`exit_removing_partials`]) before it keeps them leaves each folder it
+/// ([`remove_partials_on_interrupt`]) before it keeps them leaves each folder it
 /// created removed again, when empty.
 #[derive(Debug)]
 pub struct NewFolders {

@@ -16,7 +16,7 @@
 
 // The domain's modules, named at this crate's root as they are in the
 // domain's, so that `crate::model` reads the same in every crate.
-use needle_twin_domain::{builtin, calibration, geometry, kinematics, limits, model};
+use needle_twin_domain::{builtin, calibration, geometry, kinematics, limits, model, problem};
 
 pub mod csv_input;
 pub mod files;

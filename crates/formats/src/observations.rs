@@ -14,28 +14,9 @@ use crate::kinematics::JointValues;
 use crate::model::MARKER_COUNT;
 use std::path::Path;
 
-/// Why an observations file cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum ObservationsError {
-    /// Unreadable, or not the expected CSV.
-    #[error("{file}: {problem}")]
-    File {
-        /// The file.
-        file: String,
-        /// What is wrong.
-        problem: String,
-    },
-    /// A row with a bad value.
-    #[error("{file}: line {line}: {problem}")]
-    Row {
-        /// The file.
-        file: String,
-        /// 1-based line (the header is line 1).
-        line: usize,
-        /// What is wrong, naming the field.
-        problem: String,
-    },
-}
+/// Why an observations file cannot be used: the file, and the row's line
+/// (the header is line 1) when one row is bad.
+pub type ObservationsError = crate::problem::Located;
 
 #[derive(serde::Serialize)]
 struct Row {
@@ -79,14 +60,11 @@ pub fn read_observations(path: &Path) -> Result<Vec<Observation>, ObservationsEr
         &OBSERVATION_COLUMNS[..4],
         &[&OBSERVATION_COLUMNS[4..], &[MARKUPS_COLUMN]].concat(),
     )
-    .map_err(|problem| ObservationsError::File {
-        file: file.clone(),
-        problem,
-    })?;
+    .map_err(|problem| ObservationsError::new(file.clone(), problem))?;
     match header_form(&input) {
         Ok(Form::PerMarker) => read_marker_rows(&file, &mut input),
         Ok(Form::PerPose) => read_pose_rows(path, &file, &mut input),
-        Err(problem) => Err(ObservationsError::File { file, problem }),
+        Err(problem) => Err(ObservationsError::new(file, problem)),
     }
 }
 
@@ -134,16 +112,11 @@ fn read_marker_rows(
     input: &mut crate::csv_input::Input,
 ) -> Result<Vec<Observation>, ObservationsError> {
     let file = file.to_string();
-    let row_err = |line: u64, problem: String| ObservationsError::Row {
-        file: file.clone(),
-        line: line as usize,
-        problem,
+    let row_err = |line: u64, problem: String| {
+        ObservationsError::new(&file, problem).at_line(Some(line as usize))
     };
     // csv_input's problems already say their line.
-    let said = |problem: String| ObservationsError::File {
-        file: file.clone(),
-        problem,
-    };
+    let said = |problem: String| ObservationsError::new(file.clone(), problem);
     let mut out: Vec<Observation> = Vec::new();
     let mut poses: std::collections::HashMap<u64, (JointValues, u64)> =
         std::collections::HashMap::new();
@@ -202,10 +175,7 @@ fn read_marker_rows(
         });
     }
     if out.is_empty() {
-        return Err(ObservationsError::File {
-            file,
-            problem: "no observations".into(),
-        });
+        return Err(ObservationsError::new(file, "no observations"));
     }
     Ok(out)
 }
@@ -217,10 +187,7 @@ fn read_pose_rows(
     file: &str,
     input: &mut crate::csv_input::Input,
 ) -> Result<Vec<Observation>, ObservationsError> {
-    let said = |problem: String| ObservationsError::File {
-        file: file.to_string(),
-        problem,
-    };
+    let said = |problem: String| ObservationsError::new(file.to_string(), problem);
     let folder = path.parent().unwrap_or(Path::new(""));
     let mut out: Vec<Observation> = Vec::new();
     let mut poses: std::collections::HashMap<u64, u64> = std::collections::HashMap::new();

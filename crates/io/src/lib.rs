@@ -15,8 +15,8 @@
 // The lower crates' modules, named at this crate's root as they are in
 // theirs, so that `crate::model` reads the same in every crate.
 use needle_twin_domain::{
-    builtin, calibration, collision, frames, geometry, kinematics, limits, model, reach, rom,
-    tissue,
+    builtin, calibration, collision, frames, geometry, kinematics, limits, model, problem, reach,
+    rom, tissue,
 };
 use needle_twin_engine::{accuracy, campaign, scenario, serve};
 use needle_twin_formats::files;

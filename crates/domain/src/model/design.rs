@@ -51,48 +51,73 @@ impl Design {
     }
 
     /// Every number given, by its scenario field, for the range table.
-    pub fn numbers(&self) -> Vec<(&'static str, Vec<f64>)> {
+    pub fn numbers(&self) -> Vec<(&'static str, &'static crate::limits::Range, Vec<f64>)> {
         let one = |v: Option<f64>| v.into_iter().collect::<Vec<_>>();
         let many = |v: Option<&[f64]>| v.map(<[f64]>::to_vec).unwrap_or_default();
         vec![
-            ("robot.needle_angle_deg", one(self.needle_angle_deg)),
+            (
+                "robot.needle_angle_deg",
+                &crate::limits::ROBOT_NEEDLE_ANGLE_DEG,
+                one(self.needle_angle_deg),
+            ),
             (
                 "robot.end_effector_radius_mm",
+                &crate::limits::ROBOT_END_EFFECTOR_RADIUS_MM,
                 one(self.end_effector_radius_mm),
             ),
             (
                 "robot.end_effector_length_mm",
+                &crate::limits::ROBOT_END_EFFECTOR_LENGTH_MM,
                 one(self.end_effector_length_mm),
             ),
             (
                 "robot.translation_mm",
+                &crate::limits::ROBOT_TRANSLATION_MM,
                 many(self.translation_mm.as_ref().map(|a| &a[..])),
             ),
             (
                 "robot.rotation_deg",
+                &crate::limits::ROBOT_ROTATION_DEG,
                 many(self.rotation_deg.as_ref().map(|a| &a[..])),
             ),
             (
                 "robot.insertion_mm",
+                &crate::limits::ROBOT_INSERTION_MM,
                 many(self.insertion_mm.as_ref().map(|a| &a[..])),
             ),
-            ("robot.translation_effort_n", one(self.translation_effort_n)),
-            ("robot.rotation_effort_nm", one(self.rotation_effort_nm)),
-            ("robot.insertion_effort_n", one(self.insertion_effort_n)),
+            (
+                "robot.translation_effort_n",
+                &crate::limits::ROBOT_TRANSLATION_EFFORT_N,
+                one(self.translation_effort_n),
+            ),
+            (
+                "robot.rotation_effort_nm",
+                &crate::limits::ROBOT_ROTATION_EFFORT_NM,
+                one(self.rotation_effort_nm),
+            ),
+            (
+                "robot.insertion_effort_n",
+                &crate::limits::ROBOT_INSERTION_EFFORT_N,
+                one(self.insertion_effort_n),
+            ),
             (
                 "robot.marker_1_mm",
+                &crate::limits::ROBOT_MARKER_MM,
                 many(self.marker_1_mm.as_ref().map(|a| &a[..])),
             ),
             (
                 "robot.marker_2_mm",
+                &crate::limits::ROBOT_MARKER_MM,
                 many(self.marker_2_mm.as_ref().map(|a| &a[..])),
             ),
             (
                 "robot.marker_3_mm",
+                &crate::limits::ROBOT_MARKER_MM,
                 many(self.marker_3_mm.as_ref().map(|a| &a[..])),
             ),
             (
                 "robot.marker_4_mm",
+                &crate::limits::ROBOT_MARKER_MM,
                 many(self.marker_4_mm.as_ref().map(|a| &a[..])),
             ),
         ]

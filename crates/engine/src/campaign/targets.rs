@@ -7,6 +7,7 @@ use crate::frames::Transform;
 use crate::geometry::{point_m, rng_stream, sample_in_gland};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
+use crate::problem::Located;
 use crate::scenario::{GivenFrame, Scenario};
 use nalgebra::Point3;
 use std::path::Path;
@@ -64,13 +65,13 @@ pub fn targets(
         csv_rows = csv_targets(path, &truth, &scenario.gland(), &mut out)?;
     }
     if out.len() > MAX_TARGETS {
-        return Err(CampaignError::Targets {
-            file: scenario.path.display().to_string(),
-            problem: format!(
+        return Err(CampaignError::Targets(Located::new(
+            scenario.path.display(),
+            format!(
                 "{} targets from the notes' cases, targets.random and targets.csv_mri together; at most {MAX_TARGETS} are taken in one run",
                 out.len()
             ),
-        });
+        )));
     }
     label_targets(&mut out, &csv_rows, csv_path.as_deref())?;
     Ok(out)
@@ -126,10 +127,7 @@ fn csv_targets(
     };
     check_units(&rows, truth, gland)
         .and_then(|()| check_frames(&rows, csv_mri, truth, gland))
-        .map_err(|problem| CampaignError::Targets {
-            file: path.display().to_string(),
-            problem,
-        })?;
+        .map_err(|problem| CampaignError::Targets(Located::new(path.display(), problem)))?;
     for t in rows {
         csv_rows.push((out.len(), t.line));
         out.push(TargetSpec {
@@ -292,15 +290,15 @@ fn label_targets(
         .collect();
     for (k, line) in csv_rows {
         if generated.contains(&out[*k].label) {
-            return Err(CampaignError::Targets {
-                file: csv_path
+            return Err(CampaignError::Targets(Located::new(
+                csv_path
                     .map(|p| p.display().to_string())
                     .unwrap_or_default(),
-                problem: format!(
+                format!(
                     "line {line}, column label: '{}' is the name the run gives another target (unlabelled targets are t1, t2, ... in run order); choose another label",
                     out[*k].label
                 ),
-            });
+            )));
         }
     }
     for (i, t) in out.iter_mut().enumerate() {
@@ -370,10 +368,7 @@ pub(crate) const TARGET_COLUMNS: [&str; 3] = ["x_mm", "y_mm", "z_mm"];
 /// past that before the rest is read; labels must be unique and not empty.
 pub fn read_targets_csv(path: &Path) -> Result<Vec<CsvTarget>, CampaignError> {
     let file = path.display().to_string();
-    let err = |problem: String| CampaignError::Targets {
-        file: file.clone(),
-        problem,
-    };
+    let err = |problem: String| CampaignError::Targets(Located::new(&file, problem));
     if crate::slicer::is_markups(path) {
         return markups_targets(path).map_err(err);
     }

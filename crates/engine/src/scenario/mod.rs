@@ -43,18 +43,10 @@ pub enum ScenarioError {
         /// The TOML parser's message, with line and column.
         message: String,
     },
-    /// A field whose value is out of range.
-    #[error("{file}: {}field '{field}': {problem}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
-    Invalid {
-        /// The file.
-        file: String,
-        /// The dotted field name.
-        field: String,
-        /// The line it is on, when it is in the file (not a default).
-        line: Option<usize>,
-        /// What is wrong with it.
-        problem: String,
-    },
+    /// A field whose value is out of range: the file, the dotted field,
+    /// its line when it is in the file (not a default).
+    #[error(transparent)]
+    Invalid(crate::problem::Located),
 }
 
 /// The 1-based line of the dotted `field` in TOML `text`, if it is there.
@@ -274,11 +266,8 @@ impl Scenario {
     /// value of `field` itself is named without a line: it is not in the file.
     pub fn with_field(&self, field: &str, value: toml::Value) -> Result<Self, ScenarioError> {
         let file = self.path.display().to_string();
-        let invalid = |problem: String| ScenarioError::Invalid {
-            file: file.clone(),
-            field: field.to_string(),
-            line: None,
-            problem,
+        let invalid = |problem: String| {
+            ScenarioError::Invalid(crate::problem::Located::new(&file, problem).in_field(field))
         };
         let mut table: toml::Table =
             toml::from_str(&self.text).map_err(|e| ScenarioError::Parse {
@@ -288,9 +277,7 @@ impl Scenario {
         set_field(&mut table, field, value).map_err(&invalid)?;
         let text = toml::to_string(&table).map_err(|e| invalid(e.to_string()))?;
         let mut s = Self::from_toml_str(&text, &file).map_err(|e| match e {
-            ScenarioError::Invalid {
-                field: f, problem, ..
-            } if f == field => invalid(problem),
+            ScenarioError::Invalid(p) if p.field.as_deref() == Some(field) => invalid(p.problem),
             ScenarioError::Parse { message, .. } => invalid(message),
             other => other,
         })?;
@@ -298,15 +285,19 @@ impl Scenario {
         Ok(s)
     }
 
+    /// `field` of `file` refused for `problem`, at its line in the text.
+    fn invalid(&self, file: &str, field: &str, problem: String) -> ScenarioError {
+        ScenarioError::Invalid(
+            crate::problem::Located::new(file, problem)
+                .at_line(field_line(&self.text, field))
+                .in_field(field),
+        )
+    }
+
     fn validate(&self, file: &str) -> Result<(), ScenarioError> {
-        let bad = |field: &str, problem: String| ScenarioError::Invalid {
-            file: file.to_string(),
-            field: field.to_string(),
-            line: field_line(&self.text, field),
-            problem,
-        };
-        for (field, values) in self.numbers() {
-            crate::limits::check(field, &values).map_err(|p| bad(field, p))?;
+        let bad = |field: &str, problem: String| self.invalid(file, field, problem);
+        for (field, range, values) in self.numbers() {
+            range.check(&values).map_err(|p| bad(field, p))?;
         }
         self.robot
             .check_ranges()
@@ -342,35 +333,94 @@ impl Scenario {
     /// Every number of the scenario outside `[tissue]` (which
     /// `validate_tissue` checks), by field: each has its range in
     /// [`crate::limits`].
-    fn numbers(&self) -> Vec<(&'static str, Vec<f64>)> {
+    fn numbers(&self) -> Vec<(&'static str, &'static crate::limits::Range, Vec<f64>)> {
         let (g, mk, ph) = (&self.gland, &self.markers, &self.physics);
         vec![
-            ("gland.centre_mm", g.centre_mm.to_vec()),
-            ("gland.radius_mm", vec![g.radius_mm]),
-            ("gland.rectal_wall_gap_mm", vec![g.rectal_wall_gap_mm]),
-            ("markers.noise_mm", vec![mk.noise_mm]),
-            ("markers.step_mm", vec![mk.step_mm]),
-            ("deflection.angle_deg", vec![self.deflection.angle_deg]),
-            ("physics.dt_ms", vec![ph.dt_ms]),
+            (
+                "gland.centre_mm",
+                &crate::limits::GLAND_CENTRE_MM,
+                g.centre_mm.to_vec(),
+            ),
+            (
+                "gland.radius_mm",
+                &crate::limits::GLAND_RADIUS_MM,
+                vec![g.radius_mm],
+            ),
+            (
+                "gland.rectal_wall_gap_mm",
+                &crate::limits::GLAND_RECTAL_WALL_GAP_MM,
+                vec![g.rectal_wall_gap_mm],
+            ),
+            (
+                "markers.noise_mm",
+                &crate::limits::MARKERS_NOISE_MM,
+                vec![mk.noise_mm],
+            ),
+            (
+                "markers.step_mm",
+                &crate::limits::MARKERS_STEP_MM,
+                vec![mk.step_mm],
+            ),
+            (
+                "deflection.angle_deg",
+                &crate::limits::DEFLECTION_ANGLE_DEG,
+                vec![self.deflection.angle_deg],
+            ),
+            (
+                "physics.dt_ms",
+                &crate::limits::PHYSICS_DT_MS,
+                vec![ph.dt_ms],
+            ),
             (
                 "physics.solver_iterations",
+                &crate::limits::PHYSICS_SOLVER_ITERATIONS,
                 vec![ph.solver_iterations as f64],
             ),
-            ("physics.stiffness_per_s2", vec![ph.stiffness_per_s2]),
-            ("physics.length_unit_m", vec![ph.length_unit_m]),
+            (
+                "physics.stiffness_per_s2",
+                &crate::limits::PHYSICS_STIFFNESS_PER_S2,
+                vec![ph.stiffness_per_s2],
+            ),
+            (
+                "physics.length_unit_m",
+                &crate::limits::PHYSICS_LENGTH_UNIT_M,
+                vec![ph.length_unit_m],
+            ),
             (
                 "physics.gravity_mri_m_per_s2",
+                &crate::limits::PHYSICS_GRAVITY_MRI_M_PER_S2,
                 ph.gravity_mri_m_per_s2.to_vec(),
             ),
             (
                 "physics.insertion_speed_mm_s",
+                &crate::limits::PHYSICS_INSERTION_SPEED_MM_S,
                 ph.insertion_speed_mm_s.into_iter().collect(),
             ),
-            ("physics.throw_mm", vec![ph.throw_mm]),
-            ("physics.firing_speed_mm_s", vec![ph.firing_speed_mm_s]),
-            ("serve.speed", vec![self.serve.speed]),
-            ("serve.stream_hz", vec![self.serve.stream_hz]),
-            ("output.record_hz", vec![self.output.record_hz]),
+            (
+                "physics.throw_mm",
+                &crate::limits::PHYSICS_THROW_MM,
+                vec![ph.throw_mm],
+            ),
+            (
+                "physics.firing_speed_mm_s",
+                &crate::limits::PHYSICS_FIRING_SPEED_MM_S,
+                vec![ph.firing_speed_mm_s],
+            ),
+            (
+                "serve.speed",
+                &crate::limits::SERVE_SPEED,
+                vec![self.serve.speed],
+            ),
+            (
+                "serve.stream_hz",
+                &crate::limits::SERVE_STREAM_HZ,
+                vec![self.serve.stream_hz],
+            ),
+            (
+                "output.record_hz",
+                &crate::limits::OUTPUT_RECORD_HZ,
+                vec![self.output.record_hz],
+            ),
         ]
         .into_iter()
         .chain(self.robot.numbers())
@@ -477,5 +527,30 @@ impl Scenario {
             .unwrap_or_else(|_| {
                 Transform::new(Frame::Mri, Frame::Robot, nalgebra::Isometry3::identity())
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Scenario;
+
+    /// Each number's typed range is the table's row for the field it is
+    /// checked as (a row pasted under the wrong field would check it
+    /// against another quantity's bounds), and every scenario number outside
+    /// `[tissue]` is there: the shipped scenario with every `[robot]` field
+    /// lists 17 fields outside `[robot]`
+    /// and its 13 (each listed even when unset).
+    #[test]
+    fn each_number_is_checked_against_its_own_fields_range() {
+        let path = crate::builtin::path(crate::builtin::SCENARIO);
+        let text = crate::builtin::read_to_string(&path).unwrap();
+        let s = Scenario::from_toml_str(&text, "scenario.toml").unwrap();
+        let numbers = s.numbers();
+        for (field, range, _) in &numbers {
+            let row = crate::limits::range(field).unwrap();
+            assert_eq!(row.name, range.name, "{field}");
+            assert_eq!(row, *range, "{field}");
+        }
+        assert_eq!(numbers.len(), 17 + 13);
     }
 }

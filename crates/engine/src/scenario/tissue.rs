@@ -1,7 +1,7 @@
 //! `[tissue]`: a preset of tissue parameters and any of its values
 //! overridden, in the units the scenario writes them in.
 
-use super::{Scenario, ScenarioError, field_line};
+use super::{Scenario, ScenarioError};
 use serde::Deserialize;
 
 /// One layer of `[tissue]`: every field overrides the preset's value.
@@ -190,12 +190,7 @@ impl TissueSection {
 
 impl Scenario {
     pub(super) fn validate_tissue(&self, file: &str) -> Result<(), ScenarioError> {
-        let bad = |field: &str, problem: String| ScenarioError::Invalid {
-            file: file.to_string(),
-            field: field.to_string(),
-            line: field_line(&self.text, field),
-            problem,
-        };
+        let bad = |field: &str, problem: String| self.invalid(file, field, problem);
         let t = &self.tissue;
         for (name, l) in [("periprostatic", &t.periprostatic), ("gland", &t.gland)] {
             if l.thickness_mm.is_some() {
@@ -208,49 +203,111 @@ impl Scenario {
         }
         // Each value as written, in the units it was written in, within its
         // range (crate::limits).
-        let mut given: Vec<(String, Option<f64>)> = Vec::new();
-        for (name, l) in [
+        use crate::limits as l;
+        let mut given: Vec<(String, &'static l::Range, Option<f64>)> = Vec::new();
+        for (name, layer) in [
             ("rectal_wall", &t.rectal_wall),
             ("periprostatic", &t.periprostatic),
             ("gland", &t.gland),
         ] {
-            for (field, v) in [
-                ("thickness_mm", l.thickness_mm),
-                ("stiffness_n_per_mm", l.stiffness_n_per_mm),
-                ("puncture_n", l.puncture_n),
-                ("cutting_n", l.cutting_n),
-                ("friction_n_per_mm", l.friction_n_per_mm),
+            for (field, range, v) in [
+                (
+                    "thickness_mm",
+                    &l::TISSUE_LAYER_THICKNESS_MM,
+                    layer.thickness_mm,
+                ),
+                (
+                    "stiffness_n_per_mm",
+                    &l::TISSUE_LAYER_STIFFNESS_N_PER_MM,
+                    layer.stiffness_n_per_mm,
+                ),
+                ("puncture_n", &l::TISSUE_LAYER_PUNCTURE_N, layer.puncture_n),
+                ("cutting_n", &l::TISSUE_LAYER_CUTTING_N, layer.cutting_n),
+                (
+                    "friction_n_per_mm",
+                    &l::TISSUE_LAYER_FRICTION_N_PER_MM,
+                    layer.friction_n_per_mm,
+                ),
             ] {
-                given.push((format!("tissue.{name}.{field}"), v));
+                given.push((format!("tissue.{name}.{field}"), range, v));
             }
         }
         let (su, be) = (&t.suspension, &t.bending);
-        for (field, v) in [
-            ("suspension.translation_n_per_mm", su.translation_n_per_mm),
-            ("suspension.rotation_n_mm_per_deg", su.rotation_n_mm_per_deg),
-            ("suspension.damping_ratio", su.damping_ratio),
-            ("suspension.density_kg_per_m3", su.density_kg_per_m3),
-            ("bending.random_curvature_per_m", be.random_curvature_per_m),
-            ("bending.curvature_per_m", be.curvature_per_m),
-            ("bending.roll_deg", be.roll_deg),
-            ("bending.wander_per_m_sqrt_m", be.wander_per_m_sqrt_m),
-            ("needle.outer_diameter_mm", t.needle.outer_diameter_mm),
-            ("needle.inner_diameter_mm", t.needle.inner_diameter_mm),
-            ("needle.bevel_deg", t.needle.bevel_deg),
-            ("needle.modulus_gpa", t.needle.modulus_gpa),
-            ("presliding_mm", t.presliding_mm),
-            ("damping_n_s_per_m", t.damping_n_s_per_m),
-            ("motion.rms_mm", t.motion.rms_mm),
+        for (field, range, v) in [
+            (
+                "suspension.translation_n_per_mm",
+                &l::TISSUE_SUSPENSION_TRANSLATION_N_PER_MM,
+                su.translation_n_per_mm,
+            ),
+            (
+                "suspension.rotation_n_mm_per_deg",
+                &l::TISSUE_SUSPENSION_ROTATION_N_MM_PER_DEG,
+                su.rotation_n_mm_per_deg,
+            ),
+            (
+                "suspension.damping_ratio",
+                &l::TISSUE_SUSPENSION_DAMPING_RATIO,
+                su.damping_ratio,
+            ),
+            (
+                "suspension.density_kg_per_m3",
+                &l::TISSUE_SUSPENSION_DENSITY_KG_PER_M3,
+                su.density_kg_per_m3,
+            ),
+            (
+                "bending.random_curvature_per_m",
+                &l::TISSUE_BENDING_RANDOM_CURVATURE_PER_M,
+                be.random_curvature_per_m,
+            ),
+            (
+                "bending.curvature_per_m",
+                &l::TISSUE_BENDING_CURVATURE_PER_M,
+                be.curvature_per_m,
+            ),
+            ("bending.roll_deg", &l::TISSUE_BENDING_ROLL_DEG, be.roll_deg),
+            (
+                "bending.wander_per_m_sqrt_m",
+                &l::TISSUE_BENDING_WANDER_PER_M_SQRT_M,
+                be.wander_per_m_sqrt_m,
+            ),
+            (
+                "needle.outer_diameter_mm",
+                &l::TISSUE_NEEDLE_OUTER_DIAMETER_MM,
+                t.needle.outer_diameter_mm,
+            ),
+            (
+                "needle.inner_diameter_mm",
+                &l::TISSUE_NEEDLE_INNER_DIAMETER_MM,
+                t.needle.inner_diameter_mm,
+            ),
+            (
+                "needle.bevel_deg",
+                &l::TISSUE_NEEDLE_BEVEL_DEG,
+                t.needle.bevel_deg,
+            ),
+            (
+                "needle.modulus_gpa",
+                &l::TISSUE_NEEDLE_MODULUS_GPA,
+                t.needle.modulus_gpa,
+            ),
+            ("presliding_mm", &l::TISSUE_PRESLIDING_MM, t.presliding_mm),
+            (
+                "damping_n_s_per_m",
+                &l::TISSUE_DAMPING_N_S_PER_M,
+                t.damping_n_s_per_m,
+            ),
+            ("motion.rms_mm", &l::TISSUE_MOTION_RMS_MM, t.motion.rms_mm),
             (
                 "friction_viscous_n_s_per_mm2",
+                &l::TISSUE_FRICTION_VISCOUS_N_S_PER_MM2,
                 t.friction_viscous_n_s_per_mm2,
             ),
         ] {
-            given.push((format!("tissue.{field}"), v));
+            given.push((format!("tissue.{field}"), range, v));
         }
-        for (field, v) in given {
+        for (field, range, v) in given {
             if let Some(v) = v {
-                crate::limits::check(&field, &[v]).map_err(|p| bad(&field, p))?;
+                range.check(&[v]).map_err(|p| bad(&field, p))?;
             }
         }
         if let Some(model) = t.model() {

@@ -1,18 +1,14 @@
-//! Why a study cannot be read, run into tables or written: the same classes
-//! as the commands' errors (bad input, a fault writing outputs), so that
-//! `app` passes them on unchanged.
+//! Why a study cannot be read, run into tables or written, and whose the
+//! failure is ([`StudyError::class`]): `app` passes it on unchanged.
+
+use crate::problem::{ExitClass, Located};
 
 /// Why a study, its tables or its files failed.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
     /// An input file (the study, a shard's table) is unusable.
-    #[error("{file}: {problem}")]
-    Input {
-        /// The file.
-        file: String,
-        /// What is wrong, naming the line and field where known.
-        problem: String,
-    },
+    #[error(transparent)]
+    Input(#[from] Located),
     /// The base scenario.
     #[error(transparent)]
     Scenario(#[from] crate::scenario::ScenarioError),
@@ -35,9 +31,17 @@ pub enum StudyError {
 impl StudyError {
     /// Bad input in `file`.
     pub fn input(file: impl std::fmt::Display, problem: impl std::fmt::Display) -> Self {
-        StudyError::Input {
-            file: file.to_string(),
-            problem: problem.to_string(),
+        StudyError::Input(Located::new(file, problem))
+    }
+
+    /// Whose the failure is: bad input stays bad input (exit 2), a table
+    /// that cannot be written stays an output fault (exit 1).
+    pub fn class(&self) -> ExitClass {
+        match self {
+            StudyError::Input(_) | StudyError::Scenario(_) => ExitClass::BadInput,
+            StudyError::Write(_) | StudyError::Output { .. } | StudyError::Internal(_) => {
+                ExitClass::Fault
+            }
         }
     }
 

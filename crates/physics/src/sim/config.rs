@@ -100,29 +100,30 @@ impl SimConfig {
         // The ranges of the quantities these settings are made from, in
         // the units the table gives them.
         for (field, quantity, values) in [
-            ("dt", "physics.dt_ms", vec![config.dt * 1e3]),
+            ("dt", &crate::limits::PHYSICS_DT_MS, vec![config.dt * 1e3]),
             (
                 "stiffness",
-                "physics.stiffness_per_s2",
+                &crate::limits::PHYSICS_STIFFNESS_PER_S2,
                 vec![config.stiffness],
             ),
             (
                 "length_unit",
-                "physics.length_unit_m",
+                &crate::limits::PHYSICS_LENGTH_UNIT_M,
                 vec![config.length_unit],
             ),
             (
                 "gravity",
-                "physics.gravity_mri_m_per_s2",
+                &crate::limits::PHYSICS_GRAVITY_MRI_M_PER_S2,
                 config.gravity_robot.iter().copied().collect(),
             ),
             (
                 "solver_iterations",
-                "physics.solver_iterations",
+                &crate::limits::PHYSICS_SOLVER_ITERATIONS,
                 vec![config.solver_iterations as f64],
             ),
         ] {
-            crate::limits::check(quantity, &values)
+            quantity
+                .check(&values)
                 .map_err(|problem| SimError::Setting { field, problem })?;
         }
         setting(

@@ -645,6 +645,12 @@ pub mod counts {
     /// part a link has tens. Each is a body in the physics and an entity in
     /// every recorded frame.
     pub const URDF_LINKS: usize = 1000;
+    /// The largest scanner volume read or rendered, voxels along each of
+    /// its axes: a clinical prostate scan is 256 x 256 x 20 to 40 (the
+    /// Z-frame calibration scan 256 x 256 x 20); 512 x 512 x 200 float
+    /// voxels are 210 MB in memory. A larger one is refused by its header,
+    /// before its data are read.
+    pub const VOLUME_SIZE: [usize; 3] = [512, 512, 200];
     /// Deepest link below `base_link`, in joints: the shipped guide's deepest is
     /// 4. Each link's entity path in a recording names every link above it.
     pub const URDF_TREE_DEPTH: usize = 64;

@@ -1,7 +1,7 @@
 //! needle-twin's file formats and wire, over the domain: the CSV inputs
 //! read alike, 3D Slicer's point lists and ITK transforms, outputs written
-//! completely or not at all, the OpenIGTLink codec, and the marker
-//! observations file. No recording, table or physics.
+//! completely or not at all, the OpenIGTLink codec, the marker
+//! observations file and scanner volumes. No recording, table or physics.
 //!
 //! - [`csv_input`]: the targets and observations CSVs read alike, problems
 //!   named by physical line and column;
@@ -10,7 +10,8 @@
 //! - [`files`]: atomic file writes, the writability probe, the partial
 //!   files removed on SIGINT/SIGTERM;
 //! - [`igtl`]: the OpenIGTLink codec (the only module that knows the wire);
-//! - [`observations`]: the marker observations file, read and written.
+//! - [`observations`]: the marker observations file, read and written;
+//! - [`volume`]: scanner volumes and their geometry, NRRD read and written.
 
 #![warn(missing_docs)]
 
@@ -23,3 +24,4 @@ pub mod files;
 pub mod igtl;
 pub mod observations;
 pub mod slicer;
+pub mod volume;

@@ -3,10 +3,11 @@
 //! the one-target commands give it (the same joints, the same verdict and
 //! reasons), without the per-target report.
 
-use super::{AppError, Inputs, argument, counts, registration};
+use super::{AppError, Inputs, argument, counts};
 use crate::collision::{Constraint, Scene};
 use crate::geometry::{point_m, point_mm};
 use crate::kinematics::{JointValues, Kinematics};
+use crate::registration;
 use crate::report::JointsUser;
 use crate::scenario::GivenFrame;
 use nalgebra::Point3;

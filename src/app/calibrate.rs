@@ -457,7 +457,7 @@ fn from_file(
         report.failed_check = Some(why);
     }
     if let Some(out) = &req.write_registration {
-        super::registration::write(out, &report, crate::calibration::Method::LeastSquares)?;
+        crate::registration::write(out, &report, crate::calibration::Method::LeastSquares)?;
         report.registration_file = Some(out.display().to_string());
     }
     if recorded.0.is_some() || recorded.1.is_some() {

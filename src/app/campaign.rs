@@ -446,7 +446,7 @@ pub(crate) fn calibration_for(
         None => campaign::calibrate(model, scenario, seed)
             .map_err(|e| AppError::input(scenario.path.display(), e))?,
         Some(path) => {
-            let b = super::registration::read(path)?;
+            let b = crate::registration::read(path)?;
             let predicted_tre = b.predicted_tre(model, scenario);
             campaign::Calibration {
                 method: b.method,

@@ -1,10 +1,11 @@
 //! `fk`, `ik`, `rom` and `check`: the analytic commands.
 
-use super::{AppError, Inputs, argument, finite, registration};
+use super::{AppError, Inputs, argument, finite};
 use crate::collision::Scene;
 use crate::geometry::{mm, point_m};
 use crate::kinematics::{JointValues, Kinematics};
 use crate::model::RobotModel;
+use crate::registration;
 use crate::report::{CheckReport, FkReport, IkReport, RomReport};
 use crate::rom::{notes_figures, range_of_motion};
 use crate::scenario::GivenFrame;

@@ -20,7 +20,6 @@ mod live;
 mod measured;
 mod provenance;
 mod reach;
-pub(crate) mod registration;
 mod replay;
 pub(crate) mod run_set;
 mod serve;

@@ -188,7 +188,7 @@ fn serve_config(
         calibration: req
             .registration
             .as_deref()
-            .map(super::registration::read)
+            .map(crate::registration::read)
             .transpose()?
             .map(|b| b.mri_from_robot),
     })

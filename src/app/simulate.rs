@@ -83,7 +83,7 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
     let belief = req
         .registration
         .as_deref()
-        .map(super::registration::read)
+        .map(crate::registration::read)
         .transpose()?;
     let truth = scenario.mri_from_robot_true();
     let believed = belief.as_ref().map_or(truth, |b| b.mri_from_robot);

@@ -5,6 +5,9 @@
 //!
 //! - [`record`]: recordings written and read (a `serve` session's log
 //!   among them), their content digest;
+//! - [`registration`]: the registration file (`calibrate
+//!   --write-registration`, `--registration`): the twin's JSON or an ITK
+//!   `.tfm`;
 //! - [`report`]: what each command reports, as text and JSON, and the
 //!   study's plot;
 //! - [`study`]: design studies: the study file and its checks, the
@@ -19,9 +22,10 @@ use needle_twin_domain::{
     rom, tissue,
 };
 use needle_twin_engine::{accuracy, campaign, scenario, serve};
-use needle_twin_formats::files;
+use needle_twin_formats::{files, slicer};
 use needle_twin_physics::sim;
 
 pub mod record;
+pub mod registration;
 pub mod report;
 pub mod study;

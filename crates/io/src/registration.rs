@@ -9,18 +9,19 @@
 //! `.tfm` is an ITK transform file instead, as 3D Slicer saves a linear
 //! transform (from its parent, LPS: see [`crate::slicer::read_itk_transform`]).
 
-use super::AppError;
+use crate::files::WriteError;
 use crate::frames::{Frame, Transform};
+use crate::problem::Located;
 use crate::report::{ObservationsReport, ResidualUser};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The value of a registration file's `format`.
-pub(crate) const FORMAT: &str = "needle-twin registration";
+pub const FORMAT: &str = "needle-twin registration";
 
 /// A registration file as written.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub(crate) struct RegistrationFile {
+pub struct RegistrationFile {
     /// [`FORMAT`].
     pub format: String,
     /// 1.
@@ -49,7 +50,7 @@ pub(crate) struct RegistrationFile {
 
 /// A registration as the robot believes it, read from a file.
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Belief {
+pub struct Belief {
     /// The estimate of `mri_from_robot`.
     pub mri_from_robot: Transform,
     /// The file.
@@ -92,11 +93,11 @@ fn is_itk(path: &Path) -> bool {
 /// Writes the registration of `report` (from `method`) to `path`: the
 /// twin's JSON, or for a `.tfm` the ITK transform file 3D Slicer loads as
 /// the node that places the robot in the scanner (the matrix alone).
-pub(crate) fn write(
+pub fn write(
     path: &Path,
     report: &ObservationsReport,
     method: crate::calibration::Method,
-) -> Result<(), AppError> {
+) -> Result<(), WriteError> {
     if is_itk(path) {
         let text = crate::slicer::itk_transform(&report.mri_from_robot_mm);
         crate::files::write_text(path, &text)?;
@@ -119,8 +120,11 @@ pub(crate) fn write(
         residuals: report.residuals.clone(),
         failed_check: report.failed_check.clone(),
     };
-    let fail = |e: serde_json::Error| {
-        AppError::Internal(format!("the registration cannot be serialised: {e}"))
+    // A fault of the program, not of the input (a plain struct of numbers
+    // and strings serialises): the write's own class.
+    let fail = |e: serde_json::Error| WriteError::Io {
+        file: path.display().to_string(),
+        cause: std::io::Error::other(format!("the registration cannot be serialised: {e}")),
     };
     // The matrix one row per line, as it reads on paper.
     let placeholder = "__mri_from_robot_mm__";
@@ -141,7 +145,7 @@ pub(crate) fn write(
 /// Reads and checks a registration file: JSON with `mri_from_robot_mm` a
 /// rigid 4x4 (see [`Transform::from_matrix_mm`]); a `format`, if there, must
 /// be [`FORMAT`].
-pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
+pub fn read(path: &Path) -> Result<Belief, Located> {
     #[derive(Deserialize)]
     struct Loose {
         format: Option<String>,
@@ -151,7 +155,7 @@ pub(crate) fn read(path: &Path) -> Result<Belief, AppError> {
         observations: Option<usize>,
     }
     let file = path.display().to_string();
-    let bad = |problem: String| AppError::input(&file, problem);
+    let bad = |problem: String| Located::new(&file, problem);
     if path.is_dir() {
         return Err(bad("is a folder, not a registration file".into()));
     }

@@ -55,9 +55,9 @@ pub mod app;
 // the names the modules above them use.
 pub use needle_twin_domain::{
     builtin, calibration, collision, frames, geometry, kinematics, limits, model, problem, reach,
-    rom, tissue, units,
+    rom, tissue, units, zframe,
 };
 pub use needle_twin_engine::{accuracy, campaign, scenario, serve};
-pub use needle_twin_formats::{csv_input, files, igtl, observations, slicer};
+pub use needle_twin_formats::{csv_input, files, igtl, observations, slicer, volume};
 pub use needle_twin_io::{record, registration, report, study};
 pub use needle_twin_physics::sim;

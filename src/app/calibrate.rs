@@ -66,6 +66,12 @@ pub struct CalibrateRequest {
     /// Calibrate from this observations CSV instead of simulating (the study's flags do not apply).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets"])]
     pub observations: Option<PathBuf>,
+    /// A calibration scan of a Z-frame (.nrrd): the frame's pose in the scanner from the cross-sections of its rods on each slice (docs/calibration.md); the study's flags do not apply.
+    #[arg(long, value_name = "VOLUME", conflicts_with_all = ["observations", "write_observations", "write_registration", "record", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets", "methods"])]
+    pub image: Option<PathBuf>,
+    /// With --image: the Z-frame scanned (z003: the ProstateBRP nine-fiducial template).
+    #[arg(long, value_name = "FRAME", default_value = "z003", requires = "image")]
+    pub fiducials: String,
     /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file (.json) for `--registration`, which also reads a 3D Slicer/ITK transform (.tfm).
     #[arg(long, value_name = "FILE.json")]
     pub write_registration: Option<PathBuf>,
@@ -96,6 +102,8 @@ pub enum CalibrateResult {
     Study(Box<CalibrateReport>),
     /// A registration from an observations file.
     Observations(Box<ObservationsReport>),
+    /// A Z-frame's pose from a calibration scan.
+    Frame(Box<crate::report::ZFrameReport>),
     /// Observations written to a file.
     Written {
         /// The file.
@@ -111,6 +119,10 @@ pub fn calibrate(
     req: &CalibrateRequest,
     bar: &indicatif::ProgressBar,
 ) -> Result<CalibrateResult, AppError> {
+    if let Some(path) = &req.image {
+        return super::zframe::from_image(path, &req.fiducials)
+            .map(|r| CalibrateResult::Frame(Box::new(r)));
+    }
     let (scenario, model) = inputs.load()?;
     for p in [
         &req.record,

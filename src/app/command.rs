@@ -272,6 +272,7 @@ fn calibrate(
     Ok(match super::calibrate(inputs, req, bar)? {
         CalibrateResult::Study(r) => Outcome::done(r, |r| r.render()),
         CalibrateResult::Observations(r) => Outcome::done(r, |r| r.render()),
+        CalibrateResult::Frame(r) => Outcome::done(r, |r| r.render()),
         CalibrateResult::Written { file, observations } => {
             let text = format!("{file}: {observations} observations written\n");
             Outcome::done(

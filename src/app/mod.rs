@@ -26,6 +26,7 @@ mod serve;
 mod simulate;
 mod sweep;
 mod validate;
+mod zframe;
 
 pub(crate) use crate::limits::counts;
 pub use crate::report::PLOT_PANEL;

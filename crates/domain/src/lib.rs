@@ -19,7 +19,9 @@
 //! - [`calibration`]: marker observations, the stepwise and least-squares
 //!   registrations, their predicted and measured errors;
 //! - [`units`]: inputs that look like another unit (metres for
-//!   millimetres), judged against the robot's own geometry.
+//!   millimetres), judged against the robot's own geometry;
+//! - [`zframe`]: a Z-frame's pose from the cross-sections of its rods on a
+//!   scan's slices.
 //!
 //! Units: SI (metres, radians) inside; millimetres and degrees at every
 //! user-facing surface.
@@ -39,3 +41,4 @@ pub mod reach;
 pub mod rom;
 pub mod tissue;
 pub mod units;
+pub mod zframe;

@@ -15,6 +15,7 @@ mod stats;
 mod study;
 mod target_row;
 mod validate;
+mod zframe;
 
 pub use calibration::{
     CalibrateReport, MethodUser, ObservationsReport, PredictionUser, ResidualUser,
@@ -35,6 +36,7 @@ pub use validate::{
     FIT_TOLERANCE_MM, FitResult, MeasuredRow, Published, Statistic, TwinSummary, ValidationReport,
     ValidationRow,
 };
+pub use zframe::{ZFrameReport, ZFrameSlice};
 
 use crate::collision::{Assessment, Constraint, Reason};
 use crate::geometry::mm;

@@ -1,0 +1,532 @@
+//! The Z-frame: a frame of MR-visible rods, three faces each a "Z" (two
+//! parallel rods and the diagonal between them), whose cross-sections on
+//! one axial slice give the frame's pose (DiMaio et al., MICCAI 2007;
+//! Susil et al., MICCAI 1999). On a slice at height `z` of the frame, a
+//! face's diagonal crosses at the fraction `t` of the way from its first
+//! rod to its second, and `t` is linear in `z`: the three faces give the
+//! frame coordinates of all nine cross-sections, and a rigid fit of those
+//! to where the scan shows them is that slice's pose. The slices that
+//! show all nine, in the frame's geometry, are fitted together.
+//!
+//! The pattern alone cannot tell the frame from itself turned 180 degrees
+//! about its y axis (the turned frame's cross-sections fall in the same
+//! places); of the two poses the one nearer the frame's mounting as
+//! designed (its axes along the scanner's RAS, the identity) is taken, as
+//! the clinic's software does with its "orientation base".
+//!
+//! Units: millimetres, the scanner's RAS frame.
+
+use crate::calibration::register;
+use nalgebra::{Isometry3, Matrix4, Point3, Vector3};
+
+/// A Z-frame's rods, in its own frame (mm): nine segments in the order
+/// around its "U" (the first face's first rod, its diagonal, its second
+/// rod; the second face's; the third's). Each diagonal runs from one end of
+/// its face's first rod to the other end of its second.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZFrame {
+    /// Its name (`z003`).
+    pub name: &'static str,
+    /// The rods, each `[start, end]`.
+    pub rods: [[[f64; 3]; 2]; 9],
+}
+
+/// The ProstateBRP project's nine-fiducial template frame z003
+/// (ProstateBRP/BRPRobot2021, `ProstateBRPInterface/Resources/Templates/zframe003.txt`,
+/// "Fiducial 1" to "Fiducial 9"): sides at x = +-61 mm, the base at
+/// y = -115 mm, each face's rods 70 mm apart and 70 mm long.
+pub const Z003: ZFrame = ZFrame {
+    name: "z003",
+    rods: [
+        [[61.0, 35.0, 35.0], [61.0, 35.0, -35.0]],
+        [[61.0, 35.0, -35.0], [61.0, -35.0, 35.0]],
+        [[61.0, -35.0, 35.0], [61.0, -35.0, -35.0]],
+        [[35.0, -115.0, 35.0], [35.0, -115.0, -35.0]],
+        [[35.0, -115.0, -35.0], [-35.0, -115.0, 35.0]],
+        [[-35.0, -115.0, 35.0], [-35.0, -115.0, -35.0]],
+        [[-61.0, -35.0, 35.0], [-61.0, -35.0, -35.0]],
+        [[-61.0, -35.0, -35.0], [-61.0, 35.0, 35.0]],
+        [[-61.0, 35.0, 35.0], [-61.0, 35.0, -35.0]],
+    ],
+};
+
+/// The frames the twin knows, by name.
+pub const FRAMES: [&ZFrame; 1] = [&Z003];
+
+/// The frame called `name`.
+pub fn frame(name: &str) -> Option<&'static ZFrame> {
+    FRAMES
+        .iter()
+        .copied()
+        .find(|f| f.name.eq_ignore_ascii_case(name))
+}
+
+/// A scan as the registration reads it: voxels i fastest, the
+/// index-to-RAS map (mm). Slices are the planes of constant `k`.
+#[derive(Clone, Copy, Debug)]
+pub struct Scan<'a> {
+    /// Voxels along i, j, k.
+    pub size: [usize; 3],
+    /// Index to RAS, mm.
+    pub ras_from_ijk: &'a Matrix4<f64>,
+    /// Every value, i fastest.
+    pub voxels: &'a [f32],
+}
+
+/// Why a slice is not used.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "code", rename_all = "kebab-case")]
+pub enum SliceProblem {
+    /// Nothing stands out of the noise: the brightest spot is below
+    /// [`MIN_PEAK_SNR`] times the slice's noise.
+    TooWeak {
+        /// The brightest spot over the background, in noise SDs.
+        peak_snr: f64,
+    },
+    /// Not every rod is seen (outside the rods' length, merged, cut off).
+    Incomplete {
+        /// Spots of a rod's size found.
+        found: usize,
+    },
+    /// More spots of a rod's size than the frame has rods.
+    TooMany {
+        /// Spots found.
+        found: usize,
+    },
+    /// Nine spots, but not where the frame's rods could be.
+    BadGeometry {
+        /// What is off.
+        problem: String,
+    },
+}
+
+/// One slice's part in the registration.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SliceFit {
+    /// The slice's index `k`.
+    pub slice: usize,
+    /// The rods' cross-sections found, in the order of [`ZFrame::rods`], RAS mm.
+    pub points_ras_mm: Vec<[f64; 3]>,
+    /// The same points' frame coordinates from this slice's diagonals, mm.
+    pub points_frame_mm: Vec<[f64; 3]>,
+    /// RMS distance of its points from the frame fitted to every slice used, mm.
+    pub residual_mm: f64,
+    /// The frame's height `z` this slice cuts it at, mm (the faces' mean).
+    pub frame_z_mm: f64,
+}
+
+/// A Z-frame's pose from a scan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZFrameFit {
+    /// The frame in the scanner, mm: `ras = ras_from_frame * frame`.
+    pub ras_from_frame: Isometry3<f64>,
+    /// The slices used, each with its points and residual.
+    pub used: Vec<SliceFit>,
+    /// The slices not used, each with why.
+    pub refused: Vec<(usize, SliceProblem)>,
+    /// RMS distance of every point used from the fitted frame, mm.
+    pub rms_mm: f64,
+}
+
+/// Why no pose could be found: every slice refused (each with why).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("no slice shows the frame's nine rods in its geometry ({})", summary(.0))]
+pub struct NoSlice(pub Vec<(usize, SliceProblem)>);
+
+fn summary(refused: &[(usize, SliceProblem)]) -> String {
+    refused
+        .iter()
+        .map(|(k, p)| format!("slice {k}: {}", p.describe()))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+impl SliceProblem {
+    /// The problem in words.
+    pub fn describe(&self) -> String {
+        match self {
+            SliceProblem::TooWeak { peak_snr } => {
+                format!("too weak (brightest spot {peak_snr:.1} noise SDs over the background)")
+            }
+            SliceProblem::Incomplete { found } => format!("incomplete ({found} of 9 rods)"),
+            SliceProblem::TooMany { found } => format!("{found} rod-sized spots, 9 rods"),
+            SliceProblem::BadGeometry { problem } => format!("bad geometry ({problem})"),
+        }
+    }
+}
+
+/// The brightest spot must stand this many noise SDs over the background.
+pub const MIN_PEAK_SNR: f64 = 10.0;
+/// A threshold at this fraction of the way from the background to the
+/// slice's brightest spot separates the rods from the background.
+const THRESHOLD: f64 = 0.15;
+/// A rod's cross-section, mm^2: the template's rods are a few mm across
+/// (the fixture's spots about 25 mm^2); smaller is noise, larger is not a rod.
+const ROD_AREA_MM2: (f64, f64) = (2.0, 200.0);
+/// A face's rods this close to the frame's spacing, mm; its diagonal's
+/// cross-section this close to the line through them, mm.
+const FACE_TOLERANCE_MM: (f64, f64) = (5.0, 3.0);
+
+/// The pose of `frame` in `scan`: every slice's rods found, the slices that
+/// show all nine in the frame's geometry fitted together.
+pub fn register_scan(frame: &ZFrame, scan: &Scan) -> Result<ZFrameFit, NoSlice> {
+    let mut found = Vec::new();
+    let mut refused = Vec::new();
+    for k in 0..scan.size[2] {
+        match slice_points(frame, scan, k) {
+            Ok(p) => found.push((k, p)),
+            Err(problem) => refused.push((k, problem)),
+        }
+    }
+    let best = [false, true]
+        .into_iter()
+        .filter_map(|reversed| orient(frame, &found, reversed))
+        .reduce(|a, b| if b.better_than(&a) { b } else { a });
+    // Slices whose nine spots are not in the frame's geometry.
+    for (k, p) in &found {
+        if !best
+            .as_ref()
+            .is_some_and(|b| b.pairs.iter().any(|(j, _)| j == k))
+        {
+            refused.push((*k, geometry_problem(frame, p)));
+        }
+    }
+    refused.sort_by_key(|(k, _)| *k);
+    let Some(best) = best else {
+        return Err(NoSlice(refused));
+    };
+    let (used, rms_mm) = residuals(&best);
+    Ok(ZFrameFit {
+        ras_from_frame: best.ras_from_frame,
+        used,
+        refused,
+        rms_mm,
+    })
+}
+
+/// The frame fitted to the slices that fit one direction around its "U".
+struct Orientation {
+    ras_from_frame: Isometry3<f64>,
+    pairs: Vec<(usize, SliceCorrespondence)>,
+}
+
+impl Orientation {
+    /// More slices fit, or as many and nearer the identity (the frame
+    /// mounted as designed).
+    fn better_than(&self, other: &Orientation) -> bool {
+        let angle = |o: &Orientation| o.ras_from_frame.rotation.angle();
+        self.pairs.len() > other.pairs.len()
+            || (self.pairs.len() == other.pairs.len() && angle(self) < angle(other))
+    }
+}
+
+/// The frame fitted to every slice of `found` whose spots, taken around
+/// the "U" in order (or `reversed`), lie as the frame's rods do.
+fn orient(
+    frame: &ZFrame,
+    found: &[(usize, Vec<Point3<f64>>)],
+    reversed: bool,
+) -> Option<Orientation> {
+    let pairs: Vec<(usize, SliceCorrespondence)> = found
+        .iter()
+        .filter_map(|(k, p)| correspond(frame, p, reversed).map(|c| (*k, c)))
+        .collect();
+    // In metres, as the calibration's registration takes points.
+    let (ras, fr): (Vec<Point3<f64>>, Vec<Point3<f64>>) = pairs
+        .iter()
+        .flat_map(|(_, c)| {
+            c.ras
+                .iter()
+                .zip(&c.frame)
+                .map(|(a, b)| (*a / 1e3, *b / 1e3))
+        })
+        .unzip();
+    let iso = register(&fr, &ras).ok()?;
+    Some(Orientation {
+        ras_from_frame: Isometry3::from_parts((iso.translation.vector * 1e3).into(), iso.rotation),
+        pairs,
+    })
+}
+
+/// Each slice's fit and residual against the frame fitted to all, and the
+/// RMS over every point.
+fn residuals(o: &Orientation) -> (Vec<SliceFit>, f64) {
+    let mut all = Vec::new();
+    let used = o
+        .pairs
+        .iter()
+        .map(|(k, c)| {
+            let d2: Vec<f64> = c
+                .ras
+                .iter()
+                .zip(&c.frame)
+                .map(|(r, f)| (o.ras_from_frame * f - r).norm_squared())
+                .collect();
+            all.extend(&d2);
+            SliceFit {
+                slice: *k,
+                points_ras_mm: c.ras.iter().map(|p| p.coords.into()).collect(),
+                points_frame_mm: c.frame.iter().map(|p| p.coords.into()).collect(),
+                residual_mm: (d2.iter().sum::<f64>() / d2.len() as f64).sqrt(),
+                frame_z_mm: c.frame.iter().map(|p| p.z).sum::<f64>() / c.frame.len() as f64,
+            }
+        })
+        .collect();
+    (used, (all.iter().sum::<f64>() / all.len() as f64).sqrt())
+}
+
+/// A slice's nine cross-sections (RAS) and their frame coordinates.
+#[derive(Clone, Debug)]
+struct SliceCorrespondence {
+    ras: Vec<Point3<f64>>,
+    frame: Vec<Point3<f64>>,
+}
+
+/// The rods' cross-sections on slice `k`, in order around the frame's "U"
+/// (one of its two directions), RAS mm.
+fn slice_points(frame: &ZFrame, scan: &Scan, k: usize) -> Result<Vec<Point3<f64>>, SliceProblem> {
+    let [ni, nj, _] = scan.size;
+    let slice = &scan.voxels[k * ni * nj..(k + 1) * ni * nj];
+    let smooth = box3(slice, ni, nj);
+    let (background, noise) = background(slice);
+    let peak = smooth.iter().copied().fold(f32::MIN, f32::max) as f64;
+    // A 3 x 3 mean's noise is a third of the voxels'.
+    let peak_snr = (peak - background) / (noise / 3.0).max(f64::MIN_POSITIVE);
+    if peak_snr < MIN_PEAK_SNR {
+        return Err(SliceProblem::TooWeak {
+            peak_snr: (peak_snr * 10.0).round() / 10.0,
+        });
+    }
+    let m = scan.ras_from_ijk;
+    let du = Vector3::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]);
+    let dv = Vector3::new(m[(0, 1)], m[(1, 1)], m[(2, 1)]);
+    let pixel_mm2 = du.cross(&dv).norm();
+    let level = (background + THRESHOLD * (peak - background)) as f32;
+    let spots: Vec<Point3<f64>> = components(&smooth, ni, nj, level)
+        .into_iter()
+        .filter(|c| {
+            let area = c.len() as f64 * pixel_mm2;
+            area >= ROD_AREA_MM2.0 && area <= ROD_AREA_MM2.1
+        })
+        .map(|c| centroid(&c, slice, ni, background, k, m))
+        .collect();
+    let n = frame.rods.len();
+    match spots.len() {
+        s if s < n => return Err(SliceProblem::Incomplete { found: s }),
+        s if s > n => return Err(SliceProblem::TooMany { found: s }),
+        _ => {}
+    }
+    Ok(around(&spots, &du, &dv))
+}
+
+/// The slice's background level and its noise SD, from the median and
+/// the median absolute deviation (the rods are a few hundred of its
+/// tens of thousands of voxels).
+fn background(slice: &[f32]) -> (f64, f64) {
+    let mut v: Vec<f32> = slice.to_vec();
+    let mid = v.len() / 2;
+    let median = *v.select_nth_unstable_by(mid, f32::total_cmp).1 as f64;
+    let mut dev: Vec<f64> = slice.iter().map(|x| (*x as f64 - median).abs()).collect();
+    let mad = *dev.select_nth_unstable_by(mid, f64::total_cmp).1;
+    (median, 1.4826 * mad)
+}
+
+/// The 3 x 3 mean of each pixel (the edges over the pixels there are).
+fn box3(slice: &[f32], ni: usize, nj: usize) -> Vec<f32> {
+    let mut out = vec![0.0; slice.len()];
+    for j in 0..nj {
+        for i in 0..ni {
+            let (mut sum, mut n) = (0.0, 0.0);
+            for jj in j.saturating_sub(1)..(j + 2).min(nj) {
+                for ii in i.saturating_sub(1)..(i + 2).min(ni) {
+                    sum += slice[ii + ni * jj];
+                    n += 1.0;
+                }
+            }
+            out[i + ni * j] = sum / n;
+        }
+    }
+    out
+}
+
+/// The 8-connected regions at or over `level`, each its pixels `(i, j)`.
+fn components(smooth: &[f32], ni: usize, nj: usize, level: f32) -> Vec<Vec<(usize, usize)>> {
+    let mut seen = vec![false; smooth.len()];
+    let mut out = Vec::new();
+    for start in 0..smooth.len() {
+        if seen[start] || smooth[start] < level {
+            continue;
+        }
+        seen[start] = true;
+        let mut stack = vec![(start % ni, start / ni)];
+        let mut region = Vec::new();
+        while let Some((i, j)) = stack.pop() {
+            region.push((i, j));
+            for jj in j.saturating_sub(1)..(j + 2).min(nj) {
+                for ii in i.saturating_sub(1)..(i + 2).min(ni) {
+                    let at = ii + ni * jj;
+                    if !seen[at] && smooth[at] >= level {
+                        seen[at] = true;
+                        stack.push((ii, jj));
+                    }
+                }
+            }
+        }
+        out.push(region);
+    }
+    out
+}
+
+/// The intensity-weighted centre of a region (weights: the raw values over
+/// the background), in RAS mm.
+fn centroid(
+    region: &[(usize, usize)],
+    slice: &[f32],
+    ni: usize,
+    background: f64,
+    k: usize,
+    m: &Matrix4<f64>,
+) -> Point3<f64> {
+    let (mut w, mut si, mut sj) = (0.0, 0.0, 0.0);
+    for &(i, j) in region {
+        let v = (slice[i + ni * j] as f64 - background).max(0.0);
+        w += v;
+        si += v * i as f64;
+        sj += v * j as f64;
+    }
+    let (ci, cj) = if w > 0.0 {
+        (si / w, sj / w)
+    } else {
+        let n = region.len() as f64;
+        (
+            region.iter().map(|p| p.0 as f64).sum::<f64>() / n,
+            region.iter().map(|p| p.1 as f64).sum::<f64>() / n,
+        )
+    };
+    m.transform_point(&Point3::new(ci, cj, k as f64))
+}
+
+/// `spots` in order around their centre, starting after the widest gap
+/// between neighbours (the frame's open side).
+fn around(spots: &[Point3<f64>], du: &Vector3<f64>, dv: &Vector3<f64>) -> Vec<Point3<f64>> {
+    let n = spots.len();
+    let centre = spots.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / n as f64;
+    let (u, v) = (du.normalize(), dv.normalize());
+    let mut sorted: Vec<(f64, Point3<f64>)> = spots
+        .iter()
+        .map(|p| {
+            let d = p.coords - centre;
+            (d.dot(&v).atan2(d.dot(&u)), *p)
+        })
+        .collect();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let gap = |i: usize| (sorted[(i + 1) % n].1 - sorted[i].1).norm();
+    let widest = (0..n)
+        .max_by(|a, b| gap(*a).total_cmp(&gap(*b)))
+        .unwrap_or(0);
+    (1..=n).map(|s| sorted[(widest + s) % n].1).collect()
+}
+
+/// The frame coordinates of a slice's nine ordered cross-sections, taken
+/// in order (or reversed), when each face's three lie as a face's do.
+fn correspond(
+    frame: &ZFrame,
+    points: &[Point3<f64>],
+    reversed: bool,
+) -> Option<SliceCorrespondence> {
+    let ras: Vec<Point3<f64>> = if reversed {
+        points.iter().rev().copied().collect()
+    } else {
+        points.to_vec()
+    };
+    let mut fr = Vec::with_capacity(9);
+    for f in 0..3 {
+        let (a, b, c) = (ras[3 * f], ras[3 * f + 1], ras[3 * f + 2]);
+        let face = face(frame, f);
+        let t = face_fraction(&a, &b, &c, face.spacing).ok()?;
+        let z = face.diagonal_start.z + t * (face.diagonal_end.z - face.diagonal_start.z);
+        fr.push(Point3::new(face.first.x, face.first.y, z));
+        fr.push(face.diagonal_start + t * (face.diagonal_end - face.diagonal_start));
+        fr.push(Point3::new(face.second.x, face.second.y, z));
+    }
+    Some(SliceCorrespondence { ras, frame: fr })
+}
+
+/// Why nine spots are not a slice of the frame.
+fn geometry_problem(frame: &ZFrame, points: &[Point3<f64>]) -> SliceProblem {
+    for f in 0..3 {
+        let (a, b, c) = (points[3 * f], points[3 * f + 1], points[3 * f + 2]);
+        if let Err(problem) = face_fraction(&a, &b, &c, face(frame, f).spacing) {
+            return SliceProblem::BadGeometry {
+                problem: format!("face {}: {problem}", f + 1),
+            };
+        }
+    }
+    SliceProblem::BadGeometry {
+        problem: "the faces do not fit one frame".into(),
+    }
+}
+
+/// A face of the frame: its rods' (x, y), its diagonal's ends (the start
+/// at the first rod), the rods' spacing.
+struct Face {
+    first: Point3<f64>,
+    second: Point3<f64>,
+    diagonal_start: Point3<f64>,
+    diagonal_end: Point3<f64>,
+    spacing: f64,
+}
+
+fn face(frame: &ZFrame, f: usize) -> Face {
+    let p = |a: [f64; 3]| Point3::from(a);
+    let first = p(frame.rods[3 * f][0]);
+    let second = p(frame.rods[3 * f + 2][0]);
+    let [d0, d1] = frame.rods[3 * f + 1].map(p);
+    let xy = |q: &Point3<f64>| Vector3::new(q.x, q.y, 0.0);
+    // The diagonal's start is the end over the first rod.
+    let (diagonal_start, diagonal_end) =
+        if (xy(&d0) - xy(&first)).norm() < (xy(&d1) - xy(&first)).norm() {
+            (d0, d1)
+        } else {
+            (d1, d0)
+        };
+    Face {
+        spacing: (xy(&second) - xy(&first)).norm(),
+        first,
+        second,
+        diagonal_start,
+        diagonal_end,
+    }
+}
+
+/// Where the diagonal's cross-section `b` lies between the rods' `a` and
+/// `c`, as a fraction of the way from `a`; a face whose rods are not the
+/// frame's `spacing` apart, or whose diagonal is off their line or beyond
+/// them, is not one.
+fn face_fraction(
+    a: &Point3<f64>,
+    b: &Point3<f64>,
+    c: &Point3<f64>,
+    spacing: f64,
+) -> Result<f64, String> {
+    let ac = c - a;
+    let len = ac.norm();
+    if (len - spacing).abs() > FACE_TOLERANCE_MM.0 {
+        return Err(format!(
+            "its rods are {len:.1} mm apart, the frame's {spacing:.1} mm"
+        ));
+    }
+    let t = (b - a).dot(&ac) / (len * len);
+    let off = ((b - a) - ac * t).norm();
+    if off > FACE_TOLERANCE_MM.1 {
+        return Err(format!(
+            "its diagonal is {off:.1} mm off the line of its rods"
+        ));
+    }
+    if !(-0.02..=1.02).contains(&t) {
+        return Err(format!(
+            "its diagonal is beyond its rods (at {t:.2} of the way)"
+        ));
+    }
+    Ok(t)
+}

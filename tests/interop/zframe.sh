@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# The Z-frame registration on a real scan against the clinic's own
+# algorithm: the ProstateBRP project's ZFrameRegistration, run unchanged as a
+# black box (its register.py, numpy and scipy), and `needle-twin calibrate
+# --image` on the same T2 calibration scan of the z003 nine-fiducial
+# template. Prints both poses and the twin's per-slice residuals; fails if
+# they differ by more than 1.0 mm (at the frame's origin) or 1.0 degree.
+#
+# Usage: tests/interop/zframe.sh [FIXTURES] [PEER]
+#   FIXTURES: the real scans' folder (default ../shared/fixtures beside the repository)
+#   PEER:     the peer's folder (default ../shared/peers/zframe)
+set -euo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+cd "$root"
+fixtures=${1:-${NEEDLE_TWIN_FIXTURES:-$root/../shared/fixtures}}
+peer=${2:-${NEEDLE_TWIN_ZFRAME_PEER:-$root/../shared/peers/zframe}}
+scan="$fixtures/zframe-scan/2 AX TSE T2 COVER TEMPLATE.nrrd"
+[ -f "$scan" ] || { echo "error: no Z-frame scan at $scan"; exit 1; }
+[ -f "$peer/register.py" ] || { echo "error: no Z-frame peer at $peer/register.py"; exit 1; }
+venv=target/python/venv
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv" || { echo "error: cannot make a Python venv"; exit 1; }
+fi
+"$venv/bin/python" -c 'import numpy, scipy' 2>/dev/null || "$venv/bin/pip" install -q numpy scipy \
+  || { echo "error: could not install numpy and scipy for the peer"; exit 1; }
+cargo build --release --quiet
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+"$venv/bin/python" "$peer/register.py" "$scan" z003 9 2>/dev/null > "$work/peer.json" \
+  || { cat "$work/peer.json"; echo "error: the peer did not register the scan"; exit 1; }
+target/release/needle-twin calibrate --image "$scan" --fiducials z003
+target/release/needle-twin --json calibrate --image "$scan" --fiducials z003 > "$work/twin.json"
+"$venv/bin/python" - "$work/peer.json" "$work/twin.json" <<'PY'
+import json, sys
+import numpy as np
+peer = json.load(open(sys.argv[1])); twin = json.load(open(sys.argv[2]))
+P = np.array(peer["ras_from_frame"]); T = np.array(twin["ras_from_frame"])
+dt = float(np.linalg.norm(P[:3, 3] - T[:3, 3]))
+R = P[:3, :3].T @ T[:3, :3]
+da = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+np.set_printoptions(precision=4, suppress=True)
+print("peer (ZFrameRegistration, slices %s, threshold %s):" % (peer["slices"], peer["threshold"]))
+print(P)
+print("twin (slices %s, RMS %.3f mm):" % (twin["slices_used"], twin["rms_mm"]))
+print(T)
+print("twin - peer: %.3f mm at the frame's origin, %.3f degrees" % (dt, da))
+if dt > 1.0 or da > 1.0:
+    sys.exit("error: the twin's pose is more than 1.0 mm or 1.0 degree from the peer's")
+print("the twin's pose agrees with the peer's within 1.0 mm and 1.0 degree")
+PY

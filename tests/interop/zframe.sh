@@ -7,13 +7,18 @@
 # they differ by more than 1.0 mm (at the frame's origin) or 1.0 degree.
 #
 # Usage: tests/interop/zframe.sh [FIXTURES] [PEER]
-#   FIXTURES: the real scans' folder (default ../shared/fixtures beside the repository)
-#   PEER:     the peer's folder (default ../shared/peers/zframe)
+#   FIXTURES: the real scans' folder (default: $NEEDLE_TWIN_FIXTURES,
+#             ../shared/fixtures beside the repository, /work/shared/fixtures)
+#   PEER:     the peer's folder (default: $NEEDLE_TWIN_ZFRAME_PEER,
+#             ../shared/peers/zframe, /work/shared/peers/zframe)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"
-fixtures=${1:-${NEEDLE_TWIN_FIXTURES:-$root/../shared/fixtures}}
-peer=${2:-${NEEDLE_TWIN_ZFRAME_PEER:-$root/../shared/peers/zframe}}
+# The first folder that exists of: the argument, the variable, ../shared
+# beside the repository, /work/shared (where this machine kind keeps them).
+first() { for d in "$@"; do [ -n "$d" ] && [ -d "$d" ] && { echo "$d"; return; }; done; echo "${1:-}"; }
+fixtures=$(first "${1:-}" "${NEEDLE_TWIN_FIXTURES:-}" "$root/../shared/fixtures" /work/shared/fixtures)
+peer=$(first "${2:-}" "${NEEDLE_TWIN_ZFRAME_PEER:-}" "$root/../shared/peers/zframe" /work/shared/peers/zframe)
 scan="$fixtures/zframe-scan/2 AX TSE T2 COVER TEMPLATE.nrrd"
 [ -f "$scan" ] || { echo "error: no Z-frame scan at $scan"; exit 1; }
 [ -f "$peer/register.py" ] || { echo "error: no Z-frame peer at $peer/register.py"; exit 1; }
@@ -28,7 +33,15 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 "$venv/bin/python" "$peer/register.py" "$scan" z003 9 2>/dev/null > "$work/peer.json" \
   || { cat "$work/peer.json"; echo "error: the peer did not register the scan"; exit 1; }
-target/release/needle-twin calibrate --image "$scan" --fiducials z003
+# From the scan's folder, as docs/commands.md shows it: its block is this output.
+(cd "$(dirname "$scan")" && "$root/target/release/needle-twin" calibrate --image "$(basename "$scan")" --fiducials z003) > "$work/twin.txt" 2>/dev/null
+cat "$work/twin.txt"
+awk '/<!-- zframe: begin -->/ { on = 1; next } /<!-- zframe: end -->/ { on = 0 } on' docs/commands.md \
+  | sed -e '1d' -e '2d' -e '$d' > "$work/doc.txt"
+if ! diff -u "$work/doc.txt" "$work/twin.txt"; then
+  echo "error: docs/commands.md's Z-frame block is not what the twin prints on the scan"
+  exit 1
+fi
 target/release/needle-twin --json calibrate --image "$scan" --fiducials z003 > "$work/twin.json"
 "$venv/bin/python" - "$work/peer.json" "$work/twin.json" <<'PY'
 import json, sys

@@ -233,3 +233,78 @@ fn degenerate_marker_sets_are_refused_with_the_reason() {
     let iso = register(&good, &seen).unwrap();
     assert!(iso.rotation.angle_to(&t.iso.rotation) < 1e-12);
 }
+
+/// A scan the command line is given: a volume of `size`, every voxel
+/// `value`, in the fixture's axial geometry, written as NRRD.
+fn volume_file(
+    dir: &std::path::Path,
+    name: &str,
+    size: [usize; 3],
+    value: f32,
+) -> std::path::PathBuf {
+    use needle_twin::volume::{Scalar, Space, Volume, nrrd};
+    let mut m = nalgebra::Matrix4::identity();
+    m[(0, 0)] = -0.703125;
+    m[(1, 1)] = -0.703125;
+    m[(2, 2)] = 2.4;
+    let n = size.iter().product();
+    let v = Volume::new("test", size, m, Space::Lps, Scalar::U16, vec![value; n]).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, nrrd::to_bytes(&v)).unwrap();
+    path
+}
+
+#[test]
+fn a_scan_that_cannot_register_is_refused_with_each_slices_reason_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    // An empty scan: every slice too weak, each named.
+    let flat = volume_file(dir.path(), "flat.nrrd", [64, 64, 3], 10.0);
+    let out = dir.path().join("out.json");
+    let err = common::assert_fails(
+        &["calibrate", "--image", flat.to_str().unwrap()],
+        2,
+        &[
+            "flat.nrrd: no slice shows the frame's nine rods",
+            "slice 0: too weak",
+            "slice 2: too weak",
+        ],
+    );
+    assert!(!err.contains("slice 3"), "{err}");
+    // Gzip data cut short: the field and its line.
+    let bytes = std::fs::read(&flat).unwrap();
+    let cut = dir.path().join("cut.nrrd");
+    std::fs::write(&cut, &bytes[..bytes.len() - 20]).unwrap();
+    common::assert_fails(
+        &["calibrate", "--image", cut.to_str().unwrap()],
+        2,
+        &["cut.nrrd: line 10: field 'encoding': gzip data that cannot be read to its end"],
+    );
+    // A frame the twin does not know; a study's flag beside a scan.
+    common::assert_fails(
+        &[
+            "calibrate",
+            "--image",
+            flat.to_str().unwrap(),
+            "--fiducials",
+            "z009",
+        ],
+        2,
+        &[
+            "--fiducials",
+            "'z009' is not a Z-frame the twin knows: z003",
+        ],
+    );
+    common::assert_fails(
+        &[
+            "calibrate",
+            "--image",
+            flat.to_str().unwrap(),
+            "--trials",
+            "5",
+        ],
+        2,
+        &["--trials"],
+    );
+    common::assert_fails(&["calibrate", "--fiducials", "z003"], 2, &["--image"]);
+    assert!(!out.exists());
+}

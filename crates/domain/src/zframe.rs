@@ -162,7 +162,7 @@ pub const MIN_PEAK_SNR: f64 = 10.0;
 const THRESHOLD: f64 = 0.15;
 /// A rod's cross-section, mm^2: the template's rods are a few mm across
 /// (the fixture's spots about 25 mm^2); smaller is noise, larger is not a rod.
-const ROD_AREA_MM2: (f64, f64) = (2.0, 200.0);
+const ROD_AREA_MM2: (f64, f64) = (5.0, 200.0);
 /// A face's rods this close to the frame's spacing, mm; its diagonal's
 /// cross-section this close to the line through them, mm.
 const FACE_TOLERANCE_MM: (f64, f64) = (5.0, 3.0);
@@ -222,15 +222,49 @@ impl Orientation {
 
 /// The frame fitted to every slice of `found` whose spots, taken around
 /// the "U" in order (or `reversed`), lie as the frame's rods do.
+///
+/// A diagonal's cross-section is a point of the frame (its height is where
+/// it crosses); a rod's is only somewhere on its rod (a rod runs along the
+/// frame's z, so where the slice cuts it says nothing of z). The fit starts
+/// from every rod's point at its face's diagonal's height (exact for a
+/// slice square to the rods) and then moves each along its rod to where the
+/// fitted frame puts it, fitting again, until the frame moves less than a
+/// nanometre (a few rounds for a slice tilted by degrees).
 fn orient(
     frame: &ZFrame,
     found: &[(usize, Vec<Point3<f64>>)],
     reversed: bool,
 ) -> Option<Orientation> {
-    let pairs: Vec<(usize, SliceCorrespondence)> = found
+    let mut pairs: Vec<(usize, SliceCorrespondence)> = found
         .iter()
         .filter_map(|(k, p)| correspond(frame, p, reversed).map(|c| (*k, c)))
         .collect();
+    let mut ras_from_frame = fit(&pairs)?;
+    for _ in 0..50 {
+        let frame_from_ras = ras_from_frame.inverse();
+        for (_, c) in &mut pairs {
+            for (i, (r, f)) in c.ras.iter().zip(c.frame.iter_mut()).enumerate() {
+                if i % 3 != 1 {
+                    f.z = (frame_from_ras * r).z;
+                }
+            }
+        }
+        let next = fit(&pairs)?;
+        let moved = (next.translation.vector - ras_from_frame.translation.vector).norm()
+            + next.rotation.angle_to(&ras_from_frame.rotation) * 100.0;
+        ras_from_frame = next;
+        if moved < 1e-6 {
+            break;
+        }
+    }
+    Some(Orientation {
+        ras_from_frame,
+        pairs,
+    })
+}
+
+/// The rigid fit of every pair's frame points to its scan points, mm.
+fn fit(pairs: &[(usize, SliceCorrespondence)]) -> Option<Isometry3<f64>> {
     // In metres, as the calibration's registration takes points.
     let (ras, fr): (Vec<Point3<f64>>, Vec<Point3<f64>>) = pairs
         .iter()
@@ -242,10 +276,10 @@ fn orient(
         })
         .unzip();
     let iso = register(&fr, &ras).ok()?;
-    Some(Orientation {
-        ras_from_frame: Isometry3::from_parts((iso.translation.vector * 1e3).into(), iso.rotation),
-        pairs,
-    })
+    Some(Isometry3::from_parts(
+        (iso.translation.vector * 1e3).into(),
+        iso.rotation,
+    ))
 }
 
 /// Each slice's fit and residual against the frame fitted to all, and the
@@ -301,7 +335,8 @@ fn slice_points(frame: &ZFrame, scan: &Scan, k: usize) -> Result<Vec<Point3<f64>
     let du = Vector3::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]);
     let dv = Vector3::new(m[(0, 1)], m[(1, 1)], m[(2, 1)]);
     let pixel_mm2 = du.cross(&dv).norm();
-    let level = (background + THRESHOLD * (peak - background)) as f32;
+    // Over the noise too: 5 SDs of the smoothed slice's.
+    let level = (background + (THRESHOLD * (peak - background)).max(5.0 * noise / 3.0)) as f32;
     let spots: Vec<Point3<f64>> = components(&smooth, ni, nj, level)
         .into_iter()
         .filter(|c| {
@@ -529,4 +564,259 @@ fn face_fraction(
         ));
     }
     Ok(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, Unit, UnitQuaternion};
+    use rand_distr::{Distribution, Normal};
+
+    /// The fixture scan's geometry (0.703 mm pixels, 2.4 mm slices, LPS
+    /// written as RAS): index to RAS.
+    fn fixture_geometry() -> Matrix4<f64> {
+        let mut m = Matrix4::identity();
+        m[(0, 0)] = -0.703125;
+        m[(1, 1)] = -0.703125;
+        m[(2, 2)] = 2.4;
+        m[(0, 3)] = 85.831593513489;
+        m[(1, 3)] = 123.67441177368;
+        m[(2, 3)] = -121.28337669373;
+        m
+    }
+
+    fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+        let ab = b - a;
+        let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+        (p - (a + ab * t)).norm()
+    }
+
+    /// A renderer of this test's own, independent of the detection: each
+    /// voxel's rod fraction by 5 x 5 x 5 samples over its box (where a rod's
+    /// surface passes through it), magnitude (Rician) noise of `sd`.
+    fn render(
+        pose: &Isometry3<f64>,
+        m: &Matrix4<f64>,
+        size: [usize; 3],
+        radius: f64,
+        sd: f64,
+    ) -> Vec<f32> {
+        let rods: Vec<(Point3<f64>, Point3<f64>)> = Z003
+            .rods
+            .iter()
+            .map(|[a, b]| (pose * Point3::from(*a), pose * Point3::from(*b)))
+            .collect();
+        let half = 0.5 * (m[(0, 0)].powi(2) + m[(1, 1)].powi(2) + m[(2, 2)].powi(2)).sqrt();
+        let noise = Normal::new(0.0, sd).unwrap();
+        let mut rng = crate::geometry::rng_stream(7, 1, 0);
+        let (signal, background) = (240.0, 10.0);
+        let mut out = Vec::with_capacity(size.iter().product());
+        for k in 0..size[2] {
+            for j in 0..size[1] {
+                for i in 0..size[0] {
+                    let c = m.transform_point(&Point3::new(i as f64, j as f64, k as f64));
+                    let near = rods
+                        .iter()
+                        .any(|(a, b)| distance_to_segment(&c, a, b) < radius + half);
+                    let fraction = if !near {
+                        0.0
+                    } else {
+                        let mut inside = 0;
+                        for s in 0..125 {
+                            let o = |n: usize| (n as f64 + 0.5) / 5.0 - 0.5;
+                            let q = m.transform_point(&Point3::new(
+                                i as f64 + o(s % 5),
+                                j as f64 + o(s / 5 % 5),
+                                k as f64 + o(s / 25),
+                            ));
+                            if rods
+                                .iter()
+                                .any(|(a, b)| distance_to_segment(&q, a, b) < radius)
+                            {
+                                inside += 1;
+                            }
+                        }
+                        inside as f64 / 125.0
+                    };
+                    let re = background + signal * fraction + noise.sample(&mut rng);
+                    let im: f64 = noise.sample(&mut rng);
+                    out.push((re * re + im * im).sqrt() as f32);
+                }
+            }
+        }
+        out
+    }
+
+    /// The frame height slice `k`'s centre is at.
+    fn frame_z(truth: &Isometry3<f64>, m: &Matrix4<f64>, k: usize) -> f64 {
+        (truth.inverse() * m.transform_point(&Point3::new(127.5, 127.5, k as f64))).z
+    }
+
+    /// The fixture's geometry rendered with the frame at `truth`: rods
+    /// 2.5 mm in radius, noise SD 4 over a background of 10, signal 240.
+    struct Rendered {
+        m: Matrix4<f64>,
+        size: [usize; 3],
+        truth: Isometry3<f64>,
+        voxels: Vec<f32>,
+    }
+
+    impl Rendered {
+        fn at(truth: Isometry3<f64>) -> Self {
+            let (m, size) = (fixture_geometry(), [256, 256, 20]);
+            let voxels = render(&truth, &m, size, 2.5, 4.0);
+            Self {
+                m,
+                size,
+                truth,
+                voxels,
+            }
+        }
+
+        fn scan(&self) -> Scan<'_> {
+            Scan {
+                size: self.size,
+                ras_from_ijk: &self.m,
+                voxels: &self.voxels,
+            }
+        }
+    }
+
+    fn pose() -> Isometry3<f64> {
+        let axis = Unit::new_normalize(Vector3::new(0.3, 1.0, 0.2));
+        Isometry3::from_parts(
+            Translation3::new(-7.0, 68.0, -106.0),
+            UnitQuaternion::from_axis_angle(&axis, 2f64.to_radians()),
+        )
+    }
+
+    #[test]
+    fn a_rendered_scan_gives_back_the_pose_it_was_rendered_at() {
+        let r = Rendered::at(pose());
+        let (m, size, truth) = (r.m, r.size, r.truth);
+        let scan = r.scan();
+        let fit = register_scan(&Z003, &scan).unwrap();
+        let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();
+        let da = fit
+            .ras_from_frame
+            .rotation
+            .angle_to(&truth.rotation)
+            .to_degrees();
+        eprintln!(
+            "rendered at a known pose: {dt:.3} mm, {da:.3} deg, RMS {:.3} mm",
+            fit.rms_mm
+        );
+        for s in &fit.used[5..6] {
+            for (r, f) in s.points_ras_mm.iter().zip(&s.points_frame_mm) {
+                let truth_f = truth.inverse() * Point3::from(*r);
+                eprintln!(
+                    "frame {:?} detected-in-frame {:?}",
+                    f,
+                    truth_f.coords.as_slice()
+                );
+            }
+        }
+        // The bound for the twin on a scan of the fixture's geometry: 0.3 mm, 0.3 deg.
+        assert!(
+            dt < 0.3 && da < 0.3,
+            "{dt:.3} mm, {da:.3} deg; {:?}",
+            fit.refused
+        );
+        // Every slice crosses all nine rods (frame z -15 to 30 mm of +-35),
+        // but within about 10 mm of the rods' ends a diagonal's spot (5 mm
+        // across, 7 along the face) runs into its rod's: only those merge.
+        assert!(fit.used.len() >= 16, "{:?}", fit.refused);
+        for (k, problem) in &fit.refused {
+            assert!(
+                matches!(problem, SliceProblem::Incomplete { .. }),
+                "slice {k}: {problem:?}"
+            );
+            assert!(frame_z(&truth, &m, *k) > 25.0, "slice {k}");
+        }
+        // Each slice's frame height steps by the slice spacing (2.4 mm,
+        // times the frame's tilt's cosine: 2 degrees, 0.9994).
+        for w in fit.used.windows(2) {
+            let step = w[1].frame_z_mm - w[0].frame_z_mm;
+            assert!((step - 2.4).abs() < 0.1, "{step}");
+        }
+    }
+
+    #[test]
+    fn the_frame_turned_about_its_y_axis_fits_as_well_and_the_mounted_one_is_taken() {
+        let r = Rendered::at(pose());
+        let (m, size, truth) = (r.m, r.size, r.truth);
+        let scan = r.scan();
+        let found: Vec<(usize, Vec<Point3<f64>>)> = (0..size[2])
+            .filter_map(|k| slice_points(&Z003, &scan, k).ok().map(|p| (k, p)))
+            .collect();
+        let [a, b] = [false, true].map(|r| orient(&Z003, &found, r).unwrap());
+        let (ra, rb) = (residuals(&a).1, residuals(&b).1);
+        // Both directions around the "U" fit alike ...
+        assert!((ra - rb).abs() < 0.05, "{ra} vs {rb}");
+        // ... one is the truth, the other the truth turned about its y axis.
+        let turned =
+            truth * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
+        let (near, far) = if a.ras_from_frame.rotation.angle() < b.ras_from_frame.rotation.angle() {
+            (&a, &b)
+        } else {
+            (&b, &a)
+        };
+        assert!(
+            near.ras_from_frame
+                .rotation
+                .angle_to(&truth.rotation)
+                .to_degrees()
+                < 0.3
+        );
+        assert!(
+            far.ras_from_frame
+                .rotation
+                .angle_to(&turned.rotation)
+                .to_degrees()
+                < 0.3
+        );
+        let fit = register_scan(&Z003, &scan).unwrap();
+        assert_eq!(fit.ras_from_frame, near.ras_from_frame);
+    }
+
+    #[test]
+    fn a_slice_without_a_rod_is_refused_and_named() {
+        let mut r = Rendered::at(pose());
+        let (m, size, truth) = (r.m, r.size, r.truth);
+        // Rod 4 (the base's first) erased from slices 5 to 7: each of them
+        // sees eight.
+        let [a, b] = Z003.rods[3].map(|p| truth * Point3::from(p));
+        for k in 5..8 {
+            for j in 0..size[1] {
+                for i in 0..size[0] {
+                    let c = m.transform_point(&Point3::new(i as f64, j as f64, k as f64));
+                    if distance_to_segment(&c, &a, &b) < 6.0 {
+                        r.voxels[i + size[0] * (j + size[1] * k)] = 10.0;
+                    }
+                }
+            }
+        }
+        let fit = register_scan(&Z003, &r.scan()).unwrap();
+        let erased: Vec<(usize, SliceProblem)> = fit
+            .refused
+            .iter()
+            .filter(|(k, _)| frame_z(&truth, &m, *k) < 25.0)
+            .cloned()
+            .collect();
+        let expected: Vec<(usize, SliceProblem)> = (5..8)
+            .map(|k| (k, SliceProblem::Incomplete { found: 8 }))
+            .collect();
+        assert_eq!(erased, expected);
+        let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();
+        assert!(dt < 0.3, "{dt}");
+        // A scan of noise alone: every slice refused, each with why.
+        let noise = Rendered::at(Isometry3::translation(0.0, 0.0, 1e4));
+        let e = register_scan(&Z003, &noise.scan()).unwrap_err();
+        assert_eq!(e.0.len(), 20);
+        assert!(
+            e.0.iter()
+                .all(|(_, p)| matches!(p, SliceProblem::TooWeak { .. })),
+            "{e}"
+        );
+    }
 }

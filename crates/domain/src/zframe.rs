@@ -693,7 +693,7 @@ mod tests {
     #[test]
     fn a_rendered_scan_gives_back_the_pose_it_was_rendered_at() {
         let r = Rendered::at(pose());
-        let (m, size, truth) = (r.m, r.size, r.truth);
+        let (m, truth) = (r.m, r.truth);
         let scan = r.scan();
         let fit = register_scan(&Z003, &scan).unwrap();
         let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();
@@ -744,7 +744,7 @@ mod tests {
     #[test]
     fn the_frame_turned_about_its_y_axis_fits_as_well_and_the_mounted_one_is_taken() {
         let r = Rendered::at(pose());
-        let (m, size, truth) = (r.m, r.size, r.truth);
+        let (size, truth) = (r.size, r.truth);
         let scan = r.scan();
         let found: Vec<(usize, Vec<Point3<f64>>)> = (0..size[2])
             .filter_map(|k| slice_points(&Z003, &scan, k).ok().map(|p| (k, p)))

@@ -60,7 +60,7 @@ fn default_campaign(c: &mut Criterion) {
             rec.finish_staged().unwrap();
             done
         };
-    let sampler = Sampler::new(&model, Sampler::every_for(hz, config.dt));
+    let sampler = Sampler::new(&model, Sampler::every_for(hz, config.dt()));
     g.bench_function("default_100_targets_recorded_after", |b| {
         b.iter(|| {
             record(&mut |log, _| {

@@ -143,10 +143,7 @@ fn calibration(c: &mut Criterion) {
 fn physics(c: &mut Criterion) {
     let (m, s) = setup();
     let config = s.sim_config();
-    let rigid = SimConfig {
-        tissue: None,
-        ..config
-    };
+    let rigid = config.with_tissue_of(None);
     let q = Kinematics::new(&m).ik_joints(&s.gland().centre);
     let mut g = c.benchmark_group("physics");
     // Sleeping is off in SimWorld, so every step does the full work.
@@ -154,14 +151,7 @@ fn physics(c: &mut Criterion) {
     world.set_targets(&q, &JointValues::default());
     g.bench_function("step_awake_robot", |b| b.iter(|| world.step()));
     // The needle out of the gland: the robot alone, no gland colliders.
-    let mut alone = SimWorld::new(
-        &m,
-        SimConfig {
-            gland: None,
-            ..rigid
-        },
-    )
-    .unwrap();
+    let mut alone = SimWorld::new(&m, rigid.with_gland_of(None)).unwrap();
     alone.set_targets(&q, &JointValues::default());
     g.bench_function("step_robot_alone", |b| b.iter(|| alone.step()));
     // Rapier's own floor at the same settings: a fixed base and three
@@ -212,10 +202,7 @@ fn physics(c: &mut Criterion) {
         )
     });
     // Every step in the physics, as before issue 32 and as MuJoCo's peer steps.
-    let fixed = SimConfig {
-        schedule: Schedule::Fixed,
-        ..config
-    };
+    let fixed = config.with_schedule(Schedule::Fixed);
     g.bench_function("insertion_of_gland_centre_fixed_schedule", |b| {
         b.iter_batched(
             || SimWorld::new(&m, fixed).unwrap(),
@@ -246,7 +233,7 @@ fn bare_rapier_chains(config: &SimConfig, n: usize) -> rapier3d::pipeline::Physi
     let mut world = rapier3d::pipeline::PhysicsWorld::new();
     world.gravity = Vector::new(-9.476, 0.0, -2.539);
     world.integration_parameters = config.integration_parameters();
-    let (k, c) = (config.stiffness as f32, config.damping as f32);
+    let (k, c) = (config.stiffness() as f32, config.damping() as f32);
     for r in 0..n {
         let base = world.insert_body(RigidBodyBuilder::fixed().translation(Vector::new(
             0.2 * r as f32,

@@ -40,10 +40,8 @@ fn main() -> anyhow::Result<()> {
     );
     for integral_gain in [0.0, ControlConfig::default().integral_gain] {
         for stiffness in [1e4, 1e5, 1e6, 1e7] {
-            let mut config = SimConfig::with_gravity(gravity);
-            config.stiffness = stiffness;
             // critical damping of the acceleration-based spring: c = 2 sqrt(k)
-            config.damping = 2.0 * stiffness.sqrt();
+            let config = SimConfig::with_gravity(gravity).with_stiffness(stiffness);
             let mut world = SimWorld::new(&model, config)?;
             let control = ControlConfig {
                 integral_gain,
@@ -73,7 +71,7 @@ fn main() -> anyhow::Result<()> {
             };
             println!(
                 "{stiffness:>10.0e} {:>9.0} {integral_gain:>10.0} {:>12} {:>11} {:>15} {:>14} {:>5}/{}",
-                config.damping,
+                config.damping(),
                 mean(&errs),
                 max(&errs),
                 mean(&settles),

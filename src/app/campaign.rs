@@ -425,7 +425,7 @@ fn recorded_run(
         to.hz,
         &to_text(&provenance)?,
     );
-    let sampler = Sampler::new(model, Sampler::every_for(to.hz, job.config.dt));
+    let sampler = Sampler::new(model, Sampler::every_for(to.hz, job.config.dt()));
     let outcomes = job.run_in_order(&planned, Some(&sampler), tick, &mut |o| {
         log.target(o);
         o.samples = Vec::new();

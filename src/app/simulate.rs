@@ -139,7 +139,7 @@ pub fn simulate(inputs: &Inputs, req: &SimulateRequest) -> Result<SimReport, App
         truth: &truth,
         seed,
     };
-    let tissue = config.tissue.is_some();
+    let tissue = config.tissue().is_some();
     let results = plan
         .iter()
         .zip(&runs)
@@ -315,11 +315,11 @@ fn sim_config(
     }
     if let Some(dt) = req.dt_ms {
         super::in_range(&crate::limits::PHYSICS_DT_MS, dt)?;
-        config.dt = dt / 1e3;
+        config = config.with_dt(dt / 1e3);
     }
     if let Some(n) = req.solver_iterations {
         super::in_range(&crate::limits::PHYSICS_SOLVER_ITERATIONS, n as f64)?;
-        config.solver_iterations = n;
+        config = config.with_solver_iterations(n);
     }
     Ok(config)
 }
@@ -327,7 +327,7 @@ fn sim_config(
 /// Each insertion bends as the main job's would with the same seed (and the
 /// gland moves before it, when the tissue says it does).
 fn bend_insertions(config: &SimConfig, seed: u64, plan: &mut [Planned]) {
-    if let Some(t) = config.tissue {
+    if let Some(t) = config.tissue() {
         for (i, p) in plan.iter_mut().enumerate() {
             p.bend = Some(t.bend(seed, i));
             if t.motion_rms > 0.0 {

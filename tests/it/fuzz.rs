@@ -223,7 +223,7 @@ fn a_mutated_scenario_is_refused_or_gives_finite_settings() {
                 prop_assert!(g.centre.coords.iter().all(|v| v.is_finite()) && g.radius.is_finite());
                 prop_assert!(scenario.gravity_robot().iter().all(|v| v.is_finite()));
                 let config = scenario.sim_config();
-                prop_assert!(config.dt.is_finite() && config.dt > 0.0);
+                prop_assert!(config.dt().is_finite() && config.dt() > 0.0);
                 let t = scenario.mri_from_robot_true();
                 prop_assert!(t.iso.translation.vector.iter().all(|v| v.is_finite()));
                 let _ = scenario.tissue();

@@ -13,10 +13,7 @@ use needle_twin::sim::{
 
 /// The scenario's physics without tissue: the rigid world.
 fn rigid(s: &Scenario) -> SimConfig {
-    SimConfig {
-        tissue: None,
-        ..s.sim_config()
-    }
+    s.sim_config().with_tissue_of(None)
 }
 
 /// Two insertions of `q` in one world under `schedule`: the runs, and the
@@ -24,7 +21,7 @@ fn rigid(s: &Scenario) -> SimConfig {
 fn twice(config: SimConfig, schedule: Schedule, q: &JointValues) -> (Vec<TargetRun>, u64, u64) {
     let m = model();
     let controller = Controller::new(&m, ControlConfig::default());
-    let mut world = SimWorld::new(&m, SimConfig { schedule, ..config }).unwrap();
+    let mut world = SimWorld::new(&m, config.with_schedule(schedule)).unwrap();
     let runs = (0..2)
         .map(|_| controller.execute(&mut world, q, &mut |_, _, _| {}))
         .collect();
@@ -122,11 +119,7 @@ fn an_end_effector_near_the_gland_is_left_to_the_physics_and_touches_it_alike() 
         centre: Point3::new(0.0301, 0.0, 0.064142),
         ..s.gland()
     };
-    let config = SimConfig {
-        tissue: None,
-        gland: Some(gland),
-        ..s.sim_config()
-    };
+    let config = s.sim_config().with_tissue_of(None).with_gland(gland);
     let q = JointValues {
         translation: 0.014142,
         rotation: 0.2,

@@ -310,8 +310,9 @@ fn targets_the_planner_rejects_cost_no_motion() {
 fn execute_with_gland(offset_mm: [f64; 3], length_unit: f64) -> needle_twin::sim::TargetRun {
     let m = model();
     let s = scenario();
-    let mut config = SimConfig::with_gravity(s.gravity_robot()).with_gland(s.gland());
-    config.length_unit = length_unit;
+    let config = SimConfig::with_gravity(s.gravity_robot())
+        .with_gland(s.gland())
+        .with_length_unit(length_unit);
     let mut world = SimWorld::new(&m, config).unwrap();
     let p = s.gland().centre + nalgebra::Vector3::from(offset_mm) / 1e3;
     let q = Kinematics::new(&m).ik_joints(&p);
@@ -342,7 +343,7 @@ fn the_needle_entering_and_leaving_the_gland_is_reported_as_timed_events() {
     let centre = scenario().gland().centre;
     let dir = (centre - Point3::new(0.0, 0.0, run.commanded.translation + m.pivot_z)).normalize();
     let entry = centre - dir * 0.030;
-    let dt = SimConfig::with_gravity(scenario().gravity_robot()).dt;
+    let dt = SimConfig::with_gravity(scenario().gravity_robot()).dt();
     let one_step = m.insertion.limits.velocity * dt;
     for (what, e) in [("entry", enter), ("exit", leave)] {
         let along = (e.tip - entry).dot(&dir);

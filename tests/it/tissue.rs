@@ -33,7 +33,7 @@ fn q(insertion: f64) -> JointValues {
 /// the bare motor (no integral action), returning per step the setpoint
 /// and the lag behind it, m.
 fn drive(world: &mut SimWorld, speed: f64, to: f64) -> Vec<(f64, f64)> {
-    let dt = world.config().dt;
+    let dt = world.config().dt();
     let steps = (to / speed / dt).round() as usize;
     (0..steps)
         .map(|i| {
@@ -583,9 +583,12 @@ fn a_fired_throw_is_fast_short_stepped_and_pushes_the_gland_less() {
     let (fired, fire, world) = run_with(Some(throw));
     // After the throw the world is back on its own step, gains and effort,
     // and its clock is the configured steps' plus the throw's own.
-    let dt = config.dt;
+    let dt = config.dt();
     assert_eq!(world.step_dt(), dt);
-    assert_eq!(world.insertion_gains(), (config.stiffness, config.damping));
+    assert_eq!(
+        world.insertion_gains(),
+        (config.stiffness(), config.damping())
+    );
     assert_close(
         "insertion effort, N",
         world.motor_max_force(needle_twin::model::JointId::Insertion),

@@ -474,10 +474,10 @@ impl Shared<'_> {
             samples: Vec::new(),
         };
         if outcome.inserted()
-            && let Some(t) = job.config.tissue
+            && let Some(t) = job.config.tissue()
         {
             // The needle bends only in a world with tissue, which needs the gland.
-            outcome.bend = job.config.gland.map(|_| t.bend(job.seed, i));
+            outcome.bend = job.config.gland().map(|_| t.bend(job.seed, i));
             outcome.prior_motion = (t.motion_rms > 0.0).then(|| t.prior_motion(job.seed, i));
         }
         outcome

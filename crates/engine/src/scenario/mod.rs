@@ -507,15 +507,14 @@ impl Scenario {
     /// gland (robot frame); damping is critical, `2 sqrt(k)`.
     pub fn sim_config(&self) -> crate::sim::SimConfig {
         let ph = &self.physics;
-        let mut c = crate::sim::SimConfig::with_gravity(self.gravity_robot())
+        crate::sim::SimConfig::with_gravity(self.gravity_robot())
             .with_gland(self.gland())
-            .with_stiffness(ph.stiffness_per_s2);
-        c.dt = ph.dt_ms / 1e3;
-        c.length_unit = ph.length_unit_m;
-        c.solver_iterations = ph.solver_iterations;
-        c.schedule = ph.schedule;
-        c.tissue = self.tissue();
-        c
+            .with_stiffness(ph.stiffness_per_s2)
+            .with_dt(ph.dt_ms / 1e3)
+            .with_length_unit(ph.length_unit_m)
+            .with_solver_iterations(ph.solver_iterations)
+            .with_schedule(ph.schedule)
+            .with_tissue_of(self.tissue())
     }
 
     /// The ground truth `mri_from_robot`.

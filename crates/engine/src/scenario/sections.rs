@@ -241,16 +241,16 @@ impl Default for PhysicsSection {
     fn default() -> Self {
         let d = crate::sim::SimConfig::with_gravity(Vector3::zeros());
         Self {
-            dt_ms: d.dt * 1e3,
-            stiffness_per_s2: d.stiffness,
-            length_unit_m: d.length_unit,
-            solver_iterations: d.solver_iterations,
+            dt_ms: d.dt() * 1e3,
+            stiffness_per_s2: d.stiffness(),
+            length_unit_m: d.length_unit(),
+            solver_iterations: d.solver_iterations(),
             gravity_mri_m_per_s2: [0.0, -9.81, 0.0],
             insertion_speed_mm_s: None,
             insertion: InsertionMode::Push,
             throw_mm: THROW_MM,
             firing_speed_mm_s: FIRING_SPEED_MM_S,
-            schedule: d.schedule,
+            schedule: d.schedule(),
         }
     }
 }

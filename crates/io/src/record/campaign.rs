@@ -42,7 +42,7 @@ impl<'r> CampaignLog<'r> {
             calibration.method.entity(),
             &calibration.estimate,
         );
-        if let Some(g) = &config.gland {
+        if let Some(g) = &config.gland() {
             belief(rec, g, truth, calibration, planned);
         }
         if !calibration.observations.is_empty() {

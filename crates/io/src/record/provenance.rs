@@ -54,18 +54,18 @@ pub struct SimSettings {
 
 impl From<&SimConfig> for SimSettings {
     fn from(c: &SimConfig) -> Self {
-        let g = c.gravity_robot;
+        let g = c.gravity_robot();
         Self {
-            dt_s: c.dt,
+            dt_s: c.dt(),
             gravity_robot: [g.x, g.y, g.z],
-            stiffness: c.stiffness,
-            damping: c.damping,
-            length_unit_m: c.length_unit,
-            solver_iterations: c.solver_iterations,
+            stiffness: c.stiffness(),
+            damping: c.damping(),
+            length_unit_m: c.length_unit(),
+            solver_iterations: c.solver_iterations(),
             gland: c
-                .gland
+                .gland()
                 .map(|g| ([g.centre.x, g.centre.y, g.centre.z], g.radius)),
-            tissue: c.tissue,
+            tissue: c.tissue(),
         }
     }
 }
@@ -73,18 +73,20 @@ impl From<&SimConfig> for SimSettings {
 impl SimSettings {
     /// Back to a physics configuration.
     pub fn to_config(&self) -> SimConfig {
-        let mut c = SimConfig::with_gravity(Vector3::from(self.gravity_robot));
-        c.dt = self.dt_s;
-        c.stiffness = self.stiffness;
-        c.damping = self.damping;
-        c.length_unit = self.length_unit_m;
-        c.solver_iterations = self.solver_iterations;
-        c.gland = self.gland.map(|(centre, radius)| Gland {
-            centre: Point3::from(centre),
-            radius,
-        });
-        c.tissue = self.tissue;
-        c
+        let c = SimConfig::with_gravity(Vector3::from(self.gravity_robot))
+            .with_dt(self.dt_s)
+            .with_stiffness(self.stiffness)
+            .with_damping(self.damping)
+            .with_length_unit(self.length_unit_m)
+            .with_solver_iterations(self.solver_iterations)
+            .with_tissue_of(self.tissue);
+        match self.gland {
+            Some((centre, radius)) => c.with_gland(Gland {
+                centre: Point3::from(centre),
+                radius,
+            }),
+            None => c,
+        }
     }
 }
 

@@ -27,7 +27,7 @@ pub fn write(
     let bytes: Vec<&[u8]> = texts.iter().map(|t| t.as_bytes()).collect();
     let id = super::recording_id("serve", &bytes);
     let mut rec = Recorder::create(path, &id)?;
-    let gland = config.gland.map(|g| mri_from_robot_true.apply(&g.centre));
+    let gland = config.gland().map(|g| mri_from_robot_true.apply(&g.centre));
     rec.layout(super::Layout::Session, &id, gland);
     // The robot's scene and its motion, one `target` entry per session.
     let mut robot = super::sim::SimRecorder::new(
@@ -110,7 +110,7 @@ impl LiveSessions {
     ) -> Result<Self, RecordError> {
         let id = super::recording_id("serve-live", &[address.as_bytes()]);
         let mut rec = Recorder::open(None, &id, Some(viewer))?;
-        let gland = config.gland.map(|g| truth.apply(&g.centre));
+        let gland = config.gland().map(|g| truth.apply(&g.centre));
         rec.layout(super::Layout::Session, &id, gland);
         Ok(Self {
             rec,

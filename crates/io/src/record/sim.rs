@@ -87,10 +87,10 @@ impl<'r> SimRecorder<'r> {
         let tree = LinkTree::new(&model.urdf);
         rec.robot_in_world(mri_from_robot);
         scene::robot_geometry(rec, model, &tree);
-        if let Some(g) = &config.gland {
+        if let Some(g) = &config.gland() {
             scene::gland(rec, g);
         }
-        let in_gland = config.tissue.is_some();
+        let in_gland = config.tissue().is_some();
         // Links fixed to their parent (and the root) are logged once, as
         // static transforms; only the moving ones are logged per step.
         let poses = scene::link_poses(model, &JointValues::home(model));
@@ -123,7 +123,7 @@ impl<'r> SimRecorder<'r> {
             rec,
             paths,
             kin: Kinematics::new(model),
-            sampler: Sampler::new(model, Sampler::every_for(hz, config.dt)),
+            sampler: Sampler::new(model, Sampler::every_for(hz, config.dt())),
             notes,
             trail: Vec::new(),
             tips: vec![None; entries],

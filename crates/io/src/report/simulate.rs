@@ -172,11 +172,11 @@ impl SimReport {
         let count = |k: &str| results.iter().filter(|r| kind(r) == k).count();
         let devs: Vec<f64> = measured.iter().filter_map(|r| r.tip_deviation_mm).collect();
         let settles: Vec<f64> = measured.iter().filter_map(|r| r.settle_time_ms).collect();
-        let g = config.gravity_robot;
+        let g = config.gravity_robot();
         Self {
-            dt_ms: config.dt * 1e3,
-            solver_iterations: config.solver_iterations,
-            stiffness_per_s2: config.stiffness,
+            dt_ms: config.dt() * 1e3,
+            solver_iterations: config.solver_iterations(),
+            stiffness_per_s2: config.stiffness(),
             gravity_robot_m_per_s2: [g.x, g.y, g.z],
             summary: SimSummary {
                 targets: results.len(),

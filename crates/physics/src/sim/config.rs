@@ -3,29 +3,32 @@
 use crate::geometry::Gland;
 use nalgebra::Vector3;
 
-/// Settings of the physics world.
+/// Settings of the physics world: made by [`SimConfig::with_gravity`],
+/// changed by its `with_*` methods, read by its getters, and checked as a
+/// whole ([`SimConfig::validate`]) by every world built from them, so that
+/// no world runs on settings the table of limits refuses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimConfig {
     /// Fixed time step, seconds.
-    pub dt: f64,
+    pub(crate) dt: f64,
     /// Gravity in the robot frame, m/s^2.
-    pub gravity_robot: Vector3<f64>,
+    pub(crate) gravity_robot: Vector3<f64>,
     /// Motor stiffness (Rapier's acceleration-based model: 1/s^2).
-    pub stiffness: f64,
+    pub(crate) stiffness: f64,
     /// Motor damping (1/s).
-    pub damping: f64,
+    pub(crate) damping: f64,
     /// Rapier's length unit, metres: the typical size of the bodies.
-    pub length_unit: f64,
+    pub(crate) length_unit: f64,
     /// Solver iterations per step.
-    pub solver_iterations: usize,
+    pub(crate) solver_iterations: usize,
     /// The gland, robot frame: a sensor the needle enters and a solid the end
     /// effector must not touch. None: a robot alone.
-    pub gland: Option<Gland>,
+    pub(crate) gland: Option<Gland>,
     /// The tissue around the needle and the gland (needs a gland). None:
     /// the rigid world, where nothing pushes back.
-    pub tissue: Option<crate::tissue::TissueModel>,
+    pub(crate) tissue: Option<crate::tissue::TissueModel>,
     /// Which steps the physics takes (the rest glide).
-    pub schedule: Schedule,
+    pub(crate) schedule: Schedule,
 }
 
 /// Which steps of a motion the physics takes.
@@ -85,6 +88,82 @@ impl SimConfig {
             damping: 2.0 * k.max(0.0).sqrt(),
             ..self
         }
+    }
+
+    /// Fixed time step, seconds.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Gravity in the robot frame, m/s^2.
+    pub fn gravity_robot(&self) -> Vector3<f64> {
+        self.gravity_robot
+    }
+
+    /// Motor stiffness (1/s^2).
+    pub fn stiffness(&self) -> f64 {
+        self.stiffness
+    }
+
+    /// Motor damping (1/s).
+    pub fn damping(&self) -> f64 {
+        self.damping
+    }
+
+    /// Rapier's length unit, metres.
+    pub fn length_unit(&self) -> f64 {
+        self.length_unit
+    }
+
+    /// Solver iterations per step.
+    pub fn solver_iterations(&self) -> usize {
+        self.solver_iterations
+    }
+
+    /// The gland, robot frame (none: a robot alone).
+    pub fn gland(&self) -> Option<Gland> {
+        self.gland
+    }
+
+    /// The tissue (none: the rigid world).
+    pub fn tissue(&self) -> Option<crate::tissue::TissueModel> {
+        self.tissue
+    }
+
+    /// Which steps the physics takes.
+    pub fn schedule(&self) -> Schedule {
+        self.schedule
+    }
+
+    /// The same settings with `dt` set (checked when a world is built).
+    pub fn with_dt(self, dt: f64) -> Self {
+        Self { dt, ..self }
+    }
+
+    /// The same settings with `damping` set (checked when a world is built).
+    pub fn with_damping(self, damping: f64) -> Self {
+        Self { damping, ..self }
+    }
+
+    /// The same settings with `length_unit` set (checked when a world is built).
+    pub fn with_length_unit(self, length_unit: f64) -> Self {
+        Self {
+            length_unit,
+            ..self
+        }
+    }
+
+    /// The same settings with `solver_iterations` set (checked when a world is built).
+    pub fn with_solver_iterations(self, solver_iterations: usize) -> Self {
+        Self {
+            solver_iterations,
+            ..self
+        }
+    }
+
+    /// The same settings with `schedule` set (checked when a world is built).
+    pub fn with_schedule(self, schedule: Schedule) -> Self {
+        Self { schedule, ..self }
     }
 
     /// Every setting runnable, or the first that is not.
@@ -169,6 +248,16 @@ impl SimConfig {
             tissue: Some(tissue),
             ..self
         }
+    }
+
+    /// The same settings with the gland `gland` (none: the robot alone).
+    pub fn with_gland_of(self, gland: Option<Gland>) -> Self {
+        Self { gland, ..self }
+    }
+
+    /// The same settings in the rigid world: no tissue, or `tissue`'s.
+    pub fn with_tissue_of(self, tissue: Option<crate::tissue::TissueModel>) -> Self {
+        Self { tissue, ..self }
     }
 
     /// The same settings with `gland` (robot frame) in the world.

@@ -3,10 +3,10 @@
 
 use super::inputs::record_hz;
 use super::provenance::{to_compact, to_text};
-use super::run_set::{self, FileDigest, RegistrationSource, Role, RunInputs, SetNames};
 use super::{AppError, Inputs, Provenance, argument};
 use crate::campaign::{self, TargetOutcome};
 use crate::limits::counts;
+use crate::manifest::{self as run_set, FileDigest, RegistrationSource, Role, RunInputs, SetNames};
 use crate::record::{self, Recorder};
 use crate::report::{CampaignSummary, TargetRow};
 use crate::sim::Sampler;
@@ -57,7 +57,7 @@ pub fn run(
     let hz = record_hz(req.record_hz, &scenario)?;
     check_random(req, &scenario)?;
     let mut run_inputs = run_inputs(&scenario, &model, req, seed);
-    let run_id = run_inputs.run_id()?;
+    let run_id = run_inputs.run_id();
     let out = Outputs::checked(req, &scenario, seed, &run_id)?;
     let recording = (out.record || out.viewer.is_some()).then(|| Recording {
         file: out.record.then(|| out.set.path(Role::Recording)),
@@ -100,7 +100,9 @@ pub fn run(
         staged.push((Role::Recording, rrd));
     }
     let listed: Vec<(Role, &crate::files::Staged)> = staged.iter().map(|(r, s)| (*r, s)).collect();
-    let manifest = out.set.stage_manifest(&run_id, &run_inputs, &listed)?;
+    let manifest =
+        out.set
+            .stage_manifest(&run_id, &run_inputs, &listed, &super::provenance::built())?;
     let written: Vec<Role> = staged.iter().map(|(r, _)| *r).collect();
     let mut files: Vec<crate::files::Staged> = staged.into_iter().map(|(_, s)| s).collect();
     files.push(manifest);

@@ -21,7 +21,6 @@ mod measured;
 mod provenance;
 mod reach;
 mod replay;
-pub(crate) mod run_set;
 mod serve;
 mod simulate;
 mod sweep;

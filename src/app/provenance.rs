@@ -111,3 +111,21 @@ pub(crate) fn to_compact<T: serde::Serialize>(value: &T) -> Result<String, AppEr
     serde_json::to_string(value)
         .map_err(|e| AppError::Internal(format!("provenance cannot be serialised: {e}")))
 }
+
+/// The commit this binary was built from (`build.rs`), if it was built in a
+/// git checkout.
+pub(crate) fn commit() -> Option<String> {
+    option_env!("NEEDLE_TWIN_COMMIT")
+        .filter(|c| !c.is_empty())
+        .map(str::to_string)
+}
+
+/// What this process's manifest says of it: the commit, the command line.
+pub(crate) fn built() -> crate::manifest::Built {
+    crate::manifest::Built {
+        commit: commit(),
+        command_line: std::env::args_os()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect(),
+    }
+}

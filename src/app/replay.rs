@@ -1,8 +1,8 @@
 //! `replay` and `inspect`: a recording read back, and its simulation run again.
 
-use super::run_set::{self, ResultsReport, SetCheck};
 use super::{AppError, program};
 use crate::kinematics::{IkSolution, JointValues, Kinematics};
+use crate::manifest::{self as run_set, ResultsReport, SetCheck};
 use crate::model::RobotModel;
 use crate::record::read;
 use crate::record::{PROVENANCE, RESULTS, SimProvenance, SimResults};

@@ -107,7 +107,7 @@ fn shard_name(stem: &str, shard: Option<(usize, usize)>) -> String {
 /// robot description (`--urdf` or the base scenario's) and the targets'
 /// CSV, if any. A journal's points are taken only when it is the same.
 fn build_of(inputs: &Inputs, study: &Study) -> Result<String, AppError> {
-    use super::run_set::sha256_hex;
+    use crate::manifest::sha256_hex;
     let (urdf, targets) = match study.point_count() {
         0 => (String::new(), None),
         _ => {
@@ -121,7 +121,7 @@ fn build_of(inputs: &Inputs, study: &Study) -> Result<String, AppError> {
     };
     Ok(format!(
         "commit {} urdf sha256 {} targets csv sha256 {}",
-        super::run_set::commit().unwrap_or_else(|| "unknown".into()),
+        super::provenance::commit().unwrap_or_else(|| "unknown".into()),
         sha256_hex(urdf.as_bytes()),
         targets.as_deref().unwrap_or("none")
     ))

@@ -25,6 +25,7 @@ use needle_twin_engine::{accuracy, campaign, scenario, serve};
 use needle_twin_formats::{files, slicer};
 use needle_twin_physics::sim;
 
+pub mod manifest;
 pub mod record;
 pub mod registration;
 pub mod report;

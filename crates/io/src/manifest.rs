@@ -12,7 +12,8 @@
 //! `inspect` of a file of a set checks it against the manifest: the same
 //! run id, and each listed file present with its size and digest.
 
-use super::AppError;
+use crate::files::WriteError;
+use crate::problem::Located;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest as _, Sha256};
 use std::path::{Path, PathBuf};
@@ -26,7 +27,7 @@ const ID_HEX: usize = 12;
 
 /// The files a set may hold, by role, and their name after the set's name.
 /// The manifest is the last to be written.
-pub(crate) const SET: [(Role, &str); 5] = [
+pub const SET: [(Role, &str); 5] = [
     (Role::Results, ".csv"),
     (Role::Recording, ".rrd"),
     (Role::Robot, ".urdf"),
@@ -37,7 +38,7 @@ pub(crate) const SET: [(Role, &str); 5] = [
 /// What a file of a set is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub(crate) enum Role {
+pub enum Role {
     /// The results CSV.
     Results,
     /// The recording.
@@ -83,7 +84,7 @@ pub struct RegistrationSource {
 
 /// Everything the run's numbers depend on; its digest is the run id.
 #[derive(Clone, Debug, Serialize)]
-pub(crate) struct RunInputs {
+pub struct RunInputs {
     /// `needle-twin <version>`.
     pub program: String,
     /// The scenario file.
@@ -104,7 +105,7 @@ impl RunInputs {
     /// The run id: the first [`ID_HEX`] hex digits of the SHA-256 of these
     /// inputs' contents as compact JSON (the files' digests, not their
     /// names: the same scenario reached by another path is the same run).
-    pub fn run_id(&self) -> Result<String, AppError> {
+    pub fn run_id(&self) -> String {
         let sha = |f: &Option<FileDigest>| f.as_ref().map(|f| f.sha256.clone());
         let contents = serde_json::json!({
             "program": self.program,
@@ -115,8 +116,8 @@ impl RunInputs {
             "seed": self.seed,
             "targets": self.targets,
         });
-        let text = super::provenance::to_compact(&contents)?;
-        Ok(sha256_hex(text.as_bytes())[..ID_HEX].to_string())
+        // A JSON value's text is its compact serialisation, which cannot fail.
+        sha256_hex(contents.to_string().as_bytes())[..ID_HEX].to_string()
     }
 }
 
@@ -161,23 +162,25 @@ pub struct Manifest {
     pub files: Vec<SetFile>,
 }
 
-/// The commit this binary was built from (`build.rs`), if it was built in a
-/// git checkout.
-pub(crate) fn commit() -> Option<String> {
-    option_env!("NEEDLE_TWIN_COMMIT")
-        .filter(|c| !c.is_empty())
-        .map(str::to_string)
+/// What a manifest says of the program that wrote it, beyond its version:
+/// the commit it was built from, the command line it was run with.
+#[derive(Clone, Debug, Default)]
+pub struct Built {
+    /// The commit (none: not built in a git checkout).
+    pub commit: Option<String>,
+    /// The program's arguments, as given.
+    pub command_line: Vec<String>,
 }
 
 /// SHA-256 of `bytes`, lowercase hex.
-pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
+pub fn sha256_hex(bytes: &[u8]) -> String {
     let digest = Sha256::digest(bytes);
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A set's names: `dir/NAME` and its suffixes.
 #[derive(Clone, Debug)]
-pub(crate) struct SetNames {
+pub struct SetNames {
     /// The folder.
     pub dir: PathBuf,
     /// `<scenario>-seed<S>-<id>`.
@@ -198,12 +201,13 @@ impl SetNames {
         run_id: &str,
         inputs: &RunInputs,
         staged: &[(Role, &crate::files::Staged)],
-    ) -> Result<crate::files::Staged, AppError> {
+        built: &Built,
+    ) -> Result<crate::files::Staged, WriteError> {
         let mut files = Vec::with_capacity(staged.len());
         for (role, s) in staged {
-            let bytes = std::fs::read(s.partial()).map_err(|e| AppError::Output {
+            let bytes = std::fs::read(s.partial()).map_err(|cause| WriteError::Io {
                 file: s.path().display().to_string(),
-                problem: format!("cannot read back the finished file: {e}"),
+                cause,
             })?;
             files.push(SetFile {
                 name: file_name(s.path()),
@@ -216,10 +220,8 @@ impl SetNames {
             schema: SCHEMA.into(),
             run_id: run_id.into(),
             program: inputs.program.clone(),
-            commit: commit(),
-            command_line: std::env::args_os()
-                .map(|a| a.to_string_lossy().into_owned())
-                .collect(),
+            commit: built.commit.clone(),
+            command_line: built.command_line.clone(),
             scenario: inputs.scenario.clone(),
             urdf: inputs.urdf.clone(),
             targets_csv: inputs.targets_csv.clone(),
@@ -227,11 +229,11 @@ impl SetNames {
             seed: inputs.seed,
             files,
         };
-        let text = super::provenance::to_text(&manifest)? + "\n";
-        Ok(crate::files::stage_bytes(
-            &self.path(Role::Manifest),
-            text.as_bytes(),
-        )?)
+        let text = serde_json::to_string_pretty(&manifest).map_err(|e| WriteError::Io {
+            file: self.path(Role::Manifest).display().to_string(),
+            cause: std::io::Error::other(format!("the manifest cannot be serialised: {e}")),
+        })? + "\n";
+        crate::files::stage_bytes(&self.path(Role::Manifest), text.as_bytes())
     }
 
     /// Removes the files of this set that the run made again did not write
@@ -254,14 +256,14 @@ fn file_name(path: &Path) -> String {
 }
 
 /// The results CSV's first line, naming its run.
-pub(crate) fn csv_comment(run_id: &str, program: &str) -> String {
+pub fn csv_comment(run_id: &str, program: &str) -> String {
     format!(
         "# needle-twin run {run_id} ({program}); its files are listed in the manifest beside it\n"
     )
 }
 
 /// The run id a results CSV's first line names, if it names one.
-pub(crate) fn csv_run_id(text: &str) -> Option<String> {
+pub fn csv_run_id(text: &str) -> Option<String> {
     let rest = text.lines().next()?.strip_prefix("# needle-twin run ")?;
     let id = rest.split_whitespace().next()?;
     Some(id.to_string())
@@ -287,10 +289,7 @@ pub struct SetCheck {
 /// The set `file` belongs to, checked against its manifest, if one lies
 /// beside it (`NAME.manifest.json` for `NAME.csv`, `NAME.rrd`, ...);
 /// `own_run_id` is the run the file itself names.
-pub(crate) fn check_set(
-    file: &Path,
-    own_run_id: Option<&str>,
-) -> Result<Option<SetCheck>, AppError> {
+pub fn check_set(file: &Path, own_run_id: Option<&str>) -> Result<Option<SetCheck>, Located> {
     let name = file_name(file);
     let Some(stem) = SET.iter().find_map(|(_, suffix)| name.strip_suffix(suffix)) else {
         return Ok(None);
@@ -299,9 +298,8 @@ pub(crate) fn check_set(
     let Ok(text) = std::fs::read_to_string(&manifest_path) else {
         return Ok(None);
     };
-    let manifest: Manifest = serde_json::from_str(&text).map_err(|e| {
-        AppError::input(manifest_path.display(), format!("not a run manifest: {e}"))
-    })?;
+    let manifest: Manifest = serde_json::from_str(&text)
+        .map_err(|e| Located::new(manifest_path.display(), format!("not a run manifest: {e}")))?;
     let dir = manifest_path.parent().unwrap_or(Path::new(""));
     let files: Vec<(String, &'static str)> = manifest
         .files
@@ -341,9 +339,9 @@ pub struct ResultsReport {
 
 impl ResultsReport {
     /// Reads `path`, a results CSV, and checks its set.
-    pub fn of(path: &Path) -> Result<Self, AppError> {
+    pub fn of(path: &Path) -> Result<Self, Located> {
         let text = std::fs::read_to_string(path)
-            .map_err(|e| AppError::input(path.display(), format!("cannot be read: {e}")))?;
+            .map_err(|e| Located::new(path.display(), format!("cannot be read: {e}")))?;
         let run_id = csv_run_id(&text);
         let rows = text
             .lines()
@@ -372,7 +370,7 @@ impl ResultsReport {
 }
 
 /// A set check as text (shared by the recording's report).
-pub(crate) fn render_set(set: Option<&SetCheck>, own: Option<&str>) -> String {
+pub fn render_set(set: Option<&SetCheck>, own: Option<&str>) -> String {
     let Some(set) = set else {
         return "set: no manifest beside it\n".into();
     };

@@ -66,7 +66,7 @@ pub struct CalibrateRequest {
     /// Calibrate from this observations CSV instead of simulating (the study's flags do not apply).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets"])]
     pub observations: Option<PathBuf>,
-    /// A calibration scan of a Z-frame (.nrrd): the frame's pose in the scanner from the cross-sections of its rods on each slice (docs/calibration.md); the study's flags do not apply.
+    /// A calibration scan of a Z-frame (.nrrd, or NIfTI .nii/.nii.gz): the frame's pose in the scanner from the cross-sections of its rods on each slice (docs/calibration.md); the study's flags do not apply.
     #[arg(long, value_name = "VOLUME", conflicts_with_all = ["observations", "write_observations", "write_registration", "record", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets", "methods"])]
     pub image: Option<PathBuf>,
     /// With --image: the Z-frame scanned (z003: the ProstateBRP nine-fiducial template).

@@ -17,7 +17,7 @@ pub(crate) fn from_image(path: &Path, fiducials: &str) -> Result<ZFrameReport, A
             ),
         )
     })?;
-    let volume = crate::volume::nrrd::read(path)?;
+    let volume = crate::volume::read(path)?;
     let scan = crate::zframe::Scan {
         size: volume.size(),
         ras_from_ijk: volume.ras_from_ijk(),

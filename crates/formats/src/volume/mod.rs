@@ -1,6 +1,7 @@
 //! Scanner volumes: a 3D grid of voxel values and the geometry that places
 //! each voxel in the patient (the scanner's RAS frame, mm), read from and
-//! written to NRRD ([`nrrd`], 3D Slicer's default format).
+//! written to NRRD ([`nrrd`], 3D Slicer's default format), or read from
+//! NIfTI-1 ([`nifti`]); [`read`] takes either by its name.
 //!
 //! The geometry is kept exactly as the file gives it: `ras_from_ijk` maps a
 //! voxel index `(i, j, k)` (i fastest in memory) to its centre in RAS, mm;
@@ -9,10 +10,24 @@
 //! negated, which is exact in floating point, and is written back in the
 //! space it came in.
 
+pub mod nifti;
 pub mod nrrd;
 
 use crate::problem::Located;
 use nalgebra::{Matrix3, Matrix4, Point3, Vector3};
+
+/// Reads the volume at `path`: NIfTI-1 for `.nii` and `.nii.gz`, else NRRD.
+pub fn read(path: &std::path::Path) -> Result<Volume, Located> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    if name.ends_with(".nii") || name.ends_with(".nii.gz") {
+        nifti::read(path)
+    } else {
+        nrrd::read(path)
+    }
+}
 
 /// The anatomical space a file's coordinates are written in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

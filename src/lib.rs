@@ -54,8 +54,8 @@ pub mod app;
 // The lower layers are crates of their own (crates/): re-exported here under
 // the names the modules above them use.
 pub use needle_twin_domain::{
-    builtin, calibration, collision, frames, geometry, kinematics, limits, model, problem, reach,
-    rom, tissue, units, zframe,
+    builtin, calibration, collision, frames, geometry, imaging, kinematics, limits, model, problem,
+    reach, rom, tissue, units, zframe,
 };
 pub use needle_twin_engine::{accuracy, campaign, scenario, serve};
 pub use needle_twin_formats::{csv_input, files, igtl, observations, slicer, volume};

@@ -4,7 +4,10 @@
 # black box (its register.py, numpy and scipy), and `needle-twin calibrate
 # --image` on the same T2 calibration scan of the z003 nine-fiducial
 # template. Prints both poses and the twin's per-slice residuals; fails if
-# they differ by more than 1.0 mm (at the frame's origin) or 1.0 degree.
+# they differ by more than 1.0 mm (at the frame's origin) or 1.0 degree, or
+# if docs/commands.md's block is not the twin's output. Then both ways: a
+# scan the twin makes at a known pose (examples/zframe_scan.rs) registered
+# by the peer (within 1.0 mm, 1.0 degree) and by the twin (0.3 mm, 0.3 deg).
 #
 # Usage: tests/interop/zframe.sh [FIXTURES] [PEER]
 #   FIXTURES: the real scans' folder (default: $NEEDLE_TWIN_FIXTURES,
@@ -60,4 +63,27 @@ print("twin - peer: %.3f mm at the frame's origin, %.3f degrees" % (dt, da))
 if dt > 1.0 or da > 1.0:
     sys.exit("error: the twin's pose is more than 1.0 mm or 1.0 degree from the peer's")
 print("the twin's pose agrees with the peer's within 1.0 mm and 1.0 degree")
+PY
+
+# Both ways: a scan the twin makes at a known pose with the real scan's
+# geometry (examples/zframe_scan.rs), registered by the peer (within 1.0 mm
+# and 1.0 degree) and by the twin (within 0.3 mm and 0.3 degrees).
+cargo build --release --quiet --example zframe_scan
+target/release/examples/zframe_scan "$work/made.nrrd" > "$work/truth.json"
+"$venv/bin/python" "$peer/register.py" "$work/made.nrrd" z003 9 2>/dev/null > "$work/peer-made.json" \
+  || { cat "$work/peer-made.json"; echo "error: the peer did not register the twin's scan"; exit 1; }
+target/release/needle-twin --json calibrate --image "$work/made.nrrd" --fiducials z003 > "$work/twin-made.json"
+"$venv/bin/python" - "$work/truth.json" "$work/peer-made.json" "$work/twin-made.json" <<'PY'
+import json, sys
+import numpy as np
+truth, peer, twin = (np.array(json.load(open(f))["ras_from_frame"]) for f in sys.argv[1:4])
+def off(a, b):
+    R = a[:3, :3].T @ b[:3, :3]
+    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+(pt, pa), (tt, ta) = off(truth, peer), off(truth, twin)
+print("the twin's own scan at a known pose: peer %.3f mm %.3f deg off, twin %.3f mm %.3f deg off" % (pt, pa, tt, ta))
+if pt > 1.0 or pa > 1.0:
+    sys.exit("error: the peer is more than 1.0 mm or 1.0 degree off the twin's scan")
+if tt > 0.3 or ta > 0.3:
+    sys.exit("error: the twin is more than 0.3 mm or 0.3 degrees off its own scan")
 PY

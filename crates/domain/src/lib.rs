@@ -21,7 +21,9 @@
 //! - [`units`]: inputs that look like another unit (metres for
 //!   millimetres), judged against the robot's own geometry;
 //! - [`zframe`]: a Z-frame's pose from the cross-sections of its rods on a
-//!   scan's slices.
+//!   scan's slices;
+//! - [`imaging`]: the scanner's image of MR-visible objects (partial
+//!   volume, the slice's profile, Rician noise), for scans the twin makes.
 //!
 //! Units: SI (metres, radians) inside; millimetres and degrees at every
 //! user-facing surface.
@@ -33,6 +35,7 @@ pub mod calibration;
 pub mod collision;
 pub mod frames;
 pub mod geometry;
+pub mod imaging;
 pub mod kinematics;
 pub mod limits;
 pub mod model;

@@ -1,0 +1,278 @@
+//! The scanner's image of MR-visible objects: what a calibration scan of
+//! the robot's markers or of a Z-frame looks like, so that the registration
+//! can start from an image, as it does in the clinic.
+//!
+//! Each voxel's signal is the fraction of it the objects fill: over the
+//! voxel's area in-plane and across the slice's profile (a slice `slice_mm`
+//! thick centred on the voxel's plane; `slice_mm` may differ from the
+//! spacing between slices, a gap or an overlap), found by sampling the
+//! voxel where an object's surface passes through it (and taken as 0 or 1
+//! where none does). Magnitude images carry Rician noise: the magnitude of
+//! the signal plus complex Gaussian noise of SD `signal / snr`, drawn from a
+//! seeded stream, the same for the same seed on any thread count.
+//!
+//! Units: millimetres, the scanner's RAS frame.
+
+use nalgebra::{Matrix4, Point3, Vector3};
+use rand_distr::{Distribution, Normal};
+
+/// An MR-visible object.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    /// A rod (a cylinder with rounded ends) from `a` to `b` of `radius`.
+    Capsule {
+        /// One end of its axis.
+        a: Point3<f64>,
+        /// The other end.
+        b: Point3<f64>,
+        /// Its radius, mm.
+        radius: f64,
+    },
+    /// A ball (a spherical marker).
+    Sphere {
+        /// Its centre.
+        centre: Point3<f64>,
+        /// Its radius, mm.
+        radius: f64,
+    },
+}
+
+impl Shape {
+    /// The signed distance from `p` to the surface (negative inside).
+    fn distance(&self, p: &Point3<f64>) -> f64 {
+        match self {
+            Shape::Capsule { a, b, radius } => {
+                let ab = b - a;
+                let t =
+                    ((p - a).dot(&ab) / ab.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+                (p - (a + ab * t)).norm() - radius
+            }
+            Shape::Sphere { centre, radius } => (p - centre).norm() - radius,
+        }
+    }
+}
+
+/// How the scan is made: its signal levels, its noise, its slices' profile.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Acquisition {
+    /// The slice's thickness, mm (its profile: a slab this thick about each
+    /// voxel's plane).
+    pub slice_mm: f64,
+    /// The signal of a voxel the objects fill.
+    pub signal: f64,
+    /// The signal of the background (the tissue or water around).
+    pub background: f64,
+    /// The signal-to-noise ratio: `signal / noise SD`.
+    pub snr: f64,
+}
+
+/// Samples per voxel edge in-plane where a surface passes through it;
+/// across the slice's profile as many per millimetre (a 2.4 mm slice of
+/// 0.7 mm pixels: 8 x 8 x 28).
+const SAMPLES: usize = 8;
+
+/// The magnitude image of `shapes` on the grid `ras_from_ijk` of `size`
+/// voxels (i fastest), made as `acq` says, with noise from `seed`.
+pub fn render(
+    shapes: &[Shape],
+    ras_from_ijk: &Matrix4<f64>,
+    size: [usize; 3],
+    acq: &Acquisition,
+    seed: u64,
+) -> Vec<f32> {
+    let col = |c: usize| {
+        Vector3::new(
+            ras_from_ijk[(0, c)],
+            ras_from_ijk[(1, c)],
+            ras_from_ijk[(2, c)],
+        )
+    };
+    let (di, dj, dk) = (col(0), col(1), col(2));
+    // The slice's profile along k: `slice_mm` thick, whatever the spacing.
+    let profile = dk.normalize() * acq.slice_mm;
+    // A voxel's box (with its profile) reaches this far from its centre.
+    let reach = 0.5
+        * (di + dj + profile)
+            .norm()
+            .max((di + dj - profile).norm())
+            .max((di - dj + profile).norm())
+            .max((di - dj - profile).norm());
+    let across =
+        ((SAMPLES as f64 * acq.slice_mm / di.norm().min(dj.norm())).ceil() as usize).max(1);
+    let sd = acq.signal / acq.snr;
+    let mut out = Vec::with_capacity(size.iter().product());
+    for k in 0..size[2] {
+        // One stream per slice: the same image on any thread count.
+        let mut rng = crate::geometry::rng_stream(seed, IMAGE_STREAM, k as u64);
+        let noise = Normal::new(0.0, sd.max(0.0)).ok();
+        for j in 0..size[1] {
+            for i in 0..size[0] {
+                let c = ras_from_ijk.transform_point(&Point3::new(i as f64, j as f64, k as f64));
+                let d = shapes
+                    .iter()
+                    .map(|s| s.distance(&c))
+                    .fold(f64::INFINITY, f64::min);
+                let fill = if d > reach {
+                    0.0
+                } else if d < -reach {
+                    1.0
+                } else {
+                    fraction(shapes, &c, [&di, &dj, &profile], across)
+                };
+                let clean = acq.background + (acq.signal - acq.background) * fill;
+                let value = match &noise {
+                    Some(n) => {
+                        let (re, im) = (clean + n.sample(&mut rng), n.sample(&mut rng));
+                        (re * re + im * im).sqrt()
+                    }
+                    None => clean,
+                };
+                out.push(value as f32);
+            }
+        }
+    }
+    out
+}
+
+/// The noise's stream, apart from every other use of the seed.
+const IMAGE_STREAM: u64 = 11;
+
+/// The fraction of the voxel box about `c` (edges `di`, `dj`, `profile`)
+/// that the shapes fill.
+fn fraction(
+    shapes: &[Shape],
+    c: &Point3<f64>,
+    [di, dj, profile]: [&Vector3<f64>; 3],
+    across: usize,
+) -> f64 {
+    let o = |n: usize, of: usize| (n as f64 + 0.5) / of as f64 - 0.5;
+    let mut inside = 0usize;
+    for s in 0..across {
+        for b in 0..SAMPLES {
+            for a in 0..SAMPLES {
+                let q = c + di * o(a, SAMPLES) + dj * o(b, SAMPLES) + profile * o(s, across);
+                if shapes.iter().any(|sh| sh.distance(&q) < 0.0) {
+                    inside += 1;
+                }
+            }
+        }
+    }
+    inside as f64 / (SAMPLES * SAMPLES * across) as f64
+}
+
+/// The rods of a Z-frame at `ras_from_frame`, each of `radius`.
+pub fn zframe_rods(
+    frame: &crate::zframe::ZFrame,
+    ras_from_frame: &nalgebra::Isometry3<f64>,
+    radius: f64,
+) -> Vec<Shape> {
+    frame
+        .rods
+        .iter()
+        .map(|[a, b]| Shape::Capsule {
+            a: ras_from_frame * Point3::from(*a),
+            b: ras_from_frame * Point3::from(*b),
+            radius,
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(spacing: [f64; 3]) -> Matrix4<f64> {
+        let mut m = Matrix4::identity();
+        for a in 0..3 {
+            m[(a, a)] = spacing[a];
+        }
+        m
+    }
+
+    const CLEAN: Acquisition = Acquisition {
+        slice_mm: 2.0,
+        signal: 100.0,
+        background: 0.0,
+        snr: f64::INFINITY,
+    };
+
+    #[test]
+    fn the_voxels_hold_the_objects_volume_and_centre() {
+        // A ball of radius 3 mm at an off-grid centre. Its filled volume
+        // is 4/3 pi r^3 = 113.1 mm^3 (to the sampling's resolution). The
+        // voxels' centroid is the ball's centre to within the grid's own
+        // bias (each slab's share sits at the slab's centre, not at its own
+        // centroid): 0.01 mm on a 0.5 mm grid; on 1 mm voxels and 2 mm
+        // slices 0.03 mm, still a tenth of what detection is asked.
+        for (spacing, bias) in [([0.5, 0.5, 0.5], 0.01), ([1.0, 1.0, 2.0], 0.03)] {
+            let m = grid(spacing);
+            let n = [0, 1, 2].map(|a| (20.0 / spacing[a]) as usize);
+            let centre = Point3::new(10.3, 9.7, 10.45);
+            let acq = Acquisition {
+                slice_mm: spacing[2],
+                ..CLEAN
+            };
+            let ball = [Shape::Sphere {
+                centre,
+                radius: 3.0,
+            }];
+            let v = render(&ball, &m, n, &acq, 1);
+            let (mut sum, mut c) = (0.0, Vector3::zeros());
+            for (at, x) in v.iter().enumerate() {
+                let w = *x as f64 / 100.0;
+                let ijk = [at % n[0], at / n[0] % n[1], at / (n[0] * n[1])];
+                let p = m.transform_point(&Point3::from(ijk.map(|q| q as f64)));
+                sum += w;
+                c += p.coords * w;
+            }
+            let volume = sum * spacing.iter().product::<f64>();
+            let expect = 4.0 / 3.0 * std::f64::consts::PI * 27.0;
+            assert!(
+                (volume - expect).abs() / expect < 0.01,
+                "{volume} vs {expect}"
+            );
+            let c = c / sum;
+            assert!((c - centre.coords).norm() < bias, "{spacing:?}: {c:?}");
+        }
+    }
+
+    #[test]
+    fn the_slice_profile_sets_the_partial_volume_and_the_noise_is_rician() {
+        // A rod 1.5 mm in radius along x through the middle slice (z = 4)
+        // of 1 mm x 1 mm voxels 4 mm apart: the slice's 11 voxels along it
+        // hold the rod's cross-section within the slice's profile, 11 mm
+        // long, per voxel volume (1 x 1 x the profile's thickness). By hand:
+        // a 4 mm profile holds the whole circle, pi 1.5^2 = 7.069 mm^2; a
+        // 2 mm one the band |z| < 1 of it, 2 (sqrt(1.25) + 2.25 asin(2/3)) =
+        // 5.520 mm^2.
+        let m = grid([1.0, 1.0, 4.0]);
+        let rod = [Shape::Capsule {
+            a: Point3::new(-20.0, 5.3, 4.0),
+            b: Point3::new(30.0, 5.3, 4.0),
+            radius: 1.5,
+        }];
+        for (slice_mm, area) in [(4.0, 7.0686), (2.0, 5.5198)] {
+            let acq = Acquisition { slice_mm, ..CLEAN };
+            let v = render(&rod, &m, [11, 11, 3], &acq, 1);
+            let filled: f64 = v[121..242].iter().map(|x| *x as f64 / 100.0).sum();
+            let expect = area * 11.0 / slice_mm;
+            assert!(
+                (filled - expect).abs() / expect < 0.02,
+                "{slice_mm} mm: {filled} vs {expect}"
+            );
+        }
+        // Background of 0 under Rician noise of SD 10: the magnitude's mean
+        // is sigma sqrt(pi / 2) = 12.53 (Rayleigh), not 0.
+        let noisy = render(&[], &m, [50, 50, 4], &Acquisition { snr: 10.0, ..CLEAN }, 3);
+        let mean = noisy.iter().map(|x| *x as f64).sum::<f64>() / noisy.len() as f64;
+        assert!(
+            (mean - 10.0 * (std::f64::consts::PI / 2.0).sqrt()).abs() < 0.2,
+            "{mean}"
+        );
+        // The same seed, the same image.
+        assert_eq!(
+            noisy,
+            render(&[], &m, [50, 50, 4], &Acquisition { snr: 10.0, ..CLEAN }, 3)
+        );
+    }
+}

@@ -29,8 +29,8 @@ venv=target/python/venv
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv" || { echo "error: cannot make a Python venv"; exit 1; }
 fi
-"$venv/bin/python" -c 'import numpy, scipy' 2>/dev/null || "$venv/bin/pip" install -q numpy scipy \
-  || { echo "error: could not install numpy and scipy for the peer"; exit 1; }
+"$venv/bin/python" -c 'import numpy, scipy, SimpleITK' 2>/dev/null || "$venv/bin/pip" install -q numpy scipy SimpleITK \
+  || { echo "error: could not install numpy, scipy and SimpleITK"; exit 1; }
 cargo build --release --quiet
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
@@ -86,4 +86,44 @@ if pt > 1.0 or pa > 1.0:
     sys.exit("error: the peer is more than 1.0 mm or 1.0 degree off the twin's scan")
 if tt > 0.3 or ta > 0.3:
     sys.exit("error: the twin is more than 0.3 mm or 0.3 degrees off its own scan")
+PY
+
+# Geometry against a second reader: SimpleITK reads the scan the twin wrote
+# with the size, spacing, origin and direction the twin made it with (LPS,
+# as ITK keeps it), and the rods' spots, found by SimpleITK and scipy alone,
+# lie where the rods the twin drew cross the slices.
+"$venv/bin/python" - "$work/made.nrrd" "$work/truth.json" <<'PY'
+import json, sys
+import numpy as np
+import SimpleITK as sitk
+from scipy import ndimage
+img = sitk.ReadImage(sys.argv[1])
+truth = np.array(json.load(open(sys.argv[2]))["ras_from_frame"])
+want = {"size": (256, 256, 20), "spacing": (0.703125, 0.703125, 2.4),
+        "origin": (-85.831593513489, -123.67441177368, -121.28337669373), "direction": (1, 0, 0, 0, 1, 0, 0, 0, 1)}
+got = {"size": img.GetSize(), "spacing": img.GetSpacing(), "origin": img.GetOrigin(), "direction": img.GetDirection()}
+for k in want:
+    if not np.allclose(got[k], want[k], atol=1e-9, rtol=0):
+        sys.exit("error: SimpleITK reads %s %s, the twin wrote %s" % (k, got[k], want[k]))
+a = sitk.GetArrayFromImage(img).astype(float)  # k, j, i
+rods = [((61, 35), 0), ((61, -35), 2), ((35, -115), 3), ((-35, -115), 5), ((-61, -35), 6), ((-61, 35), 8)]
+lps = np.diag([-1.0, -1.0, 1.0])
+worst = 0.0
+for k in (4, 10, 16):
+    sl = a[k]
+    bg = np.median(sl)
+    lab, n = ndimage.label(sl > bg + 0.5 * (sl.max() - bg))
+    spots = []
+    for c in ndimage.center_of_mass(np.clip(sl - bg, 0, None), lab, range(1, n + 1)):
+        spots.append(np.array(img.TransformContinuousIndexToPhysicalPoint((c[1], c[0], float(k)))))
+    z = np.array(img.TransformContinuousIndexToPhysicalPoint((0.0, 0.0, float(k))))[2]
+    for (x, y), _ in rods:
+        # The rod's line in LPS, crossed with the slice's plane z.
+        p0 = lps @ (truth[:3, :3] @ np.array([x, y, 0.0]) + truth[:3, 3])
+        d = lps @ (truth[:3, :3] @ np.array([0.0, 0.0, 1.0]))
+        hit = p0 + d * (z - p0[2]) / d[2]
+        worst = max(worst, min(np.linalg.norm(s - hit) for s in spots))
+print("SimpleITK reads the twin's scan with its size, spacing, origin and direction; the rods' spots (scipy) are within %.3f mm of where the twin drew them" % worst)
+if worst > 0.3:
+    sys.exit("error: a rod's spot is more than 0.3 mm from where the twin drew it")
 PY

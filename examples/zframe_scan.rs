@@ -9,22 +9,20 @@
 //!
 //! `cargo run --release --example zframe_scan -- OUT.nrrd`
 
-use nalgebra::{Isometry3, Matrix4, Translation3, Unit, UnitQuaternion, Vector3};
-use needle_twin::imaging::{Acquisition, render, zframe_rods};
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use needle_twin::imaging::{Acquisition, axial, render, zframe_rods};
 use needle_twin::volume::{Scalar, Space, Volume, nrrd};
 
 fn main() -> anyhow::Result<()> {
     let out = std::env::args()
         .nth(1)
         .ok_or_else(|| anyhow::anyhow!("usage: zframe_scan OUT.nrrd"))?;
-    // The fixture scan's geometry, its LPS written as RAS.
-    let mut m = Matrix4::identity();
-    m[(0, 0)] = -0.703125;
-    m[(1, 1)] = -0.703125;
-    m[(2, 2)] = 2.4;
-    m[(0, 3)] = 85.831593513489;
-    m[(1, 3)] = 123.67441177368;
-    m[(2, 3)] = -121.28337669373;
+    // The real scan's geometry.
+    let m = axial(
+        0.703125,
+        2.4,
+        [-85.831593513489, -123.67441177368, -121.28337669373],
+    );
     let size = [256, 256, 20];
     // About where the fixture's frame is, turned 2 degrees.
     let truth = Isometry3::from_parts(

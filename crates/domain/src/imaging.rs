@@ -67,9 +67,9 @@ pub struct Acquisition {
 }
 
 /// Samples per voxel edge in-plane where a surface passes through it;
-/// across the slice's profile as many per millimetre (a 2.4 mm slice of
-/// 0.7 mm pixels: 8 x 8 x 28).
-const SAMPLES: usize = 8;
+/// across the slice's profile as many per pixel's width (a 2.4 mm slice of
+/// 0.7 mm pixels: 6 x 6 x 21).
+const SAMPLES: usize = 6;
 
 /// The magnitude image of `shapes` on the grid `ras_from_ijk` of `size`
 /// voxels (i fastest), made as `acq` says, with noise from `seed`.
@@ -101,6 +101,8 @@ pub fn render(
         ((SAMPLES as f64 * acq.slice_mm / di.norm().min(dj.norm())).ceil() as usize).max(1);
     let sd = acq.signal / acq.snr;
     let mut out = Vec::with_capacity(size.iter().product());
+    // The shapes whose surface passes through the voxel at hand.
+    let mut near: Vec<Shape> = Vec::with_capacity(shapes.len());
     for k in 0..size[2] {
         // One stream per slice: the same image on any thread count.
         let mut rng = crate::geometry::rng_stream(seed, IMAGE_STREAM, k as u64);
@@ -108,16 +110,21 @@ pub fn render(
         for j in 0..size[1] {
             for i in 0..size[0] {
                 let c = ras_from_ijk.transform_point(&Point3::new(i as f64, j as f64, k as f64));
-                let d = shapes
-                    .iter()
-                    .map(|s| s.distance(&c))
-                    .fold(f64::INFINITY, f64::min);
-                let fill = if d > reach {
-                    0.0
-                } else if d < -reach {
+                near.clear();
+                let mut inside = false;
+                for s in shapes {
+                    let d = s.distance(&c);
+                    inside |= d < -reach;
+                    if d.abs() <= reach {
+                        near.push(*s);
+                    }
+                }
+                let fill = if inside {
                     1.0
+                } else if near.is_empty() {
+                    0.0
                 } else {
-                    fraction(shapes, &c, [&di, &dj, &profile], across)
+                    fraction(&near, &c, [&di, &dj, &profile], across)
                 };
                 let clean = acq.background + (acq.signal - acq.background) * fill;
                 let value = match &noise {
@@ -158,6 +165,21 @@ fn fraction(
         }
     }
     inside as f64 / (SAMPLES * SAMPLES * across) as f64
+}
+
+/// The index-to-RAS map of an axial scan as DICOM, ITK and 3D Slicer keep
+/// it (i to the patient's left, j to the posterior, k superior: the
+/// identity in LPS), of `pixel_mm` square pixels and slices `spacing_mm`
+/// apart, its first voxel's centre at `origin_lps` (LPS, mm).
+pub fn axial(pixel_mm: f64, spacing_mm: f64, origin_lps: [f64; 3]) -> Matrix4<f64> {
+    let mut m = Matrix4::identity();
+    m[(0, 0)] = -pixel_mm;
+    m[(1, 1)] = -pixel_mm;
+    m[(2, 2)] = spacing_mm;
+    m[(0, 3)] = -origin_lps[0];
+    m[(1, 3)] = -origin_lps[1];
+    m[(2, 3)] = origin_lps[2];
+    m
 }
 
 /// The rods of a Z-frame at `ras_from_frame`, each of `radius`.

@@ -78,6 +78,13 @@ pub fn scenario() -> needle_twin::scenario::Scenario {
     needle_twin::scenario::Scenario::from_file(root().join("assets/scenario.toml")).unwrap()
 }
 
+/// The default scenario's collision scene: its gland and rectal wall gap
+/// around the shipped robot.
+pub fn default_scene() -> needle_twin::collision::Scene {
+    let s = scenario();
+    needle_twin::collision::Scene::new(&model(), s.gland(), s.rectal_wall_gap())
+}
+
 /// [`run`], which must succeed (its stderr shown if not).
 #[track_caller]
 pub fn run_ok(args: &[&str]) -> std::process::Output {

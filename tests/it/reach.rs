@@ -12,11 +12,6 @@ use needle_twin::model::JointId;
 use needle_twin::reach::{Fraction, Ranges, ReachConfig, analyse, place_spans};
 use needle_twin::rom::{notes_figures, range_of_motion, urdf_interval};
 
-fn default_scene() -> Scene {
-    let s = scenario();
-    Scene::new(&model(), s.gland(), s.rectal_wall_gap())
-}
-
 fn derived() -> Ranges {
     let rom = range_of_motion(&model(), &scenario().gland()).unwrap();
     Ranges {
@@ -40,7 +35,7 @@ fn index(c: Constraint) -> usize {
 
 #[test]
 fn with_the_derived_ranges_every_sample_is_reachable_and_needs_no_more() {
-    let t = analyse(&default_scene(), &derived(), &config(300_000));
+    let t = analyse(&common::default_scene(), &derived(), &config(300_000));
     assert_eq!(t.reachable, t.samples);
     assert_eq!(t.worst(), None);
     let d = derived();
@@ -70,7 +65,7 @@ fn the_urdf_limits_reach_the_whole_default_gland() {
         rotation: urdf_interval(&m, JointId::Rotation),
         insertion: urdf_interval(&m, JointId::Insertion),
     };
-    let t = analyse(&default_scene(), &urdf, &config(100_000));
+    let t = analyse(&common::default_scene(), &urdf, &config(100_000));
     assert_eq!(t.reachable, t.samples);
 }
 
@@ -84,7 +79,7 @@ fn the_notes_ranges_miss_part_of_the_gland_and_translation_loses_the_most() {
         notes.rotation_span,
         notes.insertion_depth,
     ];
-    let (ranges, t) = place_spans(&default_scene(), spans, &derived(), &config(200_000));
+    let (ranges, t) = place_spans(&common::default_scene(), spans, &derived(), &config(200_000));
     for (id, span) in JointId::ALL.into_iter().zip(spans) {
         assert_close(&format!("{id} span"), ranges.get(id).span(), span, 1e-12);
     }
@@ -101,7 +96,7 @@ fn the_notes_ranges_miss_part_of_the_gland_and_translation_loses_the_most() {
         let mut moved = ranges;
         moved.translation.lo += shift;
         moved.translation.hi += shift;
-        let other = analyse(&default_scene(), &moved, &config(200_000));
+        let other = analyse(&common::default_scene(), &moved, &config(200_000));
         assert!(
             other.reachable <= t.reachable,
             "shift {shift}: {} > {}",
@@ -177,7 +172,7 @@ fn wilsons_interval_matches_the_published_values() {
 
 #[test]
 fn the_tally_does_not_depend_on_the_thread_count() {
-    let scene = default_scene();
+    let scene = common::default_scene();
     let (ranges, _) = place_spans(&scene, [0.06, 1.08, 0.113], &derived(), &config(1000));
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
@@ -238,7 +233,7 @@ fn a_translation_limit_cut_just_inside_the_closed_form_loses_the_volume_a_quadra
     };
     urdf.translation.hi = 0.056;
     let n = 1_000_000;
-    let t = analyse(&default_scene(), &urdf, &config(n));
+    let t = analyse(&common::default_scene(), &urdf, &config(n));
     let lost = (t.samples - t.reachable) as f64 / n as f64;
     let exact =
         1.0 - limits_quadrature(&scenario().gland(), &urdf, m.pivot_z, m.needle_angle, 3000);
@@ -270,7 +265,7 @@ fn the_notes_spans_reach_86_percent_of_the_gland_as_a_quadrature_of_the_same_win
     let notes = notes_figures(&m, s.gland().radius, s.rectal_wall_gap());
     let n = 400_000;
     let (ranges, t) = place_spans(
-        &default_scene(),
+        &common::default_scene(),
         [
             notes.translation_span,
             notes.rotation_span,

@@ -8,7 +8,6 @@ use crate::common;
 
 use common::{assert_close, model};
 use nalgebra::Point3;
-use needle_twin::collision::Scene;
 use needle_twin::geometry::{Sampling, sample_in_gland};
 use needle_twin::kinematics::{JointValues, Kinematics};
 use needle_twin::model::JointId;
@@ -268,7 +267,7 @@ fn targets_the_planner_rejects_cost_no_motion() {
     // effector; only the gland centre runs.
     let m = model();
     let s = scenario();
-    let scene = Scene::new(&m, s.gland(), s.rectal_wall_gap());
+    let scene = common::default_scene();
     let k = Kinematics::new(&m);
     let targets = [
         Point3::new(0.030, -0.020, -0.050),

@@ -67,12 +67,12 @@ pub struct CalibrateRequest {
     #[arg(long, value_name = "FILE", conflicts_with_all = ["write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets"])]
     pub observations: Option<PathBuf>,
     /// A calibration scan of a Z-frame (.nrrd, or NIfTI .nii/.nii.gz): the frame's pose in the scanner from the cross-sections of its rods on each slice (docs/calibration.md); the study's flags do not apply.
-    #[arg(long, value_name = "VOLUME", conflicts_with_all = ["observations", "write_observations", "write_registration", "record", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets", "methods"])]
+    #[arg(long, value_name = "VOLUME", conflicts_with_all = ["observations", "write_observations", "record", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets", "methods"])]
     pub image: Option<PathBuf>,
     /// With --image: the Z-frame scanned (z003: the ProstateBRP nine-fiducial template).
     #[arg(long, value_name = "FRAME", default_value = "z003", requires = "image")]
     pub fiducials: String,
-    /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file (.json) for `--registration`, which also reads a 3D Slicer/ITK transform (.tfm).
+    /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file (.json) for `--registration`, which also reads a 3D Slicer/ITK transform (.tfm). With --image: the frame's pose through its mount on the robot (the scenario's [registration] robot_from_zframe).
     #[arg(long, value_name = "FILE.json")]
     pub write_registration: Option<PathBuf>,
     /// With --observations: a residual beyond this is reported as an outlier (default: 3 times the scenario's markers.noise_mm, at least 0.1 mm).
@@ -120,8 +120,13 @@ pub fn calibrate(
     bar: &indicatif::ProgressBar,
 ) -> Result<CalibrateResult, AppError> {
     if let Some(path) = &req.image {
-        return super::zframe::from_image(path, &req.fiducials)
-            .map(|r| CalibrateResult::Frame(Box::new(r)));
+        return super::zframe::from_image(
+            inputs,
+            path,
+            &req.fiducials,
+            req.write_registration.as_deref(),
+        )
+        .map(|r| CalibrateResult::Frame(Box::new(r)));
     }
     let (scenario, model) = inputs.load()?;
     for p in [

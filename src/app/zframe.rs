@@ -1,12 +1,21 @@
 //! `calibrate --image VOLUME --fiducials FRAME`: the scan read, the
-//! frame's pose found on its slices, the report.
+//! frame's pose found on its slices, and with `--write-registration` the
+//! robot's registration through the frame's mount
+//! (`[registration] robot_from_zframe`); the report.
 
-use super::{AppError, argument};
+use super::{AppError, Inputs, argument};
+use crate::frames::{Frame, Transform};
 use crate::report::ZFrameReport;
 use std::path::Path;
 
-/// The pose of the Z-frame `fiducials` in the scan at `path`.
-pub(crate) fn from_image(path: &Path, fiducials: &str) -> Result<ZFrameReport, AppError> {
+/// The pose of the Z-frame `fiducials` in the scan at `path`; with
+/// `write_registration`, the registration written there.
+pub(crate) fn from_image(
+    inputs: &Inputs,
+    path: &Path,
+    fiducials: &str,
+    write_registration: Option<&Path>,
+) -> Result<ZFrameReport, AppError> {
     let frame = crate::zframe::frame(fiducials).ok_or_else(|| {
         let known: Vec<&str> = crate::zframe::FRAMES.iter().map(|f| f.name).collect();
         argument(
@@ -17,6 +26,13 @@ pub(crate) fn from_image(path: &Path, fiducials: &str) -> Result<ZFrameReport, A
             ),
         )
     })?;
+    let mount = match write_registration {
+        Some(out) => Some((out, mount(inputs)?)),
+        None => None,
+    };
+    if let Some((out, _)) = &mount {
+        crate::files::check_writable(out)?;
+    }
     let volume = crate::volume::read(path)?;
     let scan = crate::zframe::Scan {
         size: volume.size(),
@@ -25,9 +41,37 @@ pub(crate) fn from_image(path: &Path, fiducials: &str) -> Result<ZFrameReport, A
     };
     let fit = crate::zframe::register_scan(frame, &scan)
         .map_err(|e| AppError::input(path.display(), e))?;
-    Ok(ZFrameReport::new(
-        &path.display().to_string(),
-        frame.name,
-        &fit,
-    ))
+    let file = path.display().to_string();
+    let mut report = ZFrameReport::new(&file, frame.name, &fit);
+    if let Some((out, robot_from_zframe)) = mount {
+        let ras_from_frame = Transform::new(
+            Frame::Mri,
+            Frame::Marker,
+            nalgebra::Isometry3::from_parts(
+                (fit.ras_from_frame.translation.vector / 1e3).into(),
+                fit.ras_from_frame.rotation,
+            ),
+        );
+        let mri_from_robot = ras_from_frame
+            .compose(&robot_from_zframe.inverse())
+            .map_err(|e| AppError::Internal(e.to_string()))?;
+        let points = fit.used.iter().map(|s| s.points_ras_mm.len()).sum();
+        crate::registration::write_zframe(out, &mri_from_robot, &file, fit.rms_mm, points)?;
+        report.set_registration(&out.display().to_string(), mri_from_robot.to_matrix_mm());
+    }
+    Ok(report)
+}
+
+/// The scenario's `robot_from_zframe`, which a registration from the frame needs.
+fn mount(inputs: &Inputs) -> Result<Transform, AppError> {
+    let scenario = inputs.scenario()?;
+    scenario.robot_from_zframe().ok_or_else(|| {
+        argument(
+            "--write-registration",
+            format!(
+                "a registration from a Z-frame needs where the frame sits on the robot: {} has no [registration] robot_from_zframe",
+                scenario.path.display()
+            ),
+        )
+    })
 }

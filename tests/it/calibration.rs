@@ -308,3 +308,132 @@ fn a_scan_that_cannot_register_is_refused_with_each_slices_reason_and_exit_2() {
     common::assert_fails(&["calibrate", "--fiducials", "z003"], 2, &["--image"]);
     assert!(!out.exists());
 }
+
+#[test]
+fn a_z_frame_scan_registers_the_robot_through_the_frames_mount() {
+    use needle_twin::imaging::{Acquisition, axial, render, zframe_rods};
+    use needle_twin::volume::{Scalar, Space, Volume, nrrd};
+    let dir = tempfile::tempdir().unwrap();
+    let truth = common::scenario().mri_from_robot_true();
+    // The frame in the scanner square to it, where the robot's origin is;
+    // its mount on the robot is then the robot's rotation undone.
+    let origin_mm = truth.origin().coords * 1e3;
+    let ras_from_frame = nalgebra::Isometry3::translation(origin_mm.x, origin_mm.y, origin_mm.z);
+    let mount = truth.iso.inverse()
+        * nalgebra::Isometry3::translation(truth.origin().x, truth.origin().y, truth.origin().z);
+    let m = mount.to_homogeneous();
+    let rows: Vec<String> = (0..4)
+        .map(|r| {
+            let row: Vec<String> = (0..4)
+                .map(|c| {
+                    format!(
+                        "{:?}",
+                        if c == 3 && r < 3 {
+                            m[(r, c)] * 1e3
+                        } else {
+                            m[(r, c)]
+                        }
+                    )
+                })
+                .collect();
+            format!("[{}]", row.join(", "))
+        })
+        .collect();
+    let line = "mri_from_robot_true = { translation_mm = [2.0, -45.0, -80.0], rpy_deg = [0.0, 15.0, 90.0] }";
+    let mounted = dir.path().join("mounted.toml");
+    common::write_scenario(
+        &mounted,
+        &[(
+            line,
+            &format!(
+                "{line}\nrobot_from_zframe = {{ matrix_mm = [{}] }}",
+                rows.join(", ")
+            ),
+        )],
+    );
+    // A scan about the frame's centre (frame (0, -40, 0)), the real scan's geometry.
+    let c = ras_from_frame * nalgebra::Point3::new(0.0, -40.0, 0.0);
+    let p = 0.703125;
+    let grid = axial(
+        p,
+        2.4,
+        [-(c.x + 127.5 * p), -(c.y + 127.5 * p), c.z - 9.5 * 2.4],
+    );
+    let acq = Acquisition {
+        slice_mm: 2.4,
+        signal: 240.0,
+        background: 10.0,
+        snr: 30.0,
+    };
+    let voxels = render(
+        &zframe_rods(&needle_twin::zframe::Z003, &ras_from_frame, 2.5),
+        &grid,
+        [256, 256, 20],
+        &acq,
+        3,
+    );
+    let volume = Volume::new(
+        "scan",
+        [256, 256, 20],
+        grid,
+        Space::Lps,
+        Scalar::U16,
+        voxels,
+    )
+    .unwrap();
+    let scan = dir.path().join("scan.nrrd");
+    std::fs::write(&scan, nrrd::to_bytes(&volume)).unwrap();
+    let reg = dir.path().join("reg.json");
+    let args = |scenario: &std::path::Path| {
+        vec![
+            "--scenario".to_string(),
+            scenario.display().to_string(),
+            "calibrate".into(),
+            "--image".into(),
+            scan.display().to_string(),
+            "--write-registration".into(),
+            reg.display().to_string(),
+        ]
+    };
+    // Without the mount: refused, naming the field, nothing written.
+    let plain = dir.path().join("plain.toml");
+    common::write_scenario(&plain, &[]);
+    let a = args(&plain);
+    common::assert_fails(
+        &a.iter().map(String::as_str).collect::<Vec<_>>(),
+        2,
+        &["--write-registration", "[registration] robot_from_zframe"],
+    );
+    assert!(!reg.exists());
+    // With it: the registration is the truth, to the frame's accuracy.
+    let a = args(&mounted);
+    common::run_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&reg).unwrap()).unwrap();
+    assert_eq!(written["method"], "z-frame");
+    let got: Vec<Vec<f64>> = serde_json::from_value(written["mri_from_robot_mm"].clone()).unwrap();
+    let want = truth.to_matrix_mm();
+    let dt = (0..3)
+        .map(|r| (got[r][3] - want[r][3]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let rg = nalgebra::Matrix3::from_fn(|r, c| got[r][c]);
+    let rw = nalgebra::Matrix3::from_fn(|r, c| want[r][c]);
+    let angle = ((rw.transpose() * rg).trace() - 1.0).clamp(-2.0, 2.0) / 2.0;
+    let da = angle.clamp(-1.0, 1.0).acos().to_degrees();
+    eprintln!("registration from the Z-frame scan: {dt:.4} mm, {da:.4} deg off the truth");
+    assert!(dt < 0.3 && da < 0.3, "{dt} mm, {da} deg");
+    // The robot's registration read back, as ik and run take it.
+    let again = common::run_ok(&[
+        "--json",
+        "ik",
+        "0",
+        "0",
+        "0",
+        "--frame",
+        "mri",
+        "--registration",
+        reg.to_str().unwrap(),
+    ]);
+    assert!(again.status.success());
+}

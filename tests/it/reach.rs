@@ -79,7 +79,12 @@ fn the_notes_ranges_miss_part_of_the_gland_and_translation_loses_the_most() {
         notes.rotation_span,
         notes.insertion_depth,
     ];
-    let (ranges, t) = place_spans(&common::default_scene(), spans, &derived(), &config(200_000));
+    let (ranges, t) = place_spans(
+        &common::default_scene(),
+        spans,
+        &derived(),
+        &config(200_000),
+    );
     for (id, span) in JointId::ALL.into_iter().zip(spans) {
         assert_close(&format!("{id} span"), ranges.get(id).span(), span, 1e-12);
     }

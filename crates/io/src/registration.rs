@@ -103,23 +103,63 @@ pub fn write(
         crate::files::write_text(path, &text)?;
         return Ok(());
     }
-    let file = RegistrationFile {
-        format: FORMAT.into(),
-        version: 1,
-        mri_from_robot_mm: report
-            .mri_from_robot_mm
-            .iter()
-            .map(|r| r.to_vec())
-            .collect(),
-        method: method.name().into(),
-        source: Some(report.file.clone()),
-        observations: Some(report.observations),
-        poses: Some(report.poses),
-        fre_mm: Some(report.fre_mm),
-        needle_angle_deg: report.needle_angle_deg,
-        residuals: report.residuals.clone(),
-        failed_check: report.failed_check.clone(),
-    };
+    write_file(
+        path,
+        &RegistrationFile {
+            format: FORMAT.into(),
+            version: 1,
+            mri_from_robot_mm: report
+                .mri_from_robot_mm
+                .iter()
+                .map(|r| r.to_vec())
+                .collect(),
+            method: method.name().into(),
+            source: Some(report.file.clone()),
+            observations: Some(report.observations),
+            poses: Some(report.poses),
+            fre_mm: Some(report.fre_mm),
+            needle_angle_deg: report.needle_angle_deg,
+            residuals: report.residuals.clone(),
+            failed_check: report.failed_check.clone(),
+        },
+    )
+}
+
+/// Writes the registration a Z-frame scan gives, `mri_from_robot` (the
+/// frame's pose in the scan composed with its mount on the robot), from
+/// `scan`, with the RMS residual of the `points` rod cross-sections fitted
+/// as its FRE: the twin's JSON, or a `.tfm`.
+pub fn write_zframe(
+    path: &Path,
+    mri_from_robot: &Transform,
+    scan: &str,
+    rms_mm: f64,
+    points: usize,
+) -> Result<(), WriteError> {
+    let m = mri_from_robot.to_matrix_mm();
+    if is_itk(path) {
+        return crate::files::write_text(path, &crate::slicer::itk_transform(&m));
+    }
+    write_file(
+        path,
+        &RegistrationFile {
+            format: FORMAT.into(),
+            version: 1,
+            mri_from_robot_mm: m.iter().map(|r| r.to_vec()).collect(),
+            method: "z-frame".into(),
+            source: Some(scan.to_string()),
+            observations: Some(points),
+            poses: None,
+            fre_mm: Some(rms_mm),
+            needle_angle_deg: None,
+            residuals: Vec::new(),
+            failed_check: None,
+        },
+    )
+}
+
+/// `file` as the twin's JSON, its matrix one row per line.
+fn write_file(path: &Path, file: &RegistrationFile) -> Result<(), WriteError> {
     // A fault of the program, not of the input (a plain struct of numbers
     // and strings serialises): the write's own class.
     let fail = |e: serde_json::Error| WriteError::Io {
@@ -128,7 +168,7 @@ pub fn write(
     };
     // The matrix one row per line, as it reads on paper.
     let placeholder = "__mri_from_robot_mm__";
-    let mut v = serde_json::to_value(&file).map_err(fail)?;
+    let mut v = serde_json::to_value(file).map_err(fail)?;
     v["mri_from_robot_mm"] = serde_json::json!(placeholder);
     let mut rows = Vec::new();
     for r in &file.mri_from_robot_mm {

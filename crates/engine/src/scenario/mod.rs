@@ -309,6 +309,18 @@ impl Scenario {
                 let (field, problem) = e.split_once(": ").unwrap_or((&e, ""));
                 bad(field, problem.to_string())
             })?;
+        if let Some(mount) = &self.registration.robot_from_zframe {
+            mount
+                .checked(
+                    Frame::Robot,
+                    Frame::Marker,
+                    "registration.robot_from_zframe",
+                )
+                .map_err(|e| {
+                    let (field, problem) = e.split_once(": ").unwrap_or((&e, ""));
+                    bad(field, problem.to_string())
+                })?;
+        }
         if self.calibration.method == crate::calibration::Method::Given {
             return Err(bad(
                 "calibration.method",
@@ -515,6 +527,16 @@ impl Scenario {
             .with_solver_iterations(ph.solver_iterations)
             .with_schedule(ph.schedule)
             .with_tissue_of(self.tissue())
+    }
+
+    /// Where the Z-frame sits on the robot, `robot_from_zframe` (the
+    /// fiducial frame, [`Frame::Marker`]); none when the scenario gives none.
+    pub fn robot_from_zframe(&self) -> Option<Transform> {
+        // Checked when the scenario was read.
+        self.registration
+            .robot_from_zframe
+            .as_ref()
+            .and_then(|r| r.checked(Frame::Robot, Frame::Marker, "").ok())
     }
 
     /// The ground truth `mri_from_robot`.

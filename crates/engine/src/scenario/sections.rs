@@ -44,6 +44,11 @@ pub struct GlandSection {
 pub struct RegistrationSection {
     /// The ground truth `mri_from_robot`.
     pub mri_from_robot_true: RigidMm,
+    /// Where a Z-frame sits on the robot (`robot_from_zframe`): with it,
+    /// `calibrate --image` turns the frame's pose in a scan into the robot's
+    /// registration (none: the robot carries no Z-frame).
+    #[serde(default)]
+    pub robot_from_zframe: Option<RigidMm>,
 }
 
 /// How marker observations are perturbed.

@@ -38,6 +38,13 @@ pub struct ZFrameReport {
     pub rms_mm: f64,
     /// Every slice, used or not.
     pub slices: Vec<ZFrameSlice>,
+    /// With `--write-registration`: the file written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub registration: Option<String>,
+    /// With `--write-registration`: the robot's registration, a 4x4 by
+    /// rows, mm: `ras_from_frame * zframe_from_robot`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mri_from_robot_mm: Option<[[f64; 4]; 4]>,
 }
 
 impl ZFrameReport {
@@ -71,7 +78,15 @@ impl ZFrameReport {
             slices_used: fit.used.iter().map(|s| s.slice).collect(),
             rms_mm: fit.rms_mm,
             slices,
+            registration: None,
+            mri_from_robot_mm: None,
         }
+    }
+
+    /// The registration written to `file`, `mri_from_robot_mm`.
+    pub fn set_registration(&mut self, file: &str, mri_from_robot_mm: [[f64; 4]; 4]) {
+        self.registration = Some(file.to_string());
+        self.mri_from_robot_mm = Some(mri_from_robot_mm);
     }
 
     /// As the command line prints it.
@@ -98,6 +113,17 @@ impl ZFrameReport {
                 }
                 (_, _, Some(p)) => out += &format!("{:>5}  no    {}\n", s.slice, p.describe()),
                 _ => {}
+            }
+        }
+        if let (Some(file), Some(m)) = (&self.registration, &self.mri_from_robot_mm) {
+            out += &format!(
+                "registration written to {file}: mri_from_robot (mm), through the frame's mount on the robot:\n"
+            );
+            for r in m {
+                out += &format!(
+                    "  {:>10.4} {:>10.4} {:>10.4} {:>10.3}\n",
+                    r[0], r[1], r[2], r[3]
+                );
             }
         }
         out

@@ -55,8 +55,7 @@ pub(crate) fn from_image(
         let mri_from_robot = ras_from_frame
             .compose(&robot_from_zframe.inverse())
             .map_err(|e| AppError::Internal(e.to_string()))?;
-        let points = fit.used.iter().map(|s| s.points_ras_mm.len()).sum();
-        crate::registration::write_zframe(out, &mri_from_robot, &file, fit.rms_mm, points)?;
+        crate::registration::write_zframe(out, &mri_from_robot, &file, fit.rms_mm)?;
         report.set_registration(&out.display().to_string(), mri_from_robot.to_matrix_mm());
     }
     Ok(report)

@@ -170,6 +170,10 @@ const FACE_TOLERANCE_MM: (f64, f64) = (5.0, 3.0);
 /// The pose of `frame` in `scan`: every slice's rods found, the slices that
 /// show all nine in the frame's geometry fitted together.
 pub fn register_scan(frame: &ZFrame, scan: &Scan) -> Result<ZFrameFit, NoSlice> {
+    // A scan whose voxels do not fill its size has no slice to read.
+    if scan.size.contains(&0) || scan.voxels.len() != scan.size.iter().product::<usize>() {
+        return Err(NoSlice(Vec::new()));
+    }
     let mut found = Vec::new();
     let mut refused = Vec::new();
     for k in 0..scan.size[2] {
@@ -326,7 +330,8 @@ fn slice_points(frame: &ZFrame, scan: &Scan, k: usize) -> Result<Vec<Point3<f64>
     let peak = smooth.iter().copied().fold(f32::MIN, f32::max) as f64;
     // A 3 x 3 mean's noise is a third of the voxels'.
     let peak_snr = (peak - background) / (noise / 3.0).max(f64::MIN_POSITIVE);
-    if peak_snr < MIN_PEAK_SNR {
+    // Not `<`: a slice of NaN voxels is too weak too.
+    if peak_snr.is_nan() || peak_snr < MIN_PEAK_SNR {
         return Err(SliceProblem::TooWeak {
             peak_snr: (peak_snr * 10.0).round() / 10.0,
         });

@@ -127,14 +127,14 @@ pub fn write(
 
 /// Writes the registration a Z-frame scan gives, `mri_from_robot` (the
 /// frame's pose in the scan composed with its mount on the robot), from
-/// `scan`, with the RMS residual of the `points` rod cross-sections fitted
-/// as its FRE: the twin's JSON, or a `.tfm`.
+/// `scan`, with the RMS residual of the rod cross-sections fitted as its FRE
+/// (over points that are not independent fiducials, so no TRE is predicted
+/// from it): the twin's JSON, or a `.tfm`.
 pub fn write_zframe(
     path: &Path,
     mri_from_robot: &Transform,
     scan: &str,
     rms_mm: f64,
-    points: usize,
 ) -> Result<(), WriteError> {
     let m = mri_from_robot.to_matrix_mm();
     if is_itk(path) {
@@ -148,7 +148,10 @@ pub fn write_zframe(
             mri_from_robot_mm: m.iter().map(|r| r.to_vec()).collect(),
             method: "z-frame".into(),
             source: Some(scan.to_string()),
-            observations: Some(points),
+            // Not a count of independent fiducials (a rod's point is fitted
+            // across the slice, not along its rod): no TRE is predicted from
+            // this FRE as from markers'.
+            observations: None,
             poses: None,
             fre_mm: Some(rms_mm),
             needle_angle_deg: None,

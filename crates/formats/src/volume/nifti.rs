@@ -9,7 +9,7 @@
 use super::{Scalar, Space, Volume};
 use crate::problem::Located;
 use nalgebra::{Matrix3, Matrix4, Vector3};
-use nifti::{InMemNiftiObject, NiftiHeader, NiftiObject, NiftiType};
+use nifti::{InMemNiftiVolume, NiftiHeader, NiftiType};
 use std::io::Read;
 use std::path::Path;
 
@@ -35,13 +35,43 @@ pub fn read(path: &Path) -> Result<Volume, Located> {
     super::check_size(&what, size)?;
     let scalar = scalar(&header).map_err(|p| bad("datatype", p))?;
     let ras_from_ijk = placement(&header).map_err(|(field, p)| bad(field, p))?;
-    let object = InMemNiftiObject::from_reader(open()).map_err(|e| {
-        Located::new(
-            &what,
-            format!("its voxels cannot be read (truncated or damaged): {e}"),
-        )
-    })?;
-    let volume = object.into_volume();
+    // The voxels start at `vox_offset` (after the header and any
+    // extensions), read no further than the volume's bytes.
+    let offset = header.vox_offset;
+    if !(offset.is_finite() && offset >= 352.0 && offset.fract() == 0.0) {
+        return Err(bad(
+            "vox_offset",
+            format!("{offset}: a whole number of bytes, at least 352 (the header's size)"),
+        ));
+    }
+    let offset = offset as usize;
+    let n: usize = size.iter().product();
+    let mut raw = Vec::new();
+    open()
+        .take((offset + n * scalar.bytes()) as u64)
+        .read_to_end(&mut raw)
+        .map_err(|e| {
+            Located::new(
+                &what,
+                format!("its voxels cannot be read (truncated or damaged): {e}"),
+            )
+        })?;
+    let data = raw.get(offset..).unwrap_or_default();
+    if data.len() < n * scalar.bytes() {
+        return Err(bad(
+            "dim",
+            format!(
+                "{} x {} x {} voxels of {} bytes from byte {offset}; the file holds {}",
+                size[0],
+                size[1],
+                size[2],
+                scalar.bytes(),
+                data.len()
+            ),
+        ));
+    }
+    let volume = InMemNiftiVolume::from_reader(data, &header)
+        .map_err(|e| Located::new(&what, format!("its voxels cannot be read: {e}")))?;
     let values: Vec<f32> = match scalar {
         Scalar::U8 => typed::<u8>(volume),
         Scalar::I8 => typed::<i8>(volume),
@@ -53,7 +83,6 @@ pub fn read(path: &Path) -> Result<Volume, Located> {
         Scalar::F64 => typed::<f64>(volume),
     }
     .map_err(|e| Located::new(&what, format!("its voxels cannot be read: {e}")))?;
-    let n: usize = size.iter().product();
     if values.len() < n {
         return Err(bad(
             "dim",
@@ -67,15 +96,18 @@ pub fn read(path: &Path) -> Result<Volume, Located> {
         ));
     }
     let (slope, inter) = (header.scl_slope as f64, header.scl_inter as f64);
-    let voxels =
-        if slope != 0.0 && slope.is_finite() && inter.is_finite() && (slope, inter) != (1.0, 0.0) {
-            values[..n]
-                .iter()
-                .map(|v| (*v as f64 * slope + inter) as f32)
-                .collect()
-        } else {
-            values[..n].to_vec()
-        };
+    let rescaled =
+        slope != 0.0 && slope.is_finite() && inter.is_finite() && (slope, inter) != (1.0, 0.0);
+    let voxels: Vec<f32> = if rescaled {
+        values[..n]
+            .iter()
+            .map(|v| (*v as f64 * slope + inter) as f32)
+            .collect()
+    } else {
+        values[..n].to_vec()
+    };
+    // Rescaled values are no longer the type's integers.
+    let scalar = if rescaled { Scalar::F32 } else { scalar };
     Volume::new(&what, size, ras_from_ijk, Space::Ras, scalar, voxels)
 }
 
@@ -102,6 +134,20 @@ fn size_of(h: &NiftiHeader) -> Result<[usize; 3], String> {
 }
 
 fn scalar(h: &NiftiHeader) -> Result<Scalar, String> {
+    let s = scalar_of(h)?;
+    // The crate sizes the data by `bitpix`: it must be the type's.
+    if h.bitpix as usize != 8 * s.bytes() {
+        return Err(format!(
+            "{} with bitpix {}: the type has {} bits",
+            h.datatype,
+            h.bitpix,
+            8 * s.bytes()
+        ));
+    }
+    Ok(s)
+}
+
+fn scalar_of(h: &NiftiHeader) -> Result<Scalar, String> {
     Ok(match h.data_type() {
         Ok(NiftiType::Uint8) => Scalar::U8,
         Ok(NiftiType::Int8) => Scalar::I8,
@@ -122,6 +168,7 @@ fn scalar(h: &NiftiHeader) -> Result<Scalar, String> {
 
 /// Index to RAS: the sform if set, else the qform; the field that is wrong otherwise.
 fn placement(h: &NiftiHeader) -> Result<Matrix4<f64>, (&'static str, String)> {
+    let mut sform = None;
     if h.sform_code > 0 {
         let rows = [h.srow_x, h.srow_y, h.srow_z];
         let mut m = Matrix4::identity();
@@ -130,10 +177,21 @@ fn placement(h: &NiftiHeader) -> Result<Matrix4<f64>, (&'static str, String)> {
                 m[(r, c)] = row[c] as f64;
             }
         }
-        return Ok(m);
+        // A usable sform wins; an unusable one gives way to the qform, as
+        // the standard's reference reader does.
+        match super::check_geometry("", &m) {
+            Ok(()) => return Ok(m),
+            Err(e) => sform = Some(e.problem),
+        }
     }
     if h.qform_code > 0 {
         return qform(h);
+    }
+    if let Some(problem) = sform {
+        return Err((
+            "srow_x",
+            format!("the sform (srow_x, srow_y, srow_z): {problem}; and no qform"),
+        ));
     }
     Err((
         "qform_code",
@@ -303,6 +361,25 @@ mod tests {
         assert!(e.to_string().contains("field 'pixdim'"), "{e}");
         let e = read_bytes("n.nii", &file(1, 0, [0.0; 3], [0.5, 0.7, 0.8, 2.4])).unwrap_err();
         assert!(e.to_string().contains("pixdim[0] (qfac) is 0.5"), "{e}");
+        // bitpix that is not the type's (the crate would size the data by it).
+        let mut b = file(1, 0, [0.0; 3], [1.0, 0.7, 0.8, 2.4]);
+        b[72..74].copy_from_slice(&8i16.to_le_bytes());
+        let e = read_bytes("n.nii", &b).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("field 'datatype': 512 with bitpix 8"),
+            "{e}"
+        );
+        // The voxels where vox_offset says, after padding.
+        let mut b = file(1, 0, [0.0; 3], [1.0, 0.7, 0.8, 2.4]);
+        b[108..112].copy_from_slice(&356f32.to_le_bytes());
+        b.splice(352..352, [9u8; 4]);
+        assert_eq!(read_bytes("p.nii", &b).unwrap().at([3, 2, 1]), 123.0);
+        // An unusable sform gives way to the qform.
+        let mut b = file(1, 2, [0.0; 3], [1.0, 0.7, 0.8, 2.4]);
+        b[280..328].fill(0);
+        let v = read_bytes("z.nii", &b).unwrap();
+        assert!((v.spacing()[0] - 0.7).abs() < 1e-6);
         let mut cut = file(1, 0, [0.0; 3], [1.0, 0.7, 0.8, 2.4]);
         cut.truncate(360);
         let e = read_bytes("n.nii", &cut).unwrap_err();

@@ -84,7 +84,7 @@ pub fn from_bytes(what: &str, bytes: &[u8]) -> Result<Volume, Located> {
             return Err(bad(
                 name,
                 *line,
-                "not a field of NRRD (a key of one's own is written `key:=value`)".into(),
+                "not a field read here (a key of one's own is written `key:=value`)".into(),
             ));
         }
     }
@@ -336,7 +336,8 @@ fn vectors(v: &str) -> Result<Vec<[f64; 3]>, String> {
 /// At most `expected + 1` bytes of the gzip stream (so that a stream that
 /// would inflate to far more than the sizes say is stopped early).
 fn gunzip(data: &[u8], expected: usize) -> Result<Vec<u8>, String> {
-    let mut out = Vec::with_capacity(expected);
+    // Grown as the stream inflates: a stream cut short reserves no more than it holds.
+    let mut out = Vec::with_capacity(expected.min(1 << 24));
     flate2::read::MultiGzDecoder::new(data)
         .take(expected as u64 + 1)
         .read_to_end(&mut out)

@@ -72,7 +72,7 @@ pub struct CalibrateRequest {
     /// With --image: the Z-frame scanned (z003: the ProstateBRP nine-fiducial template).
     #[arg(long, value_name = "FRAME", default_value = "z003", requires = "image")]
     pub fiducials: String,
-    /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file (.json) for `--registration`, which also reads a 3D Slicer/ITK transform (.tfm). With --image: the frame's pose through its mount on the robot (the scenario's [registration] robot_from_zframe).
+    /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file (.json) for `--registration`, which also reads a 3D Slicer/ITK transform (.tfm). With --image: the frame's pose through its mount on the robot (the scenario's `[registration] robot_from_zframe`).
     #[arg(long, value_name = "FILE.json")]
     pub write_registration: Option<PathBuf>,
     /// With --observations: a residual beyond this is reported as an outlier (default: 3 times the scenario's markers.noise_mm, at least 0.1 mm).

@@ -19,11 +19,11 @@ use sha2::{Digest as _, Sha256};
 use std::path::{Path, PathBuf};
 
 /// The manifest's schema, for readers.
-const SCHEMA: &str = "needle-twin.run-manifest/1";
+pub const SCHEMA: &str = "needle-twin.run-manifest/1";
 
 /// Hex digits of a run id: 48 bits, so that the names stay short and two
 /// runs in one folder meet by chance once in 10^14 pairs.
-const ID_HEX: usize = 12;
+pub const ID_HEX: usize = 12;
 
 /// The files a set may hold, by role, and their name after the set's name.
 /// The manifest is the last to be written.

@@ -264,7 +264,7 @@ fn a_scan_that_cannot_register_is_refused_with_each_slices_reason_and_exit_2() {
         &["calibrate", "--image", flat.to_str().unwrap()],
         2,
         &[
-            "flat.nrrd: no slice shows the frame's nine rods",
+            "flat.nrrd: no slice shows all the frame's rods",
             "slice 0: too weak",
             "slice 2: too weak",
         ],
@@ -291,7 +291,7 @@ fn a_scan_that_cannot_register_is_refused_with_each_slices_reason_and_exit_2() {
         2,
         &[
             "--fiducials",
-            "'z009' is not a Z-frame the twin knows: z003",
+            "'z009' is not a Z-frame the twin knows: z001, z003",
         ],
     );
     common::assert_fails(

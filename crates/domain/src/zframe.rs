@@ -19,16 +19,34 @@
 use crate::calibration::register;
 use nalgebra::{Isometry3, Matrix4, Point3, Vector3};
 
-/// A Z-frame's rods, in its own frame (mm): nine segments in the order
-/// around its "U" (the first face's first rod, its diagonal, its second
-/// rod; the second face's; the third's). Each diagonal runs from one end of
-/// its face's first rod to the other end of its second.
+/// A Z-frame's rods, in its own frame (mm), in the order around its "U":
+/// the first face's first rod, its diagonal, its second rod, then the
+/// second face's and the third's. Nine of them when each face has its own
+/// rods; seven when neighbouring faces share the rod at their corner (the
+/// first face's second rod is the second face's first). Each diagonal runs
+/// from one end of its face's first rod to the other end of its second.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ZFrame {
     /// Its name (`z003`).
     pub name: &'static str,
-    /// The rods, each `[start, end]`.
-    pub rods: [[[f64; 3]; 2]; 9],
+    /// The rods, each `[start, end]`: 7 or 9.
+    pub rods: &'static [[[f64; 3]; 2]],
+}
+
+impl ZFrame {
+    /// Each face's three segments (first rod, diagonal, second rod), as
+    /// indices into [`ZFrame::rods`].
+    fn faces(&self) -> [[usize; 3]; 3] {
+        // 9 rods: 0-1-2, 3-4-5, 6-7-8; 7 rods share corners: 0-1-2, 2-3-4, 4-5-6.
+        let step = (self.rods.len() - 3) / 2;
+        [0, 1, 2].map(|f| [f * step, f * step + 1, f * step + 2])
+    }
+
+    /// Whether segment `i` is a rod along the frame's z (not a diagonal).
+    fn is_rod(&self, i: usize) -> bool {
+        let [a, b] = self.rods[i];
+        a[0] == b[0] && a[1] == b[1]
+    }
 }
 
 /// The ProstateBRP project's nine-fiducial template frame z003
@@ -37,7 +55,7 @@ pub struct ZFrame {
 /// y = -115 mm, each face's rods 70 mm apart and 70 mm long.
 pub const Z003: ZFrame = ZFrame {
     name: "z003",
-    rods: [
+    rods: &[
         [[61.0, 35.0, 35.0], [61.0, 35.0, -35.0]],
         [[61.0, 35.0, -35.0], [61.0, -35.0, 35.0]],
         [[61.0, -35.0, 35.0], [61.0, -35.0, -35.0]],
@@ -50,8 +68,24 @@ pub const Z003: ZFrame = ZFrame {
     ],
 };
 
+/// The ProstateBRP project's seven-fiducial frame z001 (`zframe001.txt`,
+/// "Fiducial 1" to "Fiducial 7"): a 60 mm cube's three faces x = 30,
+/// y = 30 and x = -30, neighbouring faces sharing their corner rod.
+pub const Z001: ZFrame = ZFrame {
+    name: "z001",
+    rods: &[
+        [[30.0, -30.0, -30.0], [30.0, -30.0, 30.0]],
+        [[30.0, -30.0, 30.0], [30.0, 30.0, -30.0]],
+        [[30.0, 30.0, -30.0], [30.0, 30.0, 30.0]],
+        [[30.0, 30.0, 30.0], [-30.0, 30.0, -30.0]],
+        [[-30.0, 30.0, -30.0], [-30.0, 30.0, 30.0]],
+        [[-30.0, 30.0, 30.0], [-30.0, -30.0, -30.0]],
+        [[-30.0, -30.0, -30.0], [-30.0, -30.0, 30.0]],
+    ],
+};
+
 /// The frames the twin knows, by name.
-pub const FRAMES: [&ZFrame; 1] = [&Z003];
+pub const FRAMES: [&ZFrame; 2] = [&Z001, &Z003];
 
 /// The frame called `name`.
 pub fn frame(name: &str) -> Option<&'static ZFrame> {
@@ -87,11 +121,15 @@ pub enum SliceProblem {
     Incomplete {
         /// Spots of a rod's size found.
         found: usize,
+        /// The frame's rods.
+        of: usize,
     },
     /// More spots of a rod's size than the frame has rods.
     TooMany {
         /// Spots found.
         found: usize,
+        /// The frame's rods.
+        of: usize,
     },
     /// Nine spots, but not where the frame's rods could be.
     BadGeometry {
@@ -130,7 +168,7 @@ pub struct ZFrameFit {
 
 /// Why no pose could be found: every slice refused (each with why).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("no slice shows the frame's nine rods in its geometry ({})", summary(.0))]
+#[error("no slice shows all the frame's rods in its geometry ({})", summary(.0))]
 pub struct NoSlice(pub Vec<(usize, SliceProblem)>);
 
 fn summary(refused: &[(usize, SliceProblem)]) -> String {
@@ -148,8 +186,8 @@ impl SliceProblem {
             SliceProblem::TooWeak { peak_snr } => {
                 format!("too weak (brightest spot {peak_snr:.1} noise SDs over the background)")
             }
-            SliceProblem::Incomplete { found } => format!("incomplete ({found} of 9 rods)"),
-            SliceProblem::TooMany { found } => format!("{found} rod-sized spots, 9 rods"),
+            SliceProblem::Incomplete { found, of } => format!("incomplete ({found} of {of} rods)"),
+            SliceProblem::TooMany { found, of } => format!("{found} rod-sized spots, {of} rods"),
             SliceProblem::BadGeometry { problem } => format!("bad geometry ({problem})"),
         }
     }
@@ -248,7 +286,7 @@ fn orient(
         let frame_from_ras = ras_from_frame.inverse();
         for (_, c) in &mut pairs {
             for (i, (r, f)) in c.ras.iter().zip(c.frame.iter_mut()).enumerate() {
-                if i % 3 != 1 {
+                if frame.is_rod(i) {
                     f.z = (frame_from_ras * r).z;
                 }
             }
@@ -352,8 +390,8 @@ fn slice_points(frame: &ZFrame, scan: &Scan, k: usize) -> Result<Vec<Point3<f64>
         .collect();
     let n = frame.rods.len();
     match spots.len() {
-        s if s < n => return Err(SliceProblem::Incomplete { found: s }),
-        s if s > n => return Err(SliceProblem::TooMany { found: s }),
+        s if s < n => return Err(SliceProblem::Incomplete { found: s, of: n }),
+        s if s > n => return Err(SliceProblem::TooMany { found: s, of: n }),
         _ => {}
     }
     Ok(around(&spots, &du, &dv))
@@ -479,23 +517,28 @@ fn correspond(
     } else {
         points.to_vec()
     };
-    let mut fr = Vec::with_capacity(9);
-    for f in 0..3 {
-        let (a, b, c) = (ras[3 * f], ras[3 * f + 1], ras[3 * f + 2]);
+    // A shared corner rod takes the first of its faces' heights; the fit
+    // moves it along its rod in any case.
+    let mut fr: Vec<Option<Point3<f64>>> = vec![None; ras.len()];
+    for (f, [ia, ib, ic]) in frame.faces().into_iter().enumerate() {
         let face = face(frame, f);
-        let t = face_fraction(&a, &b, &c, face.spacing).ok()?;
+        let t = face_fraction(&ras[ia], &ras[ib], &ras[ic], face.spacing).ok()?;
         let z = face.diagonal_start.z + t * (face.diagonal_end.z - face.diagonal_start.z);
-        fr.push(Point3::new(face.first.x, face.first.y, z));
-        fr.push(face.diagonal_start + t * (face.diagonal_end - face.diagonal_start));
-        fr.push(Point3::new(face.second.x, face.second.y, z));
+        fr[ia].get_or_insert(Point3::new(face.first.x, face.first.y, z));
+        fr[ib] = Some(face.diagonal_start + t * (face.diagonal_end - face.diagonal_start));
+        fr[ic].get_or_insert(Point3::new(face.second.x, face.second.y, z));
     }
-    Some(SliceCorrespondence { ras, frame: fr })
+    let frame_points = fr.into_iter().collect::<Option<Vec<_>>>()?;
+    Some(SliceCorrespondence {
+        ras,
+        frame: frame_points,
+    })
 }
 
 /// Why nine spots are not a slice of the frame.
 fn geometry_problem(frame: &ZFrame, points: &[Point3<f64>]) -> SliceProblem {
-    for f in 0..3 {
-        let (a, b, c) = (points[3 * f], points[3 * f + 1], points[3 * f + 2]);
+    for (f, [ia, ib, ic]) in frame.faces().into_iter().enumerate() {
+        let (a, b, c) = (points[ia], points[ib], points[ic]);
         if let Err(problem) = face_fraction(&a, &b, &c, face(frame, f).spacing) {
             return SliceProblem::BadGeometry {
                 problem: format!("face {}: {problem}", f + 1),
@@ -519,9 +562,10 @@ struct Face {
 
 fn face(frame: &ZFrame, f: usize) -> Face {
     let p = |a: [f64; 3]| Point3::from(a);
-    let first = p(frame.rods[3 * f][0]);
-    let second = p(frame.rods[3 * f + 2][0]);
-    let [d0, d1] = frame.rods[3 * f + 1].map(p);
+    let [ia, ib, ic] = frame.faces()[f];
+    let first = p(frame.rods[ia][0]);
+    let second = p(frame.rods[ic][0]);
+    let [d0, d1] = frame.rods[ib].map(p);
     let xy = |q: &Point3<f64>| Vector3::new(q.x, q.y, 0.0);
     // The diagonal's start is the end over the first rod.
     let (diagonal_start, diagonal_end) =
@@ -600,13 +644,14 @@ mod tests {
     /// voxel's rod fraction by 5 x 5 x 5 samples over its box (where a rod's
     /// surface passes through it), magnitude (Rician) noise of `sd`.
     fn render(
+        frame: &ZFrame,
         pose: &Isometry3<f64>,
         m: &Matrix4<f64>,
         size: [usize; 3],
         radius: f64,
         sd: f64,
     ) -> Vec<f32> {
-        let rods: Vec<(Point3<f64>, Point3<f64>)> = Z003
+        let rods: Vec<(Point3<f64>, Point3<f64>)> = frame
             .rods
             .iter()
             .map(|[a, b]| (pose * Point3::from(*a), pose * Point3::from(*b)))
@@ -669,7 +714,7 @@ mod tests {
     impl Rendered {
         fn at(truth: Isometry3<f64>) -> Self {
             let (m, size) = (fixture_geometry(), [256, 256, 20]);
-            let voxels = render(&truth, &m, size, 2.5, 4.0);
+            let voxels = render(&Z003, &truth, &m, size, 2.5, 4.0);
             Self {
                 m,
                 size,
@@ -693,6 +738,53 @@ mod tests {
             Translation3::new(-7.0, 68.0, -106.0),
             UnitQuaternion::from_axis_angle(&axis, 2f64.to_radians()),
         )
+    }
+
+    #[test]
+    fn the_seven_rod_frame_with_shared_corners_gives_back_its_pose_too() {
+        // z001, a 60 mm cube, centred in the scan and turned 3 degrees.
+        let m = fixture_geometry();
+        let size = [256, 256, 20];
+        let centre = m.transform_point(&Point3::new(127.5, 127.5, 9.5));
+        let truth = Isometry3::from_parts(
+            Translation3::from(centre.coords),
+            UnitQuaternion::from_axis_angle(
+                &Unit::new_normalize(Vector3::new(1.0, 0.4, -0.3)),
+                3f64.to_radians(),
+            ),
+        );
+        let voxels = render(&Z001, &truth, &m, size, 2.5, 4.0);
+        let scan = Scan {
+            size,
+            ras_from_ijk: &m,
+            voxels: &voxels,
+        };
+        let fit = register_scan(&Z001, &scan).unwrap();
+        let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();
+        let da = fit
+            .ras_from_frame
+            .rotation
+            .angle_to(&truth.rotation)
+            .to_degrees();
+        eprintln!(
+            "z001 rendered at a known pose: {dt:.3} mm, {da:.3} deg, {} slices",
+            fit.used.len()
+        );
+        assert!(
+            dt < 0.3 && da < 0.3,
+            "{dt:.3} mm, {da:.3} deg; {:?}",
+            fit.refused
+        );
+        assert!(fit.used.len() >= 12, "{:?}", fit.refused);
+        assert!(fit.used.iter().all(|s| s.points_ras_mm.len() == 7));
+        // Read as the nine-rod frame it is refused, each slice with why.
+        let e = register_scan(&Z003, &scan).unwrap_err();
+        assert!(
+            e.0.iter()
+                .any(|(_, p)| *p == SliceProblem::Incomplete { found: 7, of: 9 }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("of 9 rods"), "{e}");
     }
 
     #[test]
@@ -809,7 +901,7 @@ mod tests {
             .cloned()
             .collect();
         let expected: Vec<(usize, SliceProblem)> = (5..8)
-            .map(|k| (k, SliceProblem::Incomplete { found: 8 }))
+            .map(|k| (k, SliceProblem::Incomplete { found: 8, of: 9 }))
             .collect();
         assert_eq!(erased, expected);
         let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();

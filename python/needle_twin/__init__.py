@@ -14,6 +14,7 @@ and ``mri`` (RAS). See docs/python.md.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -94,7 +95,10 @@ def _value(v: Any) -> Any:
     if isinstance(v, (int, np.integer)):
         return int(v)
     if isinstance(v, (float, np.floating)):
-        return float(v)
+        f = float(v)
+        # JSON has no NaN or infinity: as the command line's words, so that
+        # the library refuses them with the command line's message.
+        return f if math.isfinite(f) else repr(f)
     return str(v)
 
 

@@ -389,3 +389,11 @@ def test_keyword_arguments_are_the_requests_own_names(scenario):
     b = scenario.robot.fk_report(0.30000000000000004, 0.0, 10.0)
     c = scenario.robot.fk_report(0.3, 0.0, 10.0)
     assert a == b and a != c
+
+
+def test_a_number_json_cannot_hold_gets_the_command_lines_message(scenario):
+    """NaN has no JSON form: it reaches the library as the command line's
+    word and is refused with the command line's message."""
+    with pytest.raises(nt.InputError) as e:
+        scenario.robot.fk_report(float("nan"), 0.0, 10.0)
+    assert str(e.value).startswith("argument --translation-mm: must be a finite number"), str(e.value)

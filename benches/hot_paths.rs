@@ -309,24 +309,18 @@ fn recording(c: &mut Criterion) {
 /// 0.70 x 0.70 x 2.4 mm): made (partial volume, Rician noise) and
 /// registered (every slice's rods found, the slices fitted).
 fn zframe(c: &mut Criterion) {
-    use needle_twin::imaging::{Acquisition, axial, render, zframe_rods};
+    use needle_twin::imaging::{T2_CALIBRATION, axial, render, zframe_rods};
     use needle_twin::zframe::{Scan, Z003, register_scan};
     let m = axial(0.703125, 2.4, [-85.83, -123.67, -121.28]);
     let size = [256, 256, 20];
     let pose = nalgebra::Isometry3::translation(-6.5, 67.5, -98.5);
     let rods = zframe_rods(&Z003, &pose, 2.5);
-    let acq = Acquisition {
-        slice_mm: 2.4,
-        signal: 240.0,
-        background: 10.0,
-        snr: 30.0,
-    };
     let mut g = c.benchmark_group("zframe");
     g.sample_size(10);
     g.bench_function("render_256x256x20", |b| {
-        b.iter(|| render(black_box(&rods), &m, size, &acq, 7))
+        b.iter(|| render(black_box(&rods), &m, size, &T2_CALIBRATION, 7))
     });
-    let voxels = render(&rods, &m, size, &acq, 7);
+    let voxels = render(&rods, &m, size, &T2_CALIBRATION, 7);
     let scan = Scan {
         size,
         ras_from_ijk: &m,

@@ -10,7 +10,7 @@
 //! `cargo run --release --example zframe_scan -- OUT.nrrd`
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
-use needle_twin::imaging::{Acquisition, axial, render, zframe_rods};
+use needle_twin::imaging::{T2_CALIBRATION, axial, render, zframe_rods};
 use needle_twin::volume::{Scalar, Space, Volume, nrrd};
 
 fn main() -> anyhow::Result<()> {
@@ -32,17 +32,11 @@ fn main() -> anyhow::Result<()> {
             2f64.to_radians(),
         ),
     );
-    let acq = Acquisition {
-        slice_mm: 2.4,
-        signal: 240.0,
-        background: 10.0,
-        snr: 30.0,
-    };
     let voxels = render(
         &zframe_rods(&needle_twin::zframe::Z003, &truth, 2.5),
         &m,
         size,
-        &acq,
+        &T2_CALIBRATION,
         7,
     );
     let volume = Volume::new(&out, size, m, Space::Lps, Scalar::U16, voxels)

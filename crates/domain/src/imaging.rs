@@ -66,6 +66,16 @@ pub struct Acquisition {
     pub snr: f64,
 }
 
+/// A scan like the ProstateBRP project's T2 calibration scan of its Z-frame
+/// (2.4 mm slices, the rods' signal about 240 over a background of about 10,
+/// the noise a thirtieth of the signal).
+pub const T2_CALIBRATION: Acquisition = Acquisition {
+    slice_mm: 2.4,
+    signal: 240.0,
+    background: 10.0,
+    snr: 30.0,
+};
+
 /// Samples per voxel edge in-plane where a surface passes through it;
 /// across the slice's profile as many per pixel's width (a 2.4 mm slice of
 /// 0.7 mm pixels: 6 x 6 x 21).

@@ -697,13 +697,24 @@ mod tests {
         out
     }
 
+    /// How far `fit` is from `truth`: mm at the frame's origin, degrees.
+    fn off(fit: &ZFrameFit, truth: &Isometry3<f64>) -> (f64, f64) {
+        (
+            (fit.ras_from_frame.translation.vector - truth.translation.vector).norm(),
+            fit.ras_from_frame
+                .rotation
+                .angle_to(&truth.rotation)
+                .to_degrees(),
+        )
+    }
+
     /// The frame height slice `k`'s centre is at.
     fn frame_z(truth: &Isometry3<f64>, m: &Matrix4<f64>, k: usize) -> f64 {
         (truth.inverse() * m.transform_point(&Point3::new(127.5, 127.5, k as f64))).z
     }
 
-    /// The fixture's geometry rendered with the frame at `truth`: rods
-    /// 2.5 mm in radius, noise SD 4 over a background of 10, signal 240.
+    /// The fixture's geometry rendered with `frame` at `truth`: rods 2.5 mm
+    /// in radius, noise SD 4 over a background of 10, signal 240.
     struct Rendered {
         m: Matrix4<f64>,
         size: [usize; 3],
@@ -713,8 +724,12 @@ mod tests {
 
     impl Rendered {
         fn at(truth: Isometry3<f64>) -> Self {
+            Self::of(&Z003, truth)
+        }
+
+        fn of(frame: &ZFrame, truth: Isometry3<f64>) -> Self {
             let (m, size) = (fixture_geometry(), [256, 256, 20]);
-            let voxels = render(&Z003, &truth, &m, size, 2.5, 4.0);
+            let voxels = render(frame, &truth, &m, size, 2.5, 4.0);
             Self {
                 m,
                 size,
@@ -743,9 +758,7 @@ mod tests {
     #[test]
     fn the_seven_rod_frame_with_shared_corners_gives_back_its_pose_too() {
         // z001, a 60 mm cube, centred in the scan and turned 3 degrees.
-        let m = fixture_geometry();
-        let size = [256, 256, 20];
-        let centre = m.transform_point(&Point3::new(127.5, 127.5, 9.5));
+        let centre = fixture_geometry().transform_point(&Point3::new(127.5, 127.5, 9.5));
         let truth = Isometry3::from_parts(
             Translation3::from(centre.coords),
             UnitQuaternion::from_axis_angle(
@@ -753,19 +766,10 @@ mod tests {
                 3f64.to_radians(),
             ),
         );
-        let voxels = render(&Z001, &truth, &m, size, 2.5, 4.0);
-        let scan = Scan {
-            size,
-            ras_from_ijk: &m,
-            voxels: &voxels,
-        };
+        let r = Rendered::of(&Z001, truth);
+        let scan = r.scan();
         let fit = register_scan(&Z001, &scan).unwrap();
-        let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();
-        let da = fit
-            .ras_from_frame
-            .rotation
-            .angle_to(&truth.rotation)
-            .to_degrees();
+        let (dt, da) = off(&fit, &truth);
         eprintln!(
             "z001 rendered at a known pose: {dt:.3} mm, {da:.3} deg, {} slices",
             fit.used.len()
@@ -793,26 +797,11 @@ mod tests {
         let (m, truth) = (r.m, r.truth);
         let scan = r.scan();
         let fit = register_scan(&Z003, &scan).unwrap();
-        let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();
-        let da = fit
-            .ras_from_frame
-            .rotation
-            .angle_to(&truth.rotation)
-            .to_degrees();
+        let (dt, da) = off(&fit, &truth);
         eprintln!(
             "rendered at a known pose: {dt:.3} mm, {da:.3} deg, RMS {:.3} mm",
             fit.rms_mm
         );
-        for s in &fit.used[5..6] {
-            for (r, f) in s.points_ras_mm.iter().zip(&s.points_frame_mm) {
-                let truth_f = truth.inverse() * Point3::from(*r);
-                eprintln!(
-                    "frame {:?} detected-in-frame {:?}",
-                    f,
-                    truth_f.coords.as_slice()
-                );
-            }
-        }
         // The bound for the twin on a scan of the fixture's geometry: 0.3 mm, 0.3 deg.
         assert!(
             dt < 0.3 && da < 0.3,
@@ -904,7 +893,7 @@ mod tests {
             .map(|k| (k, SliceProblem::Incomplete { found: 8, of: 9 }))
             .collect();
         assert_eq!(erased, expected);
-        let dt = (fit.ras_from_frame.translation.vector - truth.translation.vector).norm();
+        let (dt, _) = off(&fit, &truth);
         assert!(dt < 0.3, "{dt}");
         // A scan of noise alone: every slice refused, each with why.
         let noise = Rendered::at(Isometry3::translation(0.0, 0.0, 1e4));

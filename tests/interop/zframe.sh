@@ -9,19 +9,16 @@
 # scan the twin makes at a known pose (examples/zframe_scan.rs) registered
 # by the peer (within 1.0 mm, 1.0 degree) and by the twin (0.3 mm, 0.3 deg).
 #
-# Usage: tests/interop/zframe.sh [FIXTURES] [PEER]
-#   FIXTURES: the real scans' folder (default: $NEEDLE_TWIN_FIXTURES,
-#             ../shared/fixtures beside the repository, /work/shared/fixtures)
-#   PEER:     the peer's folder (default: $NEEDLE_TWIN_ZFRAME_PEER,
-#             ../shared/peers/zframe, /work/shared/peers/zframe)
+# Usage: tests/interop/zframe.sh FIXTURES PEER
+#   FIXTURES: the folder of the real scans (zframe-scan/ in it)
+#   PEER:     the folder of the peer (its register.py)
+# .ci/run passes them.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"
-# The first folder that exists of: the argument, the variable, ../shared
-# beside the repository, /work/shared (where this machine kind keeps them).
-first() { for d in "$@"; do [ -n "$d" ] && [ -d "$d" ] && { echo "$d"; return; }; done; echo "${1:-}"; }
-fixtures=$(first "${1:-}" "${NEEDLE_TWIN_FIXTURES:-}" "$root/../shared/fixtures" /work/shared/fixtures)
-peer=$(first "${2:-}" "${NEEDLE_TWIN_ZFRAME_PEER:-}" "$root/../shared/peers/zframe" /work/shared/peers/zframe)
+[ $# -eq 2 ] || { echo "usage: tests/interop/zframe.sh FIXTURES PEER"; exit 2; }
+fixtures=$(cd "$1" && pwd) || { echo "error: no fixtures folder $1"; exit 1; }
+peer=$(cd "$2" && pwd) || { echo "error: no peer folder $2"; exit 1; }
 scan="$fixtures/zframe-scan/2 AX TSE T2 COVER TEMPLATE.nrrd"
 [ -f "$scan" ] || { echo "error: no Z-frame scan at $scan"; exit 1; }
 [ -f "$peer/register.py" ] || { echo "error: no Z-frame peer at $peer/register.py"; exit 1; }

@@ -219,7 +219,7 @@ fn check_geometry(what: &str, m: &Matrix4<f64>) -> Result<(), Located> {
     // The volume of the unit directions' parallelepiped: 1 when
     // orthogonal, 0 when in one plane.
     let unit_det = d.determinant() / (lengths[0] * lengths[1] * lengths[2]);
-    // Not `< 1e-6`: directions so long that their norms overflow make a NaN.
+    // Directions so long that their norms overflow make a NaN: refused too.
     if unit_det.is_nan() || unit_det.abs() < 1e-6 || lengths.iter().any(|l| !l.is_finite()) {
         return Err(Located::new(
             what,

@@ -35,54 +35,16 @@ pub fn read(path: &Path) -> Result<Volume, Located> {
     super::check_size(&what, size)?;
     let scalar = scalar(&header).map_err(|p| bad("datatype", p))?;
     let ras_from_ijk = placement(&header).map_err(|(field, p)| bad(field, p))?;
-    // The voxels start at `vox_offset` (after the header and any
-    // extensions), read no further than the volume's bytes.
-    let offset = header.vox_offset;
-    if !(offset.is_finite() && offset >= 352.0 && offset.fract() == 0.0) {
-        return Err(bad(
-            "vox_offset",
-            format!("{offset}: a whole number of bytes, at least 352 (the header's size)"),
-        ));
-    }
-    let offset = offset as usize;
     let n: usize = size.iter().product();
-    let mut raw = Vec::new();
-    open()
-        .take((offset + n * scalar.bytes()) as u64)
-        .read_to_end(&mut raw)
-        .map_err(|e| {
-            Located::new(
-                &what,
-                format!("its voxels cannot be read (truncated or damaged): {e}"),
-            )
+    let data =
+        voxel_bytes(&header, open(), size, scalar.bytes()).map_err(|(field, p)| match field {
+            Some(field) => bad(field, p),
+            None => Located::new(&what, p),
         })?;
-    let data = raw.get(offset..).unwrap_or_default();
-    if data.len() < n * scalar.bytes() {
-        return Err(bad(
-            "dim",
-            format!(
-                "{} x {} x {} voxels of {} bytes from byte {offset}; the file holds {}",
-                size[0],
-                size[1],
-                size[2],
-                scalar.bytes(),
-                data.len()
-            ),
-        ));
-    }
-    let volume = InMemNiftiVolume::from_reader(data, &header)
+    let volume = InMemNiftiVolume::from_reader(&data[..], &header)
         .map_err(|e| Located::new(&what, format!("its voxels cannot be read: {e}")))?;
-    let values: Vec<f32> = match scalar {
-        Scalar::U8 => typed::<u8>(volume),
-        Scalar::I8 => typed::<i8>(volume),
-        Scalar::U16 => typed::<u16>(volume),
-        Scalar::I16 => typed::<i16>(volume),
-        Scalar::U32 => typed::<u32>(volume),
-        Scalar::I32 => typed::<i32>(volume),
-        Scalar::F32 => typed::<f32>(volume),
-        Scalar::F64 => typed::<f64>(volume),
-    }
-    .map_err(|e| Located::new(&what, format!("its voxels cannot be read: {e}")))?;
+    let values = values(volume, scalar)
+        .map_err(|e| Located::new(&what, format!("its voxels cannot be read: {e}")))?;
     if values.len() < n {
         return Err(bad(
             "dim",
@@ -95,20 +57,85 @@ pub fn read(path: &Path) -> Result<Volume, Located> {
             ),
         ));
     }
-    let (slope, inter) = (header.scl_slope as f64, header.scl_inter as f64);
-    let rescaled =
-        slope != 0.0 && slope.is_finite() && inter.is_finite() && (slope, inter) != (1.0, 0.0);
-    let voxels: Vec<f32> = if rescaled {
-        values[..n]
-            .iter()
-            .map(|v| (*v as f64 * slope + inter) as f32)
-            .collect()
-    } else {
-        values[..n].to_vec()
-    };
+    let (voxels, rescaled) = rescale(&header, &values[..n]);
     // Rescaled values are no longer the type's integers.
     let scalar = if rescaled { Scalar::F32 } else { scalar };
     Volume::new(&what, size, ras_from_ijk, Space::Ras, scalar, voxels)
+}
+
+/// The bytes of `size` voxels of `per_voxel` bytes, which start at
+/// `vox_offset` (after the header and any extensions), read from `stream` no
+/// further than they reach; the field that is wrong, if a field is.
+fn voxel_bytes(
+    header: &NiftiHeader,
+    stream: impl Read,
+    size: [usize; 3],
+    per_voxel: usize,
+) -> Result<Vec<u8>, (Option<&'static str>, String)> {
+    let bytes = size.iter().product::<usize>() * per_voxel;
+    let offset = header.vox_offset;
+    if !(offset.is_finite() && offset >= 352.0 && offset.fract() == 0.0) {
+        return Err((
+            Some("vox_offset"),
+            format!("{offset}: a whole number of bytes, at least 352 (the header's size)"),
+        ));
+    }
+    let offset = offset as usize;
+    let mut raw = Vec::new();
+    stream
+        .take((offset + bytes) as u64)
+        .read_to_end(&mut raw)
+        .map_err(|e| {
+            (
+                None,
+                format!("its voxels cannot be read (truncated or damaged): {e}"),
+            )
+        })?;
+    let data = raw.get(offset..).unwrap_or_default();
+    if data.len() < bytes {
+        return Err((
+            Some("dim"),
+            format!(
+                "{} x {} x {} voxels of {per_voxel} bytes from byte {offset}; the file holds {}",
+                size[0],
+                size[1],
+                size[2],
+                data.len()
+            ),
+        ));
+    }
+    Ok(data.to_vec())
+}
+
+/// The voxels' values as `scalar`, converted to `f32`.
+fn values(volume: InMemNiftiVolume, scalar: Scalar) -> nifti::Result<Vec<f32>> {
+    match scalar {
+        Scalar::U8 => typed::<u8>(volume),
+        Scalar::I8 => typed::<i8>(volume),
+        Scalar::U16 => typed::<u16>(volume),
+        Scalar::I16 => typed::<i16>(volume),
+        Scalar::U32 => typed::<u32>(volume),
+        Scalar::I32 => typed::<i32>(volume),
+        Scalar::F32 => typed::<f32>(volume),
+        Scalar::F64 => typed::<f64>(volume),
+    }
+}
+
+/// `values` through `scl_slope` and `scl_inter` when they rescale (a slope
+/// of 0 or the identity does not), and whether they did.
+fn rescale(header: &NiftiHeader, values: &[f32]) -> (Vec<f32>, bool) {
+    let (slope, inter) = (header.scl_slope as f64, header.scl_inter as f64);
+    let rescaled =
+        slope != 0.0 && slope.is_finite() && inter.is_finite() && (slope, inter) != (1.0, 0.0);
+    if rescaled {
+        let v = values
+            .iter()
+            .map(|v| (*v as f64 * slope + inter) as f32)
+            .collect();
+        (v, true)
+    } else {
+        (values.to_vec(), false)
+    }
 }
 
 fn typed<T: nifti::DataElement + Into<f64>>(v: nifti::InMemNiftiVolume) -> nifti::Result<Vec<f32>> {

@@ -9,14 +9,15 @@
 //! length, directions in one plane or not numbers, gzip data cut short.
 //! Detached data (`data file`, a `.nhdr`) is refused, named.
 
-use super::{Scalar, Space, VOLUME_SIZE, Volume};
+use super::{Scalar, Space, Volume};
 use crate::problem::Located;
 use nalgebra::Matrix4;
 use std::io::Read;
 use std::path::Path;
 
-/// A header's fields, each with its line.
+/// A header's fields, each with its line, and the file they are in.
 struct Header {
+    what: String,
     fields: Vec<(String, String, usize)>,
 }
 
@@ -69,146 +70,187 @@ pub fn read(path: &Path) -> Result<Volume, Located> {
 /// The volume of a whole NRRD file's `bytes`; `what` names it in a problem.
 pub fn from_bytes(what: &str, bytes: &[u8]) -> Result<Volume, Located> {
     let (header, data) = split(what, bytes)?;
-    let field = |name: &str| -> Result<(&str, usize), Located> {
-        header
-            .get(name)
-            .ok_or_else(|| Located::new(what, "missing: a 3D scan's header has it").in_field(name))
-    };
-    let bad = |name: &str, line: usize, problem: String| {
-        Located::new(what, problem)
+    header.check_fields()?;
+    let scalar = header.scalar()?;
+    let size = header.size()?;
+    let (space, ras_from_ijk) = header.placement()?;
+    let big = header.big_endian()?;
+    let raw = header.payload(data, size, scalar)?;
+    let voxels = decode(&raw, scalar, big);
+    Volume::new(what, size, ras_from_ijk, space, scalar, voxels)
+}
+
+impl Header {
+    /// The field `name` and its line, or why a scan needs it.
+    fn field(&self, name: &str) -> Result<(&str, usize), Located> {
+        self.get(name).ok_or_else(|| {
+            Located::new(&self.what, "missing: a 3D scan's header has it").in_field(name)
+        })
+    }
+
+    /// `problem` with field `name` on `line`.
+    fn bad(&self, name: &str, line: usize, problem: String) -> Located {
+        Located::new(&self.what, problem)
             .at_line(Some(line))
             .in_field(name)
-    };
-    for (name, _, line) in &header.fields {
-        if !KNOWN.contains(&name.as_str()) {
-            return Err(bad(
-                name,
-                *line,
-                "not a field read here (a key of one's own is written `key:=value`)".into(),
-            ));
+    }
+
+    /// Every field one this reader knows, and the data in this file.
+    fn check_fields(&self) -> Result<(), Located> {
+        for (name, _, line) in &self.fields {
+            if !KNOWN.contains(&name.as_str()) {
+                return Err(self.bad(
+                    name,
+                    *line,
+                    "not a field read here (a key of one's own is written `key:=value`)".into(),
+                ));
+            }
         }
-    }
-    if let Some((_, line)) = header.get("data file") {
-        return Err(bad(
-            "data file",
-            line,
-            "detached data (a .nhdr beside its .raw) is not read: save the volume as one .nrrd"
-                .into(),
-        ));
-    }
-    let (dimension, line) = field("dimension")?;
-    if dimension.trim() != "3" {
-        return Err(bad(
-            "dimension",
-            line,
-            format!("'{dimension}': a scan here has three axes"),
-        ));
-    }
-    let (t, line) = field("type")?;
-    let scalar = scalar(t).ok_or_else(|| {
-        bad(
-            "type",
-            line,
-            format!("'{t}' is not a voxel type read here: (un)signed 8-, 16- or 32-bit integers, float or double"),
-        )
-    })?;
-    let (sizes, line) = field("sizes")?;
-    let size = sizes_of(sizes).map_err(|p| bad("sizes", line, p))?;
-    if size.iter().zip(VOLUME_SIZE).any(|(n, max)| *n > max) || size.contains(&0) {
-        // Refused before the data are decoded.
-        return Err(super::check_size(what, size)
-            .unwrap_err()
-            .at_line(Some(line)));
-    }
-    let (space_name, line) = field("space")?;
-    let space = match space_name.trim().to_ascii_lowercase().as_str() {
-        "right-anterior-superior" | "ras" => Space::Ras,
-        "left-posterior-superior" | "lps" => Space::Lps,
-        other => {
-            return Err(bad(
-                "space",
+        if let Some((_, line)) = self.get("data file") {
+            return Err(self.bad(
+                "data file",
                 line,
-                format!(
-                    "'{other}': right-anterior-superior (RAS) or left-posterior-superior (LPS)"
-                ),
+                "detached data (a .nhdr beside its .raw) is not read: save the volume as one .nrrd"
+                    .into(),
             ));
         }
-    };
-    let (dirs, dline) = field("space directions")?;
-    let directions = vectors(dirs).map_err(|p| bad("space directions", dline, p))?;
-    if directions.len() != 3 {
-        return Err(bad(
-            "space directions",
-            dline,
-            format!("{} vectors: one per axis, three", directions.len()),
-        ));
+        let (dimension, line) = self.field("dimension")?;
+        if dimension.trim() != "3" {
+            return Err(self.bad(
+                "dimension",
+                line,
+                format!("'{dimension}': a scan here has three axes"),
+            ));
+        }
+        Ok(())
     }
-    let origin = match header.get("space origin") {
-        Some((o, line)) => match vectors(o).map_err(|p| bad("space origin", line, p))?[..] {
-            [o] => o,
-            _ => return Err(bad("space origin", line, "one vector (x,y,z)".into())),
-        },
-        None => [0.0; 3],
-    };
-    // Into RAS: LPS's x and y negated.
-    let flip = if space == Space::Lps {
-        [-1.0, -1.0, 1.0]
-    } else {
-        [1.0; 3]
-    };
-    let mut m = Matrix4::identity();
-    for (c, d) in directions.iter().enumerate() {
+
+    /// `type`.
+    fn scalar(&self) -> Result<Scalar, Located> {
+        let (t, line) = self.field("type")?;
+        scalar(t).ok_or_else(|| {
+            self.bad(
+                "type",
+                line,
+                format!("'{t}' is not a voxel type read here: (un)signed 8-, 16- or 32-bit integers, float or double"),
+            )
+        })
+    }
+
+    /// `sizes`, within the limit: refused before the data are decoded.
+    fn size(&self) -> Result<[usize; 3], Located> {
+        let (sizes, line) = self.field("sizes")?;
+        let size = sizes_of(sizes).map_err(|p| self.bad("sizes", line, p))?;
+        super::check_size(&self.what, size).map_err(|e| e.at_line(Some(line)))?;
+        Ok(size)
+    }
+
+    /// `space`, `space directions` and `space origin`, as index to RAS.
+    fn placement(&self) -> Result<(Space, Matrix4<f64>), Located> {
+        let (space_name, line) = self.field("space")?;
+        let space = match space_name.trim().to_ascii_lowercase().as_str() {
+            "right-anterior-superior" | "ras" => Space::Ras,
+            "left-posterior-superior" | "lps" => Space::Lps,
+            other => {
+                return Err(self.bad(
+                    "space",
+                    line,
+                    format!(
+                        "'{other}': right-anterior-superior (RAS) or left-posterior-superior (LPS)"
+                    ),
+                ));
+            }
+        };
+        let (dirs, dline) = self.field("space directions")?;
+        let directions = vectors(dirs).map_err(|p| self.bad("space directions", dline, p))?;
+        if directions.len() != 3 {
+            return Err(self.bad(
+                "space directions",
+                dline,
+                format!("{} vectors: one per axis, three", directions.len()),
+            ));
+        }
+        let origin = match self.get("space origin") {
+            Some((o, line)) => match vectors(o).map_err(|p| self.bad("space origin", line, p))?[..]
+            {
+                [o] => o,
+                _ => return Err(self.bad("space origin", line, "one vector (x,y,z)".into())),
+            },
+            None => [0.0; 3],
+        };
+        // Into RAS: LPS's x and y negated.
+        let flip = if space == Space::Lps {
+            [-1.0, -1.0, 1.0]
+        } else {
+            [1.0; 3]
+        };
+        let mut m = Matrix4::identity();
+        for (c, d) in directions.iter().enumerate() {
+            for r in 0..3 {
+                m[(r, c)] = flip[r] * d[r];
+            }
+        }
         for r in 0..3 {
-            m[(r, c)] = flip[r] * d[r];
+            m[(r, 3)] = flip[r] * origin[r];
+        }
+        super::check_geometry(&self.what, &m).map_err(|e| e.at_line(Some(dline)))?;
+        Ok((space, m))
+    }
+
+    /// `endian`: whether the values are big-endian.
+    fn big_endian(&self) -> Result<bool, Located> {
+        match self.get("endian") {
+            None => Ok(false),
+            Some((e, line)) => match e.trim() {
+                "little" => Ok(false),
+                "big" => Ok(true),
+                other => Err(self.bad("endian", line, format!("'{other}': little or big"))),
+            },
         }
     }
-    for r in 0..3 {
-        m[(r, 3)] = flip[r] * origin[r];
-    }
-    super::check_geometry(what, &m).map_err(|e| e.at_line(Some(dline)))?;
-    let big = match header.get("endian") {
-        None => false,
-        Some((e, line)) => match e.trim() {
-            "little" => false,
-            "big" => true,
-            other => return Err(bad("endian", line, format!("'{other}': little or big"))),
-        },
-    };
-    let n: usize = size.iter().product();
-    let expected = n * scalar.bytes();
-    let (encoding, line) = field("encoding")?;
-    let raw: std::borrow::Cow<[u8]> = match encoding.trim() {
-        "raw" => std::borrow::Cow::Borrowed(data),
-        "gzip" | "gz" => {
-            std::borrow::Cow::Owned(gunzip(data, expected).map_err(|p| bad("encoding", line, p))?)
-        }
-        other => {
-            return Err(bad(
-                "encoding",
-                line,
+
+    /// The voxels' bytes, decoded as `encoding` says, exactly as many as
+    /// `size` voxels of `scalar` take.
+    fn payload<'a>(
+        &self,
+        data: &'a [u8],
+        size: [usize; 3],
+        scalar: Scalar,
+    ) -> Result<std::borrow::Cow<'a, [u8]>, Located> {
+        let expected = size.iter().product::<usize>() * scalar.bytes();
+        let (encoding, line) = self.field("encoding")?;
+        let raw: std::borrow::Cow<[u8]> = match encoding.trim() {
+            "raw" => std::borrow::Cow::Borrowed(data),
+            "gzip" | "gz" => std::borrow::Cow::Owned(
+                gunzip(data, expected).map_err(|p| self.bad("encoding", line, p))?,
+            ),
+            other => {
+                return Err(self.bad(
+                    "encoding",
+                    line,
+                    format!(
+                        "'{other}': raw or gzip (Slicer's two; save the volume again in one of them)"
+                    ),
+                ));
+            }
+        };
+        if raw.len() != expected {
+            let (_, sline) = self.field("sizes")?;
+            return Err(self.bad(
+                "sizes",
+                sline,
                 format!(
-                    "'{other}': raw or gzip (Slicer's two; save the volume again in one of them)"
+                    "{} x {} x {} voxels of {} bytes are {expected} bytes; the data hold {}",
+                    size[0],
+                    size[1],
+                    size[2],
+                    scalar.bytes(),
+                    raw.len()
                 ),
             ));
         }
-    };
-    if raw.len() != expected {
-        let (_, sline) = field("sizes")?;
-        return Err(bad(
-            "sizes",
-            sline,
-            format!(
-                "{} x {} x {} voxels of {} bytes are {expected} bytes; the data hold {}",
-                size[0],
-                size[1],
-                size[2],
-                scalar.bytes(),
-                raw.len()
-            ),
-        ));
+        Ok(raw)
     }
-    let voxels = decode(&raw, scalar, big);
-    Volume::new(what, size, m, space, scalar, voxels)
 }
 
 /// The header's fields and the data after the empty line.
@@ -258,7 +300,13 @@ fn split<'a>(what: &str, bytes: &'a [u8]) -> Result<(Header, &'a [u8]), Located>
             }
         }
     }
-    Ok((Header { fields }, &bytes[at..]))
+    Ok((
+        Header {
+            what: what.to_string(),
+            fields,
+        },
+        &bytes[at..],
+    ))
 }
 
 /// A type's names as teem accepts them.

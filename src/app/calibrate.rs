@@ -84,6 +84,9 @@ pub struct CalibrateRequest {
     /// With --write-registration: write the registration even if it fails its checks (FRE above --max-fre-mm or the bound the noise predicts); the report says why.
     #[arg(long, requires = "write_registration")]
     pub force: bool,
+    /// Render the calibration scans of the markers as the scenario's `[imaging]` says (one a calibration pose, the robot where it truly is), find the markers in them, and write the scans into this folder as NRRD (`scan_0.nrrd`, ...), which 3D Slicer opens in place; the report names every marker found, its error, the measured FLE and the registration the scans give. Nothing is written if a marker cannot be found.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["observations", "image", "write_observations", "write_registration", "record", "noise_mm", "noise_model", "trials", "noisy_markers", "step_mm", "gland_targets", "methods"])]
+    pub write_volume: Option<PathBuf>,
     /// Write one simulated observation set (the study's first trial) as CSV, and stop.
     #[arg(long, value_name = "FILE")]
     pub write_observations: Option<PathBuf>,
@@ -104,6 +107,8 @@ pub enum CalibrateResult {
     Observations(Box<ObservationsReport>),
     /// A Z-frame's pose from a calibration scan.
     Frame(Box<crate::report::ZFrameReport>),
+    /// The markers' calibration scans written, the markers found in them.
+    Scans(Box<crate::report::ScansReport>),
     /// Observations written to a file.
     Written {
         /// The file.
@@ -127,6 +132,10 @@ pub fn calibrate(
             req.write_registration.as_deref(),
         )
         .map(|r| CalibrateResult::Frame(Box::new(r)));
+    }
+    if let Some(dir) = &req.write_volume {
+        return super::scans::write_volumes(inputs, dir, req.seed)
+            .map(|r| CalibrateResult::Scans(Box::new(r)));
     }
     let (scenario, model) = inputs.load()?;
     for p in [

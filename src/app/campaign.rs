@@ -457,6 +457,7 @@ pub(crate) fn calibration_for(
                 observations: Vec::new(),
                 file: Some(b.file),
                 predicted_tre,
+                measured_fle: None,
             }
         }
     })

@@ -273,6 +273,7 @@ fn calibrate(
         CalibrateResult::Study(r) => Outcome::done(r, |r| r.render()),
         CalibrateResult::Observations(r) => Outcome::done(r, |r| r.render()),
         CalibrateResult::Frame(r) => Outcome::done(r, |r| r.render()),
+        CalibrateResult::Scans(r) => Outcome::done(r, |r| r.render()),
         CalibrateResult::Written { file, observations } => {
             let text = format!("{file}: {observations} observations written\n");
             Outcome::done(

@@ -21,6 +21,7 @@ mod measured;
 mod provenance;
 mod reach;
 mod replay;
+mod scans;
 mod serve;
 mod simulate;
 mod sweep;

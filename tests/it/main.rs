@@ -15,6 +15,7 @@ mod docs;
 mod fragile;
 mod frames;
 mod fuzz;
+mod imaging;
 mod inputs;
 mod kinematics;
 mod library;

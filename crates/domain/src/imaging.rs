@@ -16,6 +16,9 @@
 use nalgebra::{Matrix4, Point3, Vector3};
 use rand_distr::{Distribution, Normal};
 
+mod blobs;
+pub use blobs::{Blob, bright_blobs};
+
 /// An MR-visible object.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Shape {
@@ -190,6 +193,69 @@ pub fn axial(pixel_mm: f64, spacing_mm: f64, origin_lps: [f64; 3]) -> Matrix4<f6
     m[(1, 3)] = -origin_lps[1];
     m[(2, 3)] = origin_lps[2];
     m
+}
+
+/// The plane a scan's slices lie in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Plane {
+    /// Slices across the body (i to the left, j posterior, k superior).
+    Axial,
+    /// Slices from side to side (i posterior, j inferior, k to the right).
+    Sagittal,
+    /// Slices from front to back (i to the left, j inferior, k posterior).
+    Coronal,
+}
+
+impl Plane {
+    /// The directions of i, j and k in RAS (as DICOM's row, column and
+    /// their cross product).
+    pub fn directions(self) -> [[f64; 3]; 3] {
+        match self {
+            Plane::Axial => [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]],
+            Plane::Sagittal => [[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]],
+            Plane::Coronal => [[-1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]],
+        }
+    }
+}
+
+/// Where a scan lies: its grid of voxels about a centre.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct View {
+    /// The directions of i, j and k in RAS, orthonormal.
+    pub directions: [[f64; 3]; 3],
+    /// The in-plane pixel's side, mm.
+    pub pixel_mm: f64,
+    /// The distance between slices' centres, mm (the thickness plus the gap).
+    pub spacing_mm: f64,
+    /// The field of view along i, j and k, mm.
+    pub fov_mm: [f64; 3],
+    /// Its centre, RAS, mm.
+    pub centre: Point3<f64>,
+}
+
+impl View {
+    /// The voxels along i, j and k: the field of view over the pixel or
+    /// the spacing, at least one.
+    pub fn size(&self) -> [usize; 3] {
+        let step = [self.pixel_mm, self.pixel_mm, self.spacing_mm];
+        [0, 1, 2].map(|a| ((self.fov_mm[a] / step[a]).round() as usize).max(1))
+    }
+
+    /// The index-to-RAS map, the grid centred on `centre`.
+    pub fn ras_from_ijk(&self) -> Matrix4<f64> {
+        let step = [self.pixel_mm, self.pixel_mm, self.spacing_mm];
+        let size = self.size();
+        let mut m = Matrix4::identity();
+        let mut origin = self.centre.coords;
+        for a in 0..3 {
+            let d = Vector3::from(self.directions[a]) * step[a];
+            m.fixed_view_mut::<3, 1>(0, a).copy_from(&d);
+            origin -= d * (size[a] as f64 - 1.0) / 2.0;
+        }
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&origin);
+        m
+    }
 }
 
 /// The rods of a Z-frame at `ras_from_frame`, each of `radius`.

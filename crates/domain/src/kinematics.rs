@@ -315,11 +315,7 @@ mod tests {
     use rand::{RngExt, SeedableRng};
 
     fn model() -> RobotModel {
-        RobotModel::from_file(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../urdf/needle_guide.urdf"
-        ))
-        .expect("shipped URDF is valid")
+        crate::model::shipped()
     }
 
     fn mm3(p: &Point3<f64>) -> [f64; 3] {

@@ -102,6 +102,87 @@ pub const MARKERS_STEP_MM: Range = r(
     "the step between the calibration poses, within the joints' strokes of tens of millimetres",
 );
 
+/// `imaging.pixel_mm`.
+pub const IMAGING_PIXEL_MM: Range = r(
+    "imaging.pixel_mm",
+    &[],
+    "mm",
+    closed(0.1, 10.0),
+    "a calibration scan's in-plane pixel: MRI pixels are 0.3 to 3 mm; under 0.1 mm or over 10 mm is no clinical scan (a size in metres or centimetres lands there)",
+);
+
+/// `imaging.slice_mm`.
+pub const IMAGING_SLICE_MM: Range = r(
+    "imaging.slice_mm",
+    &[],
+    "mm",
+    closed(0.1, 20.0),
+    "a slice's thickness: 1 to 6 mm in clinical scans; beyond 20 mm a slice is thicker than the markers' spread",
+);
+
+/// `imaging.gap_mm`.
+pub const IMAGING_GAP_MM: Range = r(
+    "imaging.gap_mm",
+    &[],
+    "mm",
+    closed(0.0, 20.0),
+    "the gap between slices (0 for contiguous slices); beyond 20 mm the scan misses the markers",
+);
+
+/// `imaging.fov_mm`.
+pub const IMAGING_FOV_MM: Range = r(
+    "imaging.fov_mm",
+    &[],
+    "mm",
+    closed(5.0, 500.0),
+    "the field of view along i, j and k: an MRI bore is about 500 mm across (the voxels it makes are limited by the volume-size row too)",
+);
+
+/// `imaging.centre_mm`.
+pub const IMAGING_CENTRE_MM: Range = r(
+    "imaging.centre_mm",
+    &[],
+    "mm",
+    closed(-500.0, 500.0),
+    "each component of the field of view's centre, RAS: within the scanner's half-metre",
+);
+
+/// `imaging.snr`.
+pub const IMAGING_SNR: Range = r(
+    "imaging.snr",
+    &[],
+    "",
+    closed(2.0, 1e4),
+    "the markers' signal over the noise SD: clinical calibration scans are about 10 to 50; under 2 a marker is lost in its noise",
+);
+
+/// `imaging.signal`.
+pub const IMAGING_SIGNAL: Range = r(
+    "imaging.signal",
+    &[],
+    "",
+    positive(1e6),
+    "a marker's signal in the image's units (above the background's)",
+);
+
+/// `imaging.background`.
+pub const IMAGING_BACKGROUND: Range = r(
+    "imaging.background",
+    &[],
+    "",
+    closed(0.0, 1e6),
+    "the signal around the markers (below the markers' own)",
+);
+
+/// `imaging.marker_radius_mm`.
+pub const IMAGING_MARKER_RADIUS_MM: Range = r(
+    "imaging.marker_radius_mm",
+    &[],
+    "mm",
+    closed(0.25, 20.0),
+    "an MR-visible marker's radius: a few millimetres (the URDF's are 2 mm); under 0.25 mm no scan sees it",
+);
+
 /// `deflection.angle_deg`.
 pub const DEFLECTION_ANGLE_DEG: Range = r(
     "deflection.angle_deg",
@@ -496,6 +577,15 @@ pub const RANGES: &[Range] = &[
     GLAND_RECTAL_WALL_GAP_MM,
     MARKERS_NOISE_MM,
     MARKERS_STEP_MM,
+    IMAGING_PIXEL_MM,
+    IMAGING_SLICE_MM,
+    IMAGING_GAP_MM,
+    IMAGING_FOV_MM,
+    IMAGING_CENTRE_MM,
+    IMAGING_SNR,
+    IMAGING_SIGNAL,
+    IMAGING_BACKGROUND,
+    IMAGING_MARKER_RADIUS_MM,
     DEFLECTION_ANGLE_DEG,
     TISSUE_LAYER_THICKNESS_MM,
     TISSUE_LAYER_STIFFNESS_N_PER_MM,

@@ -21,7 +21,7 @@ use crate::collision::{Assessment, Scene};
 use crate::frames::Transform;
 use crate::geometry::rng_stream;
 use crate::model::RobotModel;
-use crate::scenario::{DeflectionModelName, Scenario};
+use crate::scenario::{DeflectionModelName, MarkerSource, Scenario};
 use crate::sim::{ControlConfig, Controller, Planned, SimConfig, SimWorld, TargetRun};
 use crate::sim::{Sampler, StepSample};
 use nalgebra::{Point3, Vector3};
@@ -29,6 +29,7 @@ use rand::RngExt;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 
+pub mod scans;
 mod targets;
 
 pub use targets::{
@@ -48,6 +49,9 @@ pub enum CampaignError {
     /// The physics refused its settings.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
+    /// The calibration scans show no usable markers.
+    #[error(transparent)]
+    Scan(#[from] scans::ScanError),
 }
 
 const TARGETS_STREAM: u64 = 1;
@@ -71,6 +75,10 @@ pub struct Calibration {
     /// The registration's predicted TRE at the gland's centre, metres
     /// ([`predicted_tre`]), none when a registration file gives no FRE.
     pub predicted_tre: Option<f64>,
+    /// The markers' localisation error measured in the calibration scans
+    /// (RMS over the markers and poses), metres; none unless the markers
+    /// were found in scans (`markers.source = "image"`).
+    pub measured_fle: Option<f64>,
 }
 
 /// The TRE a registration is expected to make at the gland's centre,
@@ -100,25 +108,30 @@ pub fn stated_fle2(scenario: &Scenario) -> f64 {
     mk.noise_model.noise(mk.noise_mm).fle2() * noisy / crate::model::MARKER_COUNT as f64
 }
 
-/// Calibrates from one set of simulated observations (the scenario's noise).
+/// Calibrates from one set of simulated observations: the scenario's
+/// point noise, or the markers found in its calibration scans.
 pub fn calibrate(
     model: &RobotModel,
     scenario: &Scenario,
     seed: u64,
 ) -> Result<Calibration, CampaignError> {
-    let mk = &scenario.markers;
-    let noise = mk.noise_model.noise(mk.noise_mm);
-    let noisy = mk.noisy_mask();
-    let step = mk.step_mm / 1e3;
-    let mut rng = rng_stream(seed, MARKERS_STREAM, 0);
-    let observations = observe(
-        model,
-        &scenario.mri_from_robot_true(),
-        &s5_poses(model, step),
-        noise,
-        noisy,
-        &mut rng,
-    );
+    let (observations, fle2, measured) = match scenario.markers.source {
+        MarkerSource::Points => (
+            observe_points(model, scenario, seed),
+            stated_fle2(scenario),
+            false,
+        ),
+        MarkerSource::Image => {
+            let found = scans::find_markers(
+                model,
+                scenario,
+                &scans::render_scans(model, scenario, seed)?,
+            )?;
+            let fle2 = found.fle2();
+            (found.observations, fle2, true)
+        }
+    };
+    let step = scenario.markers.step_mm / 1e3;
     let (estimate, fre) = match scenario.calibration.method {
         Method::Stepwise => (stepwise(model, &observations, step)?.mri_from_robot, None),
         // A scenario cannot name it (its checks refuse it): least squares.
@@ -133,8 +146,22 @@ pub fn calibrate(
         fre,
         observations,
         file: None,
-        predicted_tre: predicted_tre(model, scenario, stated_fle2(scenario)),
+        predicted_tre: predicted_tre(model, scenario, fle2),
+        measured_fle: measured.then(|| fle2.sqrt()),
     })
+}
+
+/// The markers' true positions with the scenario's stated noise.
+fn observe_points(model: &RobotModel, scenario: &Scenario, seed: u64) -> Vec<Observation> {
+    let mk = &scenario.markers;
+    observe(
+        model,
+        &scenario.mri_from_robot_true(),
+        &s5_poses(model, mk.step_mm / 1e3),
+        mk.noise_model.noise(mk.noise_mm),
+        mk.noisy_mask(),
+        &mut rng_stream(seed, MARKERS_STREAM, 0),
+    )
 }
 
 /// The targeting error of one target, MRI frame, metres; `total` is exactly

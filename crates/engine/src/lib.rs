@@ -15,8 +15,8 @@
 // The lower crates' modules, named at this crate's root as they are in
 // theirs, so that `crate::model` reads the same in every crate.
 use needle_twin_domain::{
-    builtin, calibration, collision, frames, geometry, kinematics, limits, model, problem, tissue,
-    units,
+    builtin, calibration, collision, frames, geometry, imaging, kinematics, limits, model, problem,
+    tissue, units,
 };
 use needle_twin_formats::{csv_input, igtl, slicer};
 use needle_twin_physics::sim;

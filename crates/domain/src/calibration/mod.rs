@@ -4,6 +4,7 @@
 //! error predictions, and the needle-deflection geometry. The observations
 //! file is read and written above the domain (`needle_twin::observations`).
 
+mod image;
 mod least_squares;
 mod method;
 mod needle;
@@ -12,6 +13,7 @@ mod stepwise;
 pub mod study;
 mod tre;
 
+pub use image::{FindError, Finding, MAX_CANDIDATES, Why};
 pub use least_squares::robot_points;
 pub use method::Method;
 pub use needle::{chord, deflected_tip, deflection_rotation, max_deflection};

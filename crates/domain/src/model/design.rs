@@ -294,11 +294,7 @@ mod tests {
     use super::*;
 
     fn model() -> RobotModel {
-        RobotModel::from_file(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../urdf/needle_guide.urdf"
-        ))
-        .unwrap()
+        crate::model::shipped()
     }
 
     /// Written back with nothing changed but a value equal to the URDF's,

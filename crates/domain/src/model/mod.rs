@@ -324,7 +324,35 @@ fn xml_depth(text: &str, max: usize) -> Result<usize, String> {
     Ok(deepest)
 }
 
+/// The shipped needle guide, for the domain's tests.
+#[cfg(test)]
+pub(crate) fn shipped() -> RobotModel {
+    RobotModel::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../urdf/needle_guide.urdf"
+    ))
+    .expect("shipped URDF is valid")
+}
+
 impl RobotModel {
+    /// The radius of the markers' spheres as the URDF draws them, metres:
+    /// none when a marker has no sphere or the four differ.
+    pub fn marker_sphere_radius(&self) -> Option<f64> {
+        let radius = |k: u8| {
+            let name = format!("marker_{k}");
+            let link = self.urdf.links.iter().find(|l| l.name == name)?;
+            link.visual.iter().find_map(|v| match v.geometry {
+                urdf_rs::Geometry::Sphere { radius } => Some(radius),
+                _ => None,
+            })
+        };
+        let first = radius(self.markers[0].index)?;
+        self.markers
+            .iter()
+            .all(|m| radius(m.index) == Some(first))
+            .then_some(first)
+    }
+
     /// Reads, parses and validates a URDF file (at most [`MAX_URDF_BYTES`]),
     /// on disk or built in ([`crate::builtin`]).
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ModelError> {

@@ -12,9 +12,12 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+mod imaging;
 mod sections;
 mod serve;
 mod tissue;
+pub use imaging::ImagingSection;
+pub use sections::MarkerSource;
 pub use sections::{
     CalibrationSection, DeflectionModelName, DeflectionSection, FIRING_SPEED_MM_S, GivenFrame,
     GlandSection, InsertionMode, MarkersSection, NoiseModelName, OutputSection, PhysicsSection,
@@ -178,6 +181,9 @@ pub struct Scenario {
     /// Marker observation noise.
     #[serde(default)]
     pub markers: MarkersSection,
+    /// The calibration scans of the markers (`markers.source = "image"`).
+    #[serde(default)]
+    pub imaging: ImagingSection,
     /// The calibration method.
     #[serde(default)]
     pub calibration: CalibrationSection,
@@ -296,7 +302,7 @@ impl Scenario {
 
     fn validate(&self, file: &str) -> Result<(), ScenarioError> {
         let bad = |field: &str, problem: String| self.invalid(file, field, problem);
-        for (field, range, values) in self.numbers() {
+        for (field, range, values) in self.numbers().into_iter().chain(self.imaging.numbers()) {
             range.check(&values).map_err(|p| bad(field, p))?;
         }
         self.robot
@@ -335,6 +341,7 @@ impl Scenario {
                 format!("marker {k} does not exist: markers are 1..4"),
             ));
         }
+        self.imaging.check().map_err(|(field, p)| bad(field, p))?;
         self.validate_tissue(file)?;
         for f in &self.serve.faults {
             parse_fault(f).map_err(|problem| bad("serve.faults", problem))?;

@@ -95,10 +95,24 @@ impl MarkersSection {
     }
 }
 
+/// Where the calibration's marker observations come from.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MarkerSource {
+    /// The markers' true positions plus the noise `noise_model` and
+    /// `noise_mm` state (the course notes' model).
+    Points,
+    /// The markers found in calibration scans rendered as `[imaging]` says;
+    /// `noise_model`, `noise_mm` and `noisy` do not apply.
+    Image,
+}
+
 /// `[markers]`: the simulated observations the calibration starts from.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct MarkersSection {
+    /// `points` (the stated noise) or `image` (found in scans).
+    pub source: MarkerSource,
     /// `none`, `fixed` or `gaussian`.
     pub noise_model: NoiseModelName,
     /// Displacement (fixed) or RMS (gaussian), mm.
@@ -112,6 +126,7 @@ pub struct MarkersSection {
 impl Default for MarkersSection {
     fn default() -> Self {
         Self {
+            source: MarkerSource::Points,
             noise_model: NoiseModelName::Fixed,
             noise_mm: 1.0,
             noisy: vec![1, 2, 3, 4],

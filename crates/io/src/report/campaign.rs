@@ -70,6 +70,11 @@ pub struct CampaignSummary {
     pub registration_file: Option<String>,
     /// Least-squares FRE of the calibration, mm.
     pub calibration_fre_mm: Option<f64>,
+    /// The markers' localisation error measured in the calibration scans
+    /// (RMS), mm: present when the markers were found in scans
+    /// (`markers.source = "image"`), the FLE the predicted TRE comes from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measured_fle_mm: Option<f64>,
     /// Estimated against true registration: rotation, degrees.
     pub registration_rotation_error_deg: f64,
     /// Estimated against true registration: origin, mm.
@@ -227,6 +232,7 @@ impl CampaignSummary {
             calibration_method: calibration.method.name().to_string(),
             registration_file: calibration.file.clone(),
             calibration_fre_mm: calibration.fre.map(mm),
+            measured_fle_mm: calibration.measured_fle.map(mm),
             registration_rotation_error_deg: rotation_error(&calibration.estimate, truth)
                 .to_degrees(),
             registration_origin_error_mm: mm(translation_error(&calibration.estimate, truth)),
@@ -367,6 +373,12 @@ impl CampaignSummary {
                 .map(|f| format!(", FRE {f:.3} mm"))
                 .unwrap_or_default()
         );
+        if let Some(fle) = self.measured_fle_mm {
+            let _ = writeln!(
+                s,
+                "markers found in the calibration scans: measured FLE {fle:.3} mm (RMS against their true centres)"
+            );
+        }
         let _ = writeln!(
             s,
             "targets {}   in gland {}   reachable {}   inserted {}   reached {}",

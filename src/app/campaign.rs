@@ -458,6 +458,7 @@ pub(crate) fn calibration_for(
                 file: Some(b.file),
                 predicted_tre,
                 measured_fle: None,
+                found_errors: Vec::new(),
             }
         }
     })

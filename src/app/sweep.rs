@@ -254,7 +254,24 @@ fn run_point(
     for trial in 0..study.trials() {
         let seed = study.seed().wrapping_add(trial as u64);
         let targets = crate::campaign::targets(&model, &scenario, study.targets(), seed)?;
-        let calibration = super::campaign::calibration_for(&model, &scenario, seed, None)?;
+        let calibration = match crate::campaign::calibrate(&model, &scenario, seed) {
+            Ok(c) => c,
+            Err(crate::campaign::CampaignError::Scan(why)) => {
+                runs.push(Run {
+                    point: p as u64,
+                    trial: trial as u64,
+                    seed,
+                    rows: Vec::new(),
+                    summary: PointRow::unregistered(targets.len() as u64, why.to_string()),
+                });
+                bar.inc(1);
+                continue;
+            }
+            Err(e) => {
+                let e = AppError::input(scenario.path.display(), e);
+                return Err(at_point(study, p, trial, e));
+            }
+        };
         let job = crate::campaign::Job {
             model: &model,
             scenario: &scenario,
@@ -269,12 +286,28 @@ fn run_point(
             point: p as u64,
             trial: trial as u64,
             seed,
-            summary: PointRow::of(&rows, simulated_s),
+            summary: PointRow::of(&rows, simulated_s, &calibration),
             rows,
         });
         bar.inc(1);
     }
     Ok(runs)
+}
+
+/// A point's bad input named with the point, its axes and the trial (a
+/// design whose scans show too few markers, say).
+fn at_point(study: &Study, p: usize, trial: usize, e: AppError) -> AppError {
+    match e {
+        AppError::Input(mut located) => {
+            located.problem = format!(
+                "point {p} ({}), trial {trial}: {}",
+                study.point_text(p).join(" "),
+                located.problem
+            );
+            AppError::Input(located)
+        }
+        other => other,
+    }
 }
 
 /// Sends one finished point and trial to the live viewer: the reach

@@ -21,7 +21,8 @@ fn the_registrations_error_over_200_scans_is_what_the_measured_fle_predicts() {
     // 20): the RMS of the registration's error at the gland's centre
     // against Fitzpatrick, West and Maurer's TRE for the FLE measured in
     // the same scans (pooled), within 0.8 to 1.25. 200 draws of a 3-dof
-    // error pin the RMS to about 3 %; the band is the issue's.
+    // error pin the RMS to about 3 %; the band is the issue's. (1.046
+    // here: 0.061 mm against 0.058 mm, FLE 0.049 mm.)
     let (m, s) = (model(), image_scenario());
     let truth = s.mri_from_robot_true();
     let centre = s.gland().centre;
@@ -44,10 +45,6 @@ fn the_registrations_error_over_200_scans_is_what_the_measured_fle_predicts() {
         tre * 1e3,
         predicted * 1e3,
         fle2.sqrt() * 1e3
-    );
-    eprintln!(
-        "RATIO {ratio} tre {tre} pred {predicted} fle {}",
-        fle2.sqrt()
     );
 }
 
@@ -225,15 +222,15 @@ fn a_campaign_registered_from_scans_names_the_measured_fle() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("image.toml");
     common::write_rigid_scenario(&path, &[("[markers]\n", "[markers]\nsource = \"image\"\n")]);
+    let out = dir.path().join("out");
     let s = common::json(&[
         "run",
         "--scenario",
         path.to_str().unwrap(),
         "--targets",
         "5",
-        "--no-record",
         "--out",
-        dir.path().join("out").to_str().unwrap(),
+        out.to_str().unwrap(),
     ]);
     let fle = s["measured_fle_mm"].as_f64().unwrap();
     // 1 mm voxels at SNR 20: a few hundredths of a millimetre (the
@@ -241,4 +238,56 @@ fn a_campaign_registered_from_scans_names_the_measured_fle() {
     assert!(fle > 0.005 && fle < 0.2, "{fle}");
     let tre = s["predicted_tre_mm"].as_f64().unwrap();
     assert!(tre > 0.0 && tre < 0.3, "{tre}");
+    // The recording holds the twelve markers found and where each truly
+    // was; the RMS of their distances is the FLE the summary names (to the
+    // recording's f32 positions).
+    let rec = needle_twin::record::read(&common::only_file(&out, ".rrd")).unwrap();
+    let (seen, truth) = (
+        rec.points("world/markers/observed"),
+        rec.points("world/markers/true"),
+    );
+    assert_eq!((seen.len(), truth.len()), (1, 1));
+    let (seen, truth) = (&seen[0].1, &truth[0].1);
+    assert_eq!((seen.len(), truth.len()), (12, 12));
+    let rms = (seen
+        .iter()
+        .zip(truth)
+        .map(|(a, b)| {
+            (0..3)
+                .map(|k| (a[k] - b[k]) as f64)
+                .map(|d| d * d)
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        / 12.0)
+        .sqrt();
+    assert!((rms - fle).abs() < 1e-3, "{rms} vs {fle}");
+}
+
+#[test]
+fn a_design_whose_scans_hide_a_marker_is_a_point_without_registration_not_a_failed_study() {
+    // SNR 2: the markers' signal is twice the noise's SD, under the blob's
+    // 6 SD floor, so no scan shows them; SNR 20 registers. The study runs
+    // both and says why the first has no registration.
+    let dir = tempfile::tempdir().unwrap();
+    common::write_rigid_scenario(dir.path().join("scenario.toml"), &[]);
+    let study = dir.path().join("snr.toml");
+    std::fs::write(
+        &study,
+        "scenario = \"scenario.toml\"\ndesign = \"grid\"\ntargets = 3\ntrials = 1\nseed = 1\n\n\
+         [set]\n\"targets.notes_cases\" = false\n\"markers.source\" = \"image\"\n\n\
+         [axes]\n\"imaging.snr\" = [2.0, 20.0]\n",
+    )
+    .unwrap();
+    let report = common::json(&["sweep", study.to_str().unwrap()]);
+    let rows = report["summary"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    let (low, high) = (&rows[0][3], &rows[1][3]);
+    let why = low["registration_failed"].as_str().unwrap();
+    assert!(why.starts_with("calibration scan 0:"), "{why}");
+    assert_eq!(low["reached"], 0);
+    assert!(low["predicted_tre_mm"].is_null());
+    assert!(high["registration_failed"].is_null(), "{high}");
+    assert_eq!(high["reached"], 3);
+    assert!(high["measured_fle_mm"].as_f64().unwrap() < 0.2, "{high}");
 }

@@ -87,7 +87,7 @@ fn the_binary_alone_runs_the_built_in_scenario_and_init_writes_files_that_give_t
     // init writes them out; run there reads them, says nothing, and agrees.
     let project = dir.path().join("project");
     let init = run_in(&bin, &empty, &["init", project.to_str().unwrap()]);
-    assert!(String::from_utf8_lossy(&init.stdout).contains("wrote 11 files"));
+    assert!(String::from_utf8_lossy(&init.stdout).contains("wrote 12 files"));
     for f in [
         "assets/scenario.toml",
         "urdf/needle_guide.urdf",

@@ -24,7 +24,7 @@ pub const PUBLISHED: &str = "assets/validation/published.toml";
 pub const FITTED: &str = include_str!("../../../assets/validation/fitted.toml");
 
 /// Every built-in file: its path in a project folder and its text.
-pub const FILES: [(&str, &str); 11] = [
+pub const FILES: [(&str, &str); 12] = [
     (SCENARIO, include_str!("../../../assets/scenario.toml")),
     (
         "assets/clinical.toml",
@@ -49,6 +49,10 @@ pub const FILES: [(&str, &str); 11] = [
     (
         "assets/needle_angle_study.toml",
         include_str!("../../../assets/needle_angle_study.toml"),
+    ),
+    (
+        "assets/imaging_study.toml",
+        include_str!("../../../assets/imaging_study.toml"),
     ),
     (
         "assets/observations.csv",

@@ -79,6 +79,10 @@ pub struct Calibration {
     /// (RMS over the markers and poses), metres; none unless the markers
     /// were found in scans (`markers.source = "image"`).
     pub measured_fle: Option<f64>,
+    /// With markers found in scans: each observation's localisation error
+    /// (found minus true), MRI, metres, in the observations' order; empty
+    /// otherwise.
+    pub found_errors: Vec<Vector3<f64>>,
 }
 
 /// The TRE a registration is expected to make at the gland's centre,
@@ -115,11 +119,11 @@ pub fn calibrate(
     scenario: &Scenario,
     seed: u64,
 ) -> Result<Calibration, CampaignError> {
-    let (observations, fle2, measured) = match scenario.markers.source {
+    let (observations, fle2, found_errors) = match scenario.markers.source {
         MarkerSource::Points => (
             observe_points(model, scenario, seed),
             stated_fle2(scenario),
-            false,
+            None,
         ),
         MarkerSource::Image => {
             let found = scans::find_markers(
@@ -128,7 +132,7 @@ pub fn calibrate(
                 &scans::render_scans(model, scenario, seed)?,
             )?;
             let fle2 = found.fle2();
-            (found.observations, fle2, true)
+            (found.observations, fle2, Some(found.errors))
         }
     };
     let step = scenario.markers.step_mm / 1e3;
@@ -147,7 +151,8 @@ pub fn calibrate(
         observations,
         file: None,
         predicted_tre: predicted_tre(model, scenario, fle2),
-        measured_fle: measured.then(|| fle2.sqrt()),
+        measured_fle: found_errors.as_ref().map(|_| fle2.sqrt()),
+        found_errors: found_errors.unwrap_or_default(),
     })
 }
 

@@ -109,9 +109,27 @@ impl Finding<'_> {
         self.radius_mm + (m.column(0) + m.column(1) + m.column(2)).norm()
     }
 
-    /// The volume of one marker, mm^3.
+    /// The volume a marker's blob shows, mm^3: the ball's over the
+    /// fraction of a voxel centred on it that it fills (a blob's volume is
+    /// its signal over the brightest voxel's, and a ball smaller than a
+    /// voxel fills none of them: a 2 mm ball, 0.77 of a 1 x 1 x 5 mm voxel).
     fn marker_volume(&self) -> f64 {
-        4.0 / 3.0 * std::f64::consts::PI * self.radius_mm.powi(3)
+        let ball = 4.0 / 3.0 * std::f64::consts::PI * self.radius_mm.powi(3);
+        let m = self.ras_from_ijk.fixed_view::<3, 3>(0, 0);
+        let edges = [0, 1, 2].map(|c| m.column(c).norm());
+        const N: usize = 16;
+        let at = |n: usize, edge: f64| ((n as f64 + 0.5) / N as f64 - 0.5) * edge;
+        let inside = (0..N * N * N)
+            .filter(|n| {
+                let (x, y, z) = (
+                    at(n % N, edges[0]),
+                    at(n / N % N, edges[1]),
+                    at(n / (N * N), edges[2]),
+                );
+                x * x + y * y + z * z < self.radius_mm * self.radius_mm
+            })
+            .count();
+        ball / (inside as f64 / (N * N * N) as f64).max(f64::MIN_POSITIVE)
     }
 
     /// The observations of the markers among `blobs` in the scan of pose

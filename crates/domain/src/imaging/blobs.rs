@@ -1,13 +1,18 @@
 //! Bright blobs in a scan: where small MR-visible markers are.
 //!
 //! The background level is the image's median (a marker scan is mostly
-//! background) and its noise the median absolute deviation about it; a
-//! voxel is bright when it lies above halfway between the background and
-//! the brightest voxel, and at least [`NOISE_FLOOR`] noise SDs above the
-//! background. Bright voxels joined by a face make one blob. Its centre is
-//! the intensity-weighted centroid (the signal above the background) over
-//! the blob and the voxels that touch it (which hold the partial volume at
-//! its surface), so it falls between voxels, not on one.
+//! background) and its noise the median absolute deviation about it. A
+//! blob starts at a voxel [`NOISE_FLOOR`] noise SDs or more above the
+//! background, and takes in every voxel joined to it by a face down to a
+//! quarter of the way from the background to the brightest voxel (and 3
+//! noise SDs; no higher than where it starts): a marker split between two
+//! thick slices still shows, noise alone seldom starts a blob, and what it
+//! starts stays a voxel or two, far smaller than a marker. Its centre is the intensity-weighted
+//! centroid (the signal above the background) over the blob and the voxels
+//! that touch it (which hold the partial volume at its surface), so it
+//! falls between voxels, not on one; its volume is the same weights over
+//! the brightest voxel's, times a voxel's volume: the volume the object
+//! fills, however the slices cut it.
 
 use nalgebra::{Matrix4, Point3, Vector3};
 
@@ -16,8 +21,9 @@ use nalgebra::{Matrix4, Point3, Vector3};
 pub struct Blob {
     /// Its intensity-weighted centre, RAS, mm.
     pub centre: Point3<f64>,
-    /// The volume of its bright voxels, mm^3 (at the half-way threshold of a
-    /// partial-volume image, about the object's own volume).
+    /// The volume it fills, mm^3: its signal above the background over the
+    /// brightest voxel's (a partial-volume image's voxels hold the fraction
+    /// of them the object fills).
     pub volume_mm3: f64,
     /// It reaches the edge of the scan, so part of it may lie outside.
     pub at_edge: bool,
@@ -30,30 +36,48 @@ pub const NOISE_FLOOR: f64 = 6.0;
 /// The bright blobs of `values` on the grid `ras_from_ijk` of `size` voxels
 /// (i fastest), in the order of their first voxel.
 pub fn bright_blobs(values: &[f32], ras_from_ijk: &Matrix4<f64>, size: [usize; 3]) -> Vec<Blob> {
-    let Some((background, threshold)) = levels(values) else {
+    let Some(Levels {
+        background,
+        peak,
+        start,
+        join,
+    }) = levels(values)
+    else {
         return Vec::new();
     };
     let voxel_mm3 = voxel_volume(ras_from_ijk);
     let mut label = vec![u32::MAX; values.len()];
     let mut out = Vec::new();
     for seed in 0..values.len() {
-        if label[seed] != u32::MAX || f64::from(values[seed]) <= threshold {
+        if label[seed] != u32::MAX || f64::from(values[seed]) <= start {
             continue;
         }
         let id = out.len() as u32;
-        let members = flood(values, size, threshold, seed, id, &mut label);
-        let (centre, at_edge) = centroid(values, size, &members, background);
+        let members = flood(values, size, join, seed, id, &mut label);
+        let (centre, signal, at_edge) = centroid(values, size, &members, background);
         out.push(Blob {
             centre: ras_from_ijk.transform_point(&centre),
-            volume_mm3: members.len() as f64 * voxel_mm3,
+            volume_mm3: signal / (peak - background) * voxel_mm3,
             at_edge,
         });
     }
     out
 }
 
-/// The background and the bright threshold; none for an empty image.
-fn levels(values: &[f32]) -> Option<(f64, f64)> {
+/// An image's levels.
+struct Levels {
+    /// The background (the median).
+    background: f64,
+    /// The brightest voxel.
+    peak: f64,
+    /// Where a blob may start.
+    start: f64,
+    /// Down to where it takes in its neighbours.
+    join: f64,
+}
+
+/// The levels of `values`; none for an image without a finite value.
+fn levels(values: &[f32]) -> Option<Levels> {
     let mut v: Vec<f32> = values.iter().copied().filter(|x| x.is_finite()).collect();
     if v.is_empty() {
         return None;
@@ -69,10 +93,14 @@ fn levels(values: &[f32]) -> Option<(f64, f64)> {
         .map(|x| (*x as f64 - background).abs() as f32)
         .collect();
     let sd = 1.4826 * median(&mut deviations);
-    Some((
+    let start = background + NOISE_FLOOR * sd;
+    let join = (background + 0.25 * (peak - background)).max(background + 3.0 * sd);
+    Some(Levels {
         background,
-        (0.5 * (background + peak)).max(background + NOISE_FLOOR * sd),
-    ))
+        peak,
+        start,
+        join: join.min(start),
+    })
 }
 
 /// The volume of one voxel, mm^3.
@@ -137,13 +165,14 @@ fn neighbours(at: usize, size: [usize; 3], all: bool) -> impl Iterator<Item = us
 }
 
 /// The intensity-weighted centroid (in voxel indices) of `members` and the
-/// voxels touching them, and whether any of those lies on the grid's edge.
+/// voxels touching them, their signal above the background, and whether any
+/// of them lies on the grid's edge.
 fn centroid(
     values: &[f32],
     size: [usize; 3],
     members: &[usize],
     background: f64,
-) -> (Point3<f64>, bool) {
+) -> (Point3<f64>, f64, bool) {
     let mut region: Vec<usize> = members
         .iter()
         .flat_map(|at| std::iter::once(*at).chain(neighbours(*at, size, true)))
@@ -159,7 +188,7 @@ fn centroid(
         sum += w;
         weighted += Vector3::new(c[0] as f64, c[1] as f64, c[2] as f64) * w;
     }
-    (Point3::from(weighted / sum), at_edge)
+    (Point3::from(weighted / sum), sum, at_edge)
 }
 
 #[cfg(test)]
@@ -170,8 +199,9 @@ mod tests {
     #[test]
     fn a_ball_is_found_at_its_centre_and_noise_alone_makes_no_blob() {
         // A 2 mm ball, 1 mm voxels, SNR 20 (the case): its centre
-        // found within 0.2 mm over 20 noise realisations, and its volume
-        // 4/3 pi 2^3 = 33.5 mm^3 within a voxel's shell (25 to 45).
+        // found within 0.2 mm over 20 noise realisations (0.077 mm at
+        // worst), and its volume 4/3 pi 2^3 = 33.5 mm^3 within 20 % (the
+        // brightest voxel carries its noise: 29 to 33 mm^3 here).
         let m = crate::imaging::axial(1.0, 1.0, [0.0, 0.0, 0.0]);
         let acq = Acquisition {
             slice_mm: 1.0,
@@ -190,7 +220,7 @@ mod tests {
             let blobs = bright_blobs(&v, &m, [20, 20, 20]);
             assert_eq!(blobs.len(), 1, "seed {seed}: {blobs:?}");
             worst = worst.max((blobs[0].centre - centre).norm());
-            assert!((25.0..45.0).contains(&blobs[0].volume_mm3), "{blobs:?}");
+            assert!((26.8..40.2).contains(&blobs[0].volume_mm3), "{blobs:?}");
             assert!(!blobs[0].at_edge);
         }
         assert!(worst < 0.2, "worst {worst} mm");
@@ -204,5 +234,45 @@ mod tests {
         let v = render(&cut, &m, [20, 20, 20], &acq, 1);
         let blobs = bright_blobs(&v, &m, [20, 20, 20]);
         assert!(blobs.len() == 1 && blobs[0].at_edge, "{blobs:?}");
+    }
+
+    #[test]
+    fn a_ball_across_thick_slices_is_found_where_its_fill_fractions_put_it() {
+        // 1 x 1 mm pixels, contiguous 5 mm slices centred at z = 0, 5, ...;
+        // a 2 mm ball whose centre is 1 mm above the slice at z = 0, no
+        // noise. By hand: the slice at 0 (its profile -2.5 to 2.5) holds
+        // all of the ball but the cap above 2.5 (height 0.5 mm, volume
+        // pi h^2 (3r - h) / 3 = 1.440 mm^3), the slice at 5 that cap; the
+        // weighted centre's z is (0 x 32.07 + 5 x 1.440) / 33.51 = 0.215 mm,
+        // 0.785 mm below the truth: what thick slices cost, in-plane
+        // nothing. The volume is the ball's over the brightest voxel's
+        // fill: 0.678 (the voxel at x = -10, y = -11, integrated on a
+        // 60 x 60 x 200 grid apart from the renderer), 49.40 mm^3.
+        let mut m = crate::imaging::axial(1.0, 5.0, [0.0, 0.0, -10.0]);
+        m[(2, 3)] = -10.0;
+        let acq = Acquisition {
+            slice_mm: 5.0,
+            signal: 100.0,
+            background: 0.0,
+            snr: f64::INFINITY,
+        };
+        let centre = Point3::new(-10.3, -10.6, 1.0);
+        let ball = [Shape::Sphere {
+            centre,
+            radius: 2.0,
+        }];
+        let v = render(&ball, &m, [20, 20, 5], &acq, 1);
+        let blobs = bright_blobs(&v, &m, [20, 20, 5]);
+        assert_eq!(blobs.len(), 1, "{blobs:?}");
+        let c = blobs[0].centre;
+        assert!((c.z - 0.215).abs() < 0.02, "{c:?}");
+        assert!(
+            (c.x - centre.x).abs() < 0.02 && (c.y - centre.y).abs() < 0.02,
+            "{c:?}"
+        );
+        assert!(
+            (blobs[0].volume_mm3 / 49.40 - 1.0).abs() < 0.01,
+            "{blobs:?}"
+        );
     }
 }

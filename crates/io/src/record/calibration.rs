@@ -57,6 +57,44 @@ pub(crate) fn observed_markers(rec: &mut Recorder, observations: &[Observation])
     );
 }
 
+/// With markers found in calibration scans: where each truly is
+/// (`world/markers/true`), labelled with how far from it it was found (the
+/// observations are `world/markers/observed`); nothing without `errors`.
+pub(crate) fn found_markers(
+    rec: &mut Recorder,
+    observations: &[Observation],
+    errors: &[nalgebra::Vector3<f64>],
+) {
+    if errors.is_empty() {
+        return;
+    }
+    let truth: Vec<[f32; 3]> = observations
+        .iter()
+        .zip(errors)
+        .map(|(o, e)| mm3(&(o.mri - e)))
+        .collect();
+    let labels: Vec<String> = observations
+        .iter()
+        .zip(errors)
+        .map(|(o, e)| {
+            format!(
+                "M{} pose {}: found {:.3} mm off",
+                o.marker,
+                o.pose,
+                e.norm() * 1e3
+            )
+        })
+        .collect();
+    rec.log_static(
+        "world/markers/true",
+        &rerun::Points3D::new(truth)
+            .with_radii([0.5])
+            .with_colors([[80, 200, 120, 255]])
+            .with_labels(labels)
+            .with_show_labels(false),
+    );
+}
+
 /// One set of observations and the estimates made from it.
 pub fn observations(
     rec: &mut Recorder,

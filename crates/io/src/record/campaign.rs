@@ -48,6 +48,11 @@ impl<'r> CampaignLog<'r> {
         if !calibration.observations.is_empty() {
             super::calibration::observed_markers(rec, &calibration.observations);
         }
+        super::calibration::found_markers(
+            rec,
+            &calibration.observations,
+            &calibration.found_errors,
+        );
         let targets: Vec<(usize, Point3<f64>)> = planned
             .iter()
             .enumerate()

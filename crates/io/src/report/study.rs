@@ -27,14 +27,32 @@ pub struct PointRow {
     pub error_deflection_mean_mm: Option<f64>,
     /// Mean gland-motion part, mm.
     pub error_gland_motion_mean_mm: Option<f64>,
+    /// The registration's predicted TRE at the gland's centre, mm.
+    pub predicted_tre_mm: Option<f64>,
+    /// The markers' localisation error measured in the calibration scans
+    /// (RMS), mm: with `markers.source = "image"`.
+    pub measured_fle_mm: Option<f64>,
+    /// Targets whose verdict lies within the predicted TRE of its limit
+    /// (refused and reachable: the summary's fragile verdicts).
+    pub fragile: u64,
+    /// Why the point's calibration gave no registration, so that none of
+    /// its targets ran (its scans showed too few markers, say): a design's
+    /// outcome, not an error of the study.
+    pub registration_failed: Option<String>,
     /// Seconds simulated.
     pub simulated_s: f64,
 }
 
 impl PointRow {
     /// The summary of a point's target `rows`, `simulated_s` seconds of
-    /// physics: the counts, and the error statistics over the reached.
-    pub fn of(rows: &[TargetRow], simulated_s: f64) -> Self {
+    /// physics, calibrated as `calibration`: the counts, the error
+    /// statistics over the reached, the registration's predicted TRE (and
+    /// the FLE it came from, when measured) and the verdicts it makes fragile.
+    pub fn of(
+        rows: &[TargetRow],
+        simulated_s: f64,
+        calibration: &crate::campaign::Calibration,
+    ) -> Self {
         let reached: Vec<&TargetRow> = rows.iter().filter(|r| r.error_total_mm.is_some()).collect();
         let stats = |f: fn(&TargetRow) -> Option<f64>| {
             Stats::of(&reached.iter().filter_map(|r| f(r)).collect::<Vec<f64>>())
@@ -52,7 +70,37 @@ impl PointRow {
             error_control_mean_mm: mean(|r| r.error_control_mm),
             error_deflection_mean_mm: mean(|r| r.error_deflection_mm),
             error_gland_motion_mean_mm: mean(|r| r.error_gland_motion_mm),
+            predicted_tre_mm: calibration.predicted_tre.map(|t| t * 1e3),
+            measured_fle_mm: calibration.measured_fle.map(|f| f * 1e3),
+            fragile: {
+                let f =
+                    super::campaign::Fragile::of(rows, calibration.predicted_tre.map(|t| t * 1e3));
+                (f.refused + f.reachable) as u64
+            },
+            registration_failed: None,
             simulated_s,
+        }
+    }
+
+    /// A point of `targets` targets whose calibration failed for `why`:
+    /// nothing ran.
+    pub fn unregistered(targets: u64, why: String) -> Self {
+        PointRow {
+            targets,
+            inserted: 0,
+            reached: 0,
+            error_total_mean_mm: None,
+            error_total_p95_mm: None,
+            error_total_max_mm: None,
+            error_registration_mean_mm: None,
+            error_control_mean_mm: None,
+            error_deflection_mean_mm: None,
+            error_gland_motion_mean_mm: None,
+            predicted_tre_mm: None,
+            measured_fle_mm: None,
+            fragile: 0,
+            registration_failed: Some(why),
+            simulated_s: 0.0,
         }
     }
 }
@@ -102,16 +150,21 @@ impl SweepReport {
                 points(self.computed)
             ));
         }
-        out.push_str("point trial  axes                                   reached  mean_mm   p95_mm   max_mm\n");
+        out.push_str("point trial  axes                                   reached  mean_mm   p95_mm   max_mm   tre_mm\n");
         for (p, t, axes, r) in &self.summary {
             let f = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
             out.push_str(&format!(
-                "{p:>5} {t:>5}  {:<38} {:>7}  {:>7}  {:>7}  {:>7}\n",
+                "{p:>5} {t:>5}  {:<38} {:>7}  {:>7}  {:>7}  {:>7}  {:>7}{}\n",
                 axes.join(" "),
                 r.reached,
                 f(r.error_total_mean_mm),
                 f(r.error_total_p95_mm),
-                f(r.error_total_max_mm)
+                f(r.error_total_max_mm),
+                f(r.predicted_tre_mm),
+                r.registration_failed
+                    .as_ref()
+                    .map(|why| format!("  no registration: {why}"))
+                    .unwrap_or_default()
             ));
         }
         for f in &self.files {

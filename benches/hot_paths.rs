@@ -332,6 +332,23 @@ fn zframe(c: &mut Criterion) {
     g.finish();
 }
 
+/// The markers' three calibration scans of the default `[imaging]` (96 x
+/// 96 x 96 voxels of 1 mm each), rendered, and the markers found in them.
+fn marker_scans(c: &mut Criterion) {
+    use needle_twin::campaign::scans::{find_markers, render_scans};
+    let (model, scenario) = setup();
+    let mut g = c.benchmark_group("marker_scans");
+    g.sample_size(10);
+    g.bench_function("render_3x96x96x96", |b| {
+        b.iter(|| render_scans(&model, black_box(&scenario), 7).unwrap())
+    });
+    let scans = render_scans(&model, &scenario, 7).unwrap();
+    g.bench_function("find_3x96x96x96", |b| {
+        b.iter(|| find_markers(&model, &scenario, black_box(&scans)).unwrap())
+    });
+    g.finish();
+}
+
 criterion_group!(
     benches,
     kinematics,
@@ -339,6 +356,7 @@ criterion_group!(
     calibration,
     physics,
     recording,
-    zframe
+    zframe,
+    marker_scans
 );
 criterion_main!(benches);

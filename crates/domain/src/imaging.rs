@@ -53,6 +53,22 @@ impl Shape {
             Shape::Sphere { centre, radius } => (p - centre).norm() - radius,
         }
     }
+
+    /// The span of its points' `axis` components (a unit axis), grown by
+    /// `margin` on each side.
+    fn extent(&self, axis: &Vector3<f64>, margin: f64) -> (f64, f64) {
+        let (lo, hi, radius) = match self {
+            Shape::Capsule { a, b, radius } => {
+                let (x, y) = (a.coords.dot(axis), b.coords.dot(axis));
+                (x.min(y), x.max(y), radius)
+            }
+            Shape::Sphere { centre, radius } => {
+                let x = centre.coords.dot(axis);
+                (x, x, radius)
+            }
+        };
+        (lo - radius - margin, hi + radius + margin)
+    }
 }
 
 /// How the scan is made: its signal levels, its noise, its slices' profile.
@@ -114,30 +130,60 @@ pub fn render(
         ((SAMPLES as f64 * acq.slice_mm / di.norm().min(dj.norm())).ceil() as usize).max(1);
     let sd = acq.signal / acq.snr;
     let mut out = Vec::with_capacity(size.iter().product());
+    // Across the slices and along a row's normal in the slice, each
+    // shape's extent: a voxel whose centre lies outside a shape's (grown by
+    // the voxel's reach) is neither in it nor cut by its surface.
+    let across_slices = di.cross(&dj).normalize();
+    let across_rows = across_slices.cross(&di).normalize();
+    let extents = |axis: &Vector3<f64>| -> Vec<(f64, f64)> {
+        shapes.iter().map(|s| s.extent(axis, reach)).collect()
+    };
+    let (by_slice, by_row) = (extents(&across_slices), extents(&across_rows));
+    let origin = Point3::from(ras_from_ijk.fixed_view::<3, 1>(0, 3).into_owned());
     // The shapes whose surface passes through the voxel at hand.
     let mut near: Vec<Shape> = Vec::with_capacity(shapes.len());
+    let mut in_slice: Vec<usize> = Vec::with_capacity(shapes.len());
+    let mut in_row: Vec<usize> = Vec::with_capacity(shapes.len());
     for k in 0..size[2] {
         // One stream per slice: the same image on any thread count.
         let mut rng = crate::geometry::rng_stream(seed, IMAGE_STREAM, k as u64);
         let noise = Normal::new(0.0, sd.max(0.0)).ok();
+        let at = (origin + dk * k as f64).coords.dot(&across_slices);
+        in_slice.clear();
+        in_slice.extend((0..shapes.len()).filter(|s| by_slice[*s].0 <= at && at <= by_slice[*s].1));
         for j in 0..size[1] {
+            let at = (origin + dk * k as f64 + dj * j as f64)
+                .coords
+                .dot(&across_rows);
+            in_row.clear();
+            in_row.extend(
+                in_slice
+                    .iter()
+                    .copied()
+                    .filter(|s| by_row[*s].0 <= at && at <= by_row[*s].1),
+            );
             for i in 0..size[0] {
-                let c = ras_from_ijk.transform_point(&Point3::new(i as f64, j as f64, k as f64));
-                near.clear();
-                let mut inside = false;
-                for s in shapes {
-                    let d = s.distance(&c);
-                    inside |= d < -reach;
-                    if d.abs() <= reach {
-                        near.push(*s);
-                    }
-                }
-                let fill = if inside {
-                    1.0
-                } else if near.is_empty() {
+                let fill = if in_row.is_empty() {
                     0.0
                 } else {
-                    fraction(&near, &c, [&di, &dj, &profile], across)
+                    let c =
+                        ras_from_ijk.transform_point(&Point3::new(i as f64, j as f64, k as f64));
+                    near.clear();
+                    let mut inside = false;
+                    for s in in_row.iter().map(|s| &shapes[*s]) {
+                        let d = s.distance(&c);
+                        inside |= d < -reach;
+                        if d.abs() <= reach {
+                            near.push(*s);
+                        }
+                    }
+                    if inside {
+                        1.0
+                    } else if near.is_empty() {
+                        0.0
+                    } else {
+                        fraction(&near, &c, [&di, &dj, &profile], across)
+                    }
                 };
                 let clean = acq.background + (acq.signal - acq.background) * fill;
                 let value = match &noise {
@@ -165,19 +211,59 @@ fn fraction(
     [di, dj, profile]: [&Vector3<f64>; 3],
     across: usize,
 ) -> f64 {
+    let solids: Vec<Solid> = shapes.iter().map(Solid::of).collect();
     let o = |n: usize, of: usize| (n as f64 + 0.5) / of as f64 - 0.5;
     let mut inside = 0usize;
     for s in 0..across {
         for b in 0..SAMPLES {
+            let row = c + dj * o(b, SAMPLES) + profile * o(s, across);
             for a in 0..SAMPLES {
-                let q = c + di * o(a, SAMPLES) + dj * o(b, SAMPLES) + profile * o(s, across);
-                if shapes.iter().any(|sh| sh.distance(&q) < 0.0) {
+                let q = row + di * o(a, SAMPLES);
+                if solids.iter().any(|sh| sh.contains(&q)) {
                     inside += 1;
                 }
             }
         }
     }
     inside as f64 / (SAMPLES * SAMPLES * across) as f64
+}
+
+/// A shape with what its inside test needs computed once.
+enum Solid {
+    /// A capsule: one end, its axis, the axis' inverse squared length, the
+    /// squared radius.
+    Capsule(Point3<f64>, Vector3<f64>, f64, f64),
+    /// A ball: its centre, its squared radius.
+    Ball(Point3<f64>, f64),
+}
+
+impl Solid {
+    fn of(shape: &Shape) -> Self {
+        match *shape {
+            Shape::Capsule { a, b, radius } => {
+                let ab = b - a;
+                Solid::Capsule(
+                    a,
+                    ab,
+                    1.0 / ab.norm_squared().max(f64::MIN_POSITIVE),
+                    radius * radius,
+                )
+            }
+            Shape::Sphere { centre, radius } => Solid::Ball(centre, radius * radius),
+        }
+    }
+
+    /// Whether `p` lies inside (as [`Shape::distance`] `< 0`).
+    fn contains(&self, p: &Point3<f64>) -> bool {
+        match self {
+            Solid::Capsule(a, ab, inv, r2) => {
+                let ap = p - a;
+                let t = (ap.dot(ab) * inv).clamp(0.0, 1.0);
+                (ap - ab * t).norm_squared() < *r2
+            }
+            Solid::Ball(c, r2) => (p - c).norm_squared() < *r2,
+        }
+    }
 }
 
 /// The index-to-RAS map of an axial scan as DICOM, ITK and 3D Slicer keep

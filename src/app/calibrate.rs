@@ -87,6 +87,9 @@ pub struct CalibrateRequest {
     /// Render the calibration scans of the markers as the scenario's `[imaging]` says (one a calibration pose, the robot where it truly is), find the markers in them, and write the scans into this folder as NRRD (`scan_0.nrrd`, ...), which 3D Slicer opens in place; the report names every marker found, its error, the measured FLE and the registration the scans give. Nothing is written if a marker cannot be found.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["observations", "image", "write_observations", "write_registration", "record", "noise_mm", "noise_model", "trials", "noisy_markers", "step_mm", "gland_targets", "methods"])]
     pub write_volume: Option<PathBuf>,
+    /// With --write-volume: the scans' format (nrrd, the geometry to the last bit; nifti, `.nii.gz`, the geometry in 32-bit floats).
+    #[arg(long, value_enum, default_value = "nrrd", requires = "write_volume")]
+    pub volume_format: crate::volume::Format,
     /// Write one simulated observation set (the study's first trial) as CSV, and stop.
     #[arg(long, value_name = "FILE")]
     pub write_observations: Option<PathBuf>,
@@ -134,7 +137,7 @@ pub fn calibrate(
         .map(|r| CalibrateResult::Frame(Box::new(r)));
     }
     if let Some(dir) = &req.write_volume {
-        return super::scans::write_volumes(inputs, dir, req.seed)
+        return super::scans::write_volumes(inputs, dir, req.volume_format, req.seed)
             .map(|r| CalibrateResult::Scans(Box::new(r)));
     }
     let (scenario, model) = inputs.load()?;

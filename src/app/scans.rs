@@ -1,20 +1,22 @@
 //! `calibrate --write-volume DIR`: the calibration scans of the robot's
 //! markers rendered as the scenario's `[imaging]` says, the markers found in
 //! them and named, the registration they give, and the scans written as
-//! NRRD (LPS, as 3D Slicer keeps them) once every marker is found.
+//! NRRD (LPS, as 3D Slicer keeps them) or NIfTI-1 once every marker is
+//! found.
 
 use super::{AppError, Inputs};
 use crate::calibration::{least_squares, rotation_error, translation_error};
 use crate::campaign::scans::{self, Scan};
 use crate::report::{FoundMarker, ScansReport};
-use crate::volume::{Scalar, Space, Volume};
+use crate::volume::{Format, Scalar, Space, Volume};
 use std::path::Path;
 
 /// The scans of `inputs`' scenario at `seed` (none: the scenario's),
-/// written into `dir`.
+/// written into `dir` as `format`.
 pub(crate) fn write_volumes(
     inputs: &Inputs,
     dir: &Path,
+    format: Format,
     seed: Option<u64>,
 ) -> Result<ScansReport, AppError> {
     let (scenario, model) = inputs.load()?;
@@ -26,7 +28,7 @@ pub(crate) fn write_volumes(
         .map_err(|e| AppError::input(scenario.path.display(), e))?;
     let truth = scenario.mri_from_robot_true();
     let fle2 = found.fle2();
-    let files = write(dir, &all)?;
+    let files = write(dir, &all, format)?;
     let mm = |p: nalgebra::Point3<f64>| [p.x * 1e3, p.y * 1e3, p.z * 1e3];
     let m = all[0].ras_from_ijk;
     Ok(ScansReport {
@@ -53,8 +55,8 @@ pub(crate) fn write_volumes(
     })
 }
 
-/// `scans` written into `dir` as `scan_K.nrrd`, all or none.
-fn write(dir: &Path, scans: &[Scan]) -> Result<Vec<String>, AppError> {
+/// `scans` written into `dir` as `scan_K.nrrd` (or `.nii.gz`), all or none.
+fn write(dir: &Path, scans: &[Scan], format: Format) -> Result<Vec<String>, AppError> {
     let folders = crate::files::NewFolders::before_writing_into(dir);
     std::fs::create_dir_all(dir).map_err(|cause| crate::files::WriteError::Unwritable {
         file: dir.display().to_string(),
@@ -62,7 +64,7 @@ fn write(dir: &Path, scans: &[Scan]) -> Result<Vec<String>, AppError> {
     })?;
     let mut staged = Vec::with_capacity(scans.len());
     for s in scans {
-        let path = dir.join(format!("scan_{}.nrrd", s.pose));
+        let path = dir.join(format!("scan_{}.{}", s.pose, format.extension()));
         let volume = Volume::new(
             &path.display().to_string(),
             s.size,
@@ -71,10 +73,7 @@ fn write(dir: &Path, scans: &[Scan]) -> Result<Vec<String>, AppError> {
             Scalar::F32,
             s.values.clone(),
         )?;
-        staged.push(crate::files::stage_bytes(
-            &path,
-            &crate::volume::nrrd::to_bytes(&volume),
-        )?);
+        staged.push(crate::files::stage_bytes(&path, &format.to_bytes(&volume))?);
     }
     let written = crate::files::commit_all(staged)?;
     folders.keep();

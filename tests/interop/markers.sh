@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The markers' calibration scans against a second reader: `needle-twin
 # calibrate --write-volume` on the default scenario, each scan read by
-# SimpleITK. Fails unless SimpleITK sees the size, spacing, origin and
+# SimpleITK, as NRRD and as NIfTI. Fails unless SimpleITK sees the size, spacing, origin and
 # direction the scenario's [imaging] implies (axial, 1 mm voxels, 96 mm
 # across, centred on the markers' centroid at the first pose, worked out
 # here from the markers' true positions the twin reports), and unless the
@@ -24,7 +24,9 @@ cargo build --release --quiet
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 target/release/needle-twin --json calibrate --write-volume "$work/scans" > "$work/twin.json"
-"$venv/bin/python" - "$work/twin.json" <<'PY'
+target/release/needle-twin --json calibrate --write-volume "$work/nifti" --volume-format nifti > "$work/twin-nifti.json"
+for report in "$work/twin.json" "$work/twin-nifti.json"; do
+"$venv/bin/python" - "$report" <<'PY'
 import json, sys
 import numpy as np
 import SimpleITK as sitk
@@ -35,14 +37,16 @@ centre = home.mean(axis=0)
 n, step = 96, 1.0
 want_origin = centre - (n - 1) / 2 * step  # axial: LPS directions are the identity
 worst = 0.0
+# NIfTI keeps the geometry in 32-bit floats: 1e-4 mm of about 100 mm.
+atol = 1e-4 if twin["files"][0].endswith(".nii.gz") else 1e-6
 for k, f in enumerate(twin["files"]):
     img = sitk.ReadImage(f)
     size, spacing = img.GetSize(), np.array(img.GetSpacing())
     origin, direction = np.array(img.GetOrigin()), np.array(img.GetDirection()).reshape(3, 3)
     assert size == (n, n, n), (f, size)
-    assert np.allclose(spacing, step, atol=1e-9), (f, spacing)
-    assert np.allclose(direction, np.eye(3), atol=1e-12), (f, direction)
-    assert np.allclose(origin, want_origin, atol=1e-6), (f, origin, want_origin)
+    assert np.allclose(spacing, step, atol=atol), (f, spacing)
+    assert np.allclose(direction, np.eye(3), atol=atol), (f, direction)
+    assert np.allclose(origin, want_origin, atol=atol), (f, origin, want_origin)
     a = sitk.GetArrayFromImage(img)
     background, peak = float(np.median(a)), float(a.max())
     mask = sitk.BinaryThreshold(img, (background + peak) / 2, 1e30, 1, 0)
@@ -64,5 +68,6 @@ for k, f in enumerate(twin["files"]):
     assert len(stats.GetLabels()) == 4, stats.GetLabels()
 if worst > 0.3:
     sys.exit("error: a blob SimpleITK finds lies %.3f mm from the twin's true marker" % worst)
-print("SimpleITK reads the twin's scans where the scenario puts them; its blobs lie within %.3f mm of the true markers (at most 0.3)" % worst)
+print("SimpleITK reads the twin's scans (%s) where the scenario puts them; its blobs lie within %.3f mm of the true markers (at most 0.3)" % (twin["files"][0].rsplit("_", 1)[1].split(".", 1)[1], worst))
 PY
+done

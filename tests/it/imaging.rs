@@ -99,6 +99,22 @@ fn write_volume_writes_the_scans_and_names_each_marker_found_within_a_fifth_of_a
         let peak = v.voxels().iter().copied().fold(0.0f32, f32::max);
         assert!((200.0..400.0).contains(&peak), "{peak}");
     }
+    // As NIfTI: the same voxels, the same place to NIfTI's 32-bit floats.
+    let nifti = dir.path().join("nifti");
+    common::json(&[
+        "calibrate",
+        "--write-volume",
+        nifti.to_str().unwrap(),
+        "--volume-format",
+        "nifti",
+    ]);
+    for k in 0..3 {
+        let a = needle_twin::volume::read(&out.join(format!("scan_{k}.nrrd"))).unwrap();
+        let b = needle_twin::volume::read(&nifti.join(format!("scan_{k}.nii.gz"))).unwrap();
+        assert_eq!(a.voxels(), b.voxels());
+        let off = (a.ras_from_ijk() - b.ras_from_ijk()).abs().max();
+        assert!(off < 1e-4, "scan {k}: {off} mm");
+    }
 }
 
 #[test]

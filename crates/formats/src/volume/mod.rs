@@ -1,7 +1,8 @@
 //! Scanner volumes: a 3D grid of voxel values and the geometry that places
 //! each voxel in the patient (the scanner's RAS frame, mm), read from and
-//! written to NRRD ([`nrrd`], 3D Slicer's default format), or read from
-//! NIfTI-1 ([`nifti`]); [`read`] takes either by its name.
+//! written to NRRD ([`nrrd`], 3D Slicer's default format) or NIfTI-1
+//! ([`nifti`]); [`read`] takes either by its name, [`Format`] names the one
+//! written.
 //!
 //! The geometry is kept exactly as the file gives it: `ras_from_ijk` maps a
 //! voxel index `(i, j, k)` (i fastest in memory) to its centre in RAS, mm;
@@ -15,6 +16,35 @@ pub mod nrrd;
 
 use crate::problem::Located;
 use nalgebra::{Matrix3, Matrix4, Point3, Vector3};
+
+/// The format a volume is written in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    /// NRRD, gzip (`.nrrd`): the geometry to the last bit.
+    #[default]
+    Nrrd,
+    /// NIfTI-1, gzip (`.nii.gz`): the geometry in 32-bit floats.
+    Nifti,
+}
+
+impl Format {
+    /// The file name's ending, without the dot.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Nrrd => "nrrd",
+            Format::Nifti => "nii.gz",
+        }
+    }
+
+    /// `v` as a file of this format.
+    pub fn to_bytes(self, v: &Volume) -> Vec<u8> {
+        match self {
+            Format::Nrrd => nrrd::to_bytes(v),
+            Format::Nifti => nifti::to_bytes(v, true),
+        }
+    }
+}
 
 /// Reads the volume at `path`: NIfTI-1 for `.nii` and `.nii.gz`, else NRRD.
 pub fn read(path: &std::path::Path) -> Result<Volume, Located> {

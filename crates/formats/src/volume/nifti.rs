@@ -283,6 +283,84 @@ fn qform(h: &NiftiHeader) -> Result<Matrix4<f64>, (&'static str, String)> {
     Ok(m)
 }
 
+/// The volume as a NIfTI-1 file (`n+1`, one file), its voxels 32-bit
+/// floats, little-endian, gzip when `gzip`. The place is written twice, as
+/// the standard's readers expect: the sform (`sform_code` 1, scanner) holds
+/// `ras_from_ijk` as it is, the qform (`qform_code` 1) its rotation as a
+/// quaternion with the voxel sizes and `qfac`. NIfTI keeps them in 32-bit
+/// floats, so the geometry comes back to about 1e-7 of itself, not to the
+/// last bit as NRRD's text does.
+pub fn to_bytes(v: &Volume, gzip: bool) -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    let put_i16 = |h: &mut [u8], at: usize, x: i16| h[at..at + 2].copy_from_slice(&x.to_le_bytes());
+    let put_f32 =
+        |h: &mut [u8], at: usize, x: f64| h[at..at + 4].copy_from_slice(&(x as f32).to_le_bytes());
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    h[38] = b'r';
+    let size = v.size();
+    let dim = [3, size[0], size[1], size[2], 1, 1, 1, 1];
+    for (n, d) in dim.iter().enumerate() {
+        put_i16(&mut h, 40 + 2 * n, *d as i16);
+    }
+    put_i16(&mut h, 70, 16); // float32
+    put_i16(&mut h, 72, 32);
+    let m = v.ras_from_ijk();
+    let spacing = v.spacing();
+    let mut rotation = v.directions();
+    // qfac: a left-handed grid's third axis is stored flipped.
+    let qfac = if rotation.determinant() < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    rotation.column_mut(2).scale_mut(qfac);
+    let pixdim = [qfac, spacing[0], spacing[1], spacing[2], 1.0, 1.0, 1.0, 1.0];
+    for (n, p) in pixdim.iter().enumerate() {
+        put_f32(&mut h, 76 + 4 * n, *p);
+    }
+    put_f32(&mut h, 108, 352.0); // vox_offset
+    put_f32(&mut h, 112, 1.0); // scl_slope
+    h[123] = 2; // xyzt_units: mm
+    put_i16(&mut h, 252, 1); // qform_code: scanner
+    put_i16(&mut h, 254, 1); // sform_code: scanner
+    // The nearest rotation (a bounded iteration: a grid whose directions
+    // are not at right angles has none exactly).
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_eps(
+        &rotation,
+        1e-12,
+        100,
+        nalgebra::Rotation3::identity(),
+    ));
+    // The standard's a = w >= 0.
+    let q = if q.w < 0.0 {
+        -q.into_inner()
+    } else {
+        q.into_inner()
+    };
+    for (n, x) in [q.i, q.j, q.k, m[(0, 3)], m[(1, 3)], m[(2, 3)]]
+        .iter()
+        .enumerate()
+    {
+        put_f32(&mut h, 256 + 4 * n, *x);
+    }
+    for r in 0..3 {
+        for c in 0..4 {
+            put_f32(&mut h, 280 + 16 * r + 4 * c, m[(r, c)]);
+        }
+    }
+    h[344..348].copy_from_slice(b"n+1\0");
+    h.reserve(v.voxels().len() * 4);
+    for x in v.voxels() {
+        h.extend(x.to_le_bytes());
+    }
+    if !gzip {
+        return h;
+    }
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    std::io::Write::write_all(&mut gz, &h).expect("writing to memory cannot fail");
+    gz.finish().expect("writing to memory cannot fail")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -411,5 +489,47 @@ mod tests {
         cut.truncate(360);
         let e = read_bytes("n.nii", &cut).unwrap_err();
         assert!(e.to_string().starts_with("n.nii: "), "{e}");
+    }
+
+    #[test]
+    fn a_volume_written_comes_back_by_its_sform_and_by_its_qform_alone() {
+        // An oblique, left-handed grid (30 degrees about z, then the third
+        // axis flipped: qfac -1), 0.7 x 0.8 x 2.4 mm voxels. Read back by
+        // the sform, and with the sform's code cleared by the qform alone
+        // (the quaternion decoded by the standard's formula, `qform`), both
+        // within 1e-4 mm of the grid (32-bit floats of values about 100),
+        // the voxels exact.
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let mut m = Matrix4::identity();
+        let cols = [
+            [c * 0.7, s * 0.7, 0.0],
+            [-s * 0.8, c * 0.8, 0.0],
+            [0.0, 0.0, -2.4],
+        ];
+        for (col, v) in cols.iter().enumerate() {
+            for r in 0..3 {
+                m[(r, col)] = v[r];
+            }
+        }
+        m[(0, 3)] = -85.8;
+        m[(1, 3)] = 123.7;
+        m[(2, 3)] = -21.3;
+        let voxels: Vec<f32> = (0..4 * 3 * 2).map(|n| n as f32 * 1.5 - 3.0).collect();
+        let v = Volume::new("v", [4, 3, 2], m, Space::Ras, Scalar::F32, voxels.clone()).unwrap();
+        for gzip in [false, true] {
+            let mut bytes = to_bytes(&v, gzip);
+            let name = if gzip { "v.nii.gz" } else { "v.nii" };
+            let back = read_bytes(name, &bytes).unwrap();
+            assert_eq!(back.size(), [4, 3, 2]);
+            assert_eq!(back.voxels(), &voxels[..]);
+            let off = (back.ras_from_ijk() - m).abs().max();
+            assert!(off < 1e-4, "sform: {off}");
+            if !gzip {
+                bytes[254..256].copy_from_slice(&0i16.to_le_bytes());
+                let q = read_bytes(name, &bytes).unwrap();
+                let off = (q.ras_from_ijk() - m).abs().max();
+                assert!(off < 1e-4, "qform: {off}");
+            }
+        }
     }
 }

@@ -256,7 +256,9 @@ fn run_point(
         let targets = crate::campaign::targets(&model, &scenario, study.targets(), seed)?;
         let calibration = match crate::campaign::calibrate(&model, &scenario, seed) {
             Ok(c) => c,
-            Err(crate::campaign::CampaignError::Scan(why)) => {
+            Err(crate::campaign::CampaignError::Scan(crate::campaign::scans::ScanError::Find(
+                why,
+            ))) => {
                 runs.push(Run {
                     point: p as u64,
                     trial: trial as u64,

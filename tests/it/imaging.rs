@@ -151,7 +151,7 @@ fn a_marker_outside_the_field_of_view_is_named_and_nothing_is_written() {
         &[
             "narrow.toml",
             "calibration scan 0: 0 marker-sized",
-            "1 at it",
+            "1 at its edge",
             "does not hold the markers",
         ],
     );

@@ -385,7 +385,6 @@ pub fn write_text(path: &Path, text: &str) -> Result<(), WriteError> {
     Ok(())
 }
 
-/// Writes `rows` as a CSV to a partial file for `path`, complete, not yet renamed.
 /// `bytes` written to a partial file for `path`, to be committed with the rest.
 pub fn stage_bytes(path: &Path, bytes: &[u8]) -> Result<Staged, WriteError> {
     let partial = partial_path(path);

@@ -31,6 +31,8 @@ pub struct Finding<'a> {
     pub model: &'a RobotModel,
     /// The markers' radius, mm.
     pub radius_mm: f64,
+    /// The slices' thickness, mm (their spacing is the grid's).
+    pub slice_mm: f64,
     /// The scan's index-to-RAS map (mm).
     pub ras_from_ijk: &'a Matrix4<f64>,
     /// The scan's size, voxels.
@@ -63,12 +65,9 @@ pub enum FindError {
         /// Why.
         why: Why,
     },
-    /// Too few candidates to name any.
-    #[error(
-        "calibration scan {pose}: {found} marker-sized bright blob(s) away from the scan's edge \
-         and {at_edge} at it, too few to tell which marker is which (3 of the 4 are needed){}",
-        if *at_edge > 0 { ": the field of view does not hold the markers" } else { "" }
-    )]
+    /// Too few candidates to name any, or none three of which lie in the
+    /// markers' pattern.
+    #[error("calibration scan {pose}: {}", too_few(*found, *at_edge, *too_large))]
     TooFew {
         /// The pose, 0-based.
         pose: usize,
@@ -76,6 +75,8 @@ pub enum FindError {
         found: usize,
         /// Bright blobs at the scan's edge.
         at_edge: usize,
+        /// Bright blobs too large for one marker.
+        too_large: usize,
     },
     /// Too many candidates.
     #[error(
@@ -88,6 +89,25 @@ pub enum FindError {
         /// Candidates found.
         found: usize,
     },
+}
+
+fn too_few(found: usize, at_edge: usize, too_large: usize) -> String {
+    let mut out = if found >= 3 {
+        format!(
+            "{found} marker-sized bright blobs away from the scan's edge, but no 3 of them where the markers' pattern at the commanded pose puts them"
+        )
+    } else {
+        format!(
+            "{found} marker-sized bright blob(s) away from the scan's edge, too few to tell which marker is which (3 of the 4 are needed)"
+        )
+    };
+    if at_edge > 0 {
+        out += &format!("; {at_edge} at its edge: the field of view does not hold the markers");
+    }
+    if too_large > 0 {
+        out += &format!("; {too_large} too large for one marker: markers merged");
+    }
+    out
 }
 
 fn describe(why: Why) -> &'static str {
@@ -116,7 +136,10 @@ impl Finding<'_> {
     fn marker_volume(&self) -> f64 {
         let ball = 4.0 / 3.0 * std::f64::consts::PI * self.radius_mm.powi(3);
         let m = self.ras_from_ijk.fixed_view::<3, 3>(0, 0);
-        let edges = [0, 1, 2].map(|c| m.column(c).norm());
+        let spacing = m.column(2).norm();
+        // A voxel's fill is over the slice's profile; its volume in a blob
+        // is over the spacing: a gap makes the blob larger by their ratio.
+        let edges = [m.column(0).norm(), m.column(1).norm(), self.slice_mm];
         const N: usize = 16;
         let at = |n: usize, edge: f64| ((n as f64 + 0.5) / N as f64 - 0.5) * edge;
         let inside = (0..N * N * N)
@@ -129,7 +152,8 @@ impl Finding<'_> {
                 x * x + y * y + z * z < self.radius_mm * self.radius_mm
             })
             .count();
-        ball / (inside as f64 / (N * N * N) as f64).max(f64::MIN_POSITIVE)
+        ball / (inside as f64 / (N * N * N) as f64).max(f64::MIN_POSITIVE) * spacing
+            / self.slice_mm.max(f64::MIN_POSITIVE)
     }
 
     /// The observations of the markers among `blobs` in the scan of pose
@@ -160,6 +184,10 @@ impl Finding<'_> {
                 pose,
                 found: candidates.len(),
                 at_edge: blobs.iter().filter(|b| b.at_edge).count(),
+                too_large: blobs
+                    .iter()
+                    .filter(|b| !b.at_edge && b.volume_mm3 > 1.6 * expected)
+                    .count(),
             })?;
         if let Some(k) = best.iter().position(Option::is_none) {
             let fit = self
@@ -331,6 +359,7 @@ mod tests {
         let finding = Finding {
             model: &model,
             radius_mm: 2.0,
+            slice_mm: 1.0,
             ras_from_ijk: &m,
             size,
         };
@@ -382,6 +411,7 @@ mod tests {
             let finding = Finding {
                 model: &model,
                 radius_mm: 2.0,
+                slice_mm: 1.0,
                 ras_from_ijk: &m,
                 size,
             };

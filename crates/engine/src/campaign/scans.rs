@@ -120,6 +120,7 @@ pub fn find_markers(
         let finding = Finding {
             model,
             radius_mm,
+            slice_mm: scenario.imaging.slice_mm,
             ras_from_ijk: &scan.ras_from_ijk,
             size: scan.size,
         };

@@ -58,8 +58,25 @@ pub enum ScanError {
     )]
     Radius,
     /// A marker could not be found.
-    #[error(transparent)]
+    #[error("{find} ({hint})", find = .0, hint = hint(.0))]
     Find(#[from] crate::calibration::FindError),
+}
+
+/// The `[imaging]` fields that decide what a scan failed on.
+fn hint(e: &crate::calibration::FindError) -> &'static str {
+    use crate::calibration::{FindError, Why};
+    match e {
+        FindError::NotFound {
+            why: Why::OutsideView | Why::CutByView,
+            ..
+        } => "the scans' field of view: imaging.fov_mm, imaging.centre_mm",
+        FindError::NotFound {
+            why: Why::Merged, ..
+        } => "the scans' resolution: imaging.pixel_mm, imaging.slice_mm",
+        FindError::NotFound { .. } | FindError::TooFew { .. } | FindError::TooMany { .. } => {
+            "the scans: imaging.snr, imaging.slice_mm, imaging.fov_mm, imaging.centre_mm"
+        }
+    }
 }
 
 /// The markers' radius the scans image, mm.

@@ -67,7 +67,7 @@ pub struct CalibrateRequest {
     #[arg(long, value_name = "FILE", conflicts_with_all = ["write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets"])]
     pub observations: Option<PathBuf>,
     /// A calibration scan of a Z-frame (.nrrd, or NIfTI .nii/.nii.gz): the frame's pose in the scanner from the cross-sections of its rods on each slice (docs/calibration.md); the study's flags do not apply.
-    #[arg(long, value_name = "VOLUME", conflicts_with_all = ["observations", "write_observations", "record", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets", "methods"])]
+    #[arg(long, value_name = "VOLUME", conflicts_with_all = ["observations", "write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets", "methods"])]
     pub image: Option<PathBuf>,
     /// With --image: the Z-frame scanned (z003: the ProstateBRP nine-fiducial template; z001: its seven-fiducial frame).
     #[arg(long, value_name = "FRAME", default_value = "z003", requires = "image")]
@@ -93,7 +93,7 @@ pub struct CalibrateRequest {
     /// Write one simulated observation set (the study's first trial) as CSV, and stop.
     #[arg(long, value_name = "FILE")]
     pub write_observations: Option<PathBuf>,
-    /// Record the calibration to this Rerun file (.rrd).
+    /// Record the calibration to this Rerun file (.rrd): the study, or with --image the frame's fit, slice by slice.
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
     /// Stream the recording to a viewer as it is written.
@@ -133,6 +133,7 @@ pub fn calibrate(
             path,
             &req.fiducials,
             req.write_registration.as_deref(),
+            req.record.as_deref(),
         )
         .map(|r| CalibrateResult::Frame(Box::new(r)));
     }

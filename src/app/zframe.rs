@@ -9,12 +9,14 @@ use crate::report::ZFrameReport;
 use std::path::Path;
 
 /// The pose of the Z-frame `fiducials` in the scan at `path`; with
-/// `write_registration`, the registration written there.
+/// `write_registration`, the registration written there; with `record`,
+/// the fit recorded there.
 pub(crate) fn from_image(
     inputs: &Inputs,
     path: &Path,
     fiducials: &str,
     write_registration: Option<&Path>,
+    record: Option<&Path>,
 ) -> Result<ZFrameReport, AppError> {
     let frame = crate::zframe::frame(fiducials).ok_or_else(|| {
         let known: Vec<&str> = crate::zframe::FRAMES.iter().map(|f| f.name).collect();
@@ -30,7 +32,7 @@ pub(crate) fn from_image(
         Some(out) => Some((out, mount(inputs)?)),
         None => None,
     };
-    if let Some((out, _)) = &mount {
+    for out in mount.iter().map(|(out, _)| *out).chain(record) {
         crate::files::check_writable(out)?;
     }
     let volume = crate::volume::read(path)?;
@@ -43,6 +45,9 @@ pub(crate) fn from_image(
         .map_err(|e| AppError::input(path.display(), e))?;
     let file = path.display().to_string();
     let mut report = ZFrameReport::new(&file, frame.name, &fit);
+    if let Some(out) = record {
+        report.recording = Some(record_fit(out, path, frame, &fit)?);
+    }
     if let Some((out, robot_from_zframe)) = mount {
         let ras_from_frame = Transform::new(
             Frame::Mri,
@@ -59,6 +64,40 @@ pub(crate) fn from_image(
         report.set_registration(&out.display().to_string(), mri_from_robot.to_matrix_mm());
     }
     Ok(report)
+}
+
+/// The fit recorded to `out`, its id the scan's digest and the frame; the
+/// file written.
+fn record_fit(
+    out: &Path,
+    scan: &Path,
+    frame: &crate::zframe::ZFrame,
+    fit: &crate::zframe::ZFrameFit,
+) -> Result<String, AppError> {
+    let bytes = std::fs::read(scan).map_err(|e| AppError::input(scan.display(), e))?;
+    let digest = crate::manifest::sha256_hex(&bytes);
+    let id = format!("calibrate-zframe-{}-{}", frame.name, &digest[..16]);
+    let mut rec = crate::record::Recorder::open(Some(out), &id, None)?;
+    let origin = fit.ras_from_frame.translation.vector / 1e3;
+    rec.layout(
+        crate::record::Layout::Calibration,
+        &id,
+        Some(nalgebra::Point3::from(origin)),
+    );
+    let built = super::provenance::built();
+    let provenance = format!(
+        "needle-twin {} (commit {})\ncommand line: {}\nscan: {} (SHA-256 {digest})\nframe: {}\n",
+        env!("CARGO_PKG_VERSION"),
+        built.commit.as_deref().unwrap_or("unknown"),
+        built.command_line.join(" "),
+        scan.display(),
+        frame.name
+    );
+    crate::record::zframe::zframe(&mut rec, frame, fit, &provenance);
+    Ok(rec
+        .finish()?
+        .map(|p| p.display().to_string())
+        .unwrap_or_default())
 }
 
 /// The scenario's `robot_from_zframe`, which a registration from the frame needs.

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Rerun's own tools read what needle-twin records: `rerun rrd verify` loads
-# each kind of recording (a simulate run, a calibration study and a campaign)
+# each kind of recording (a simulate run, a calibration study, a campaign,
+# one registered from scans, a Z-frame calibration)
 # with the viewer's decoder, `rerun rrd print` shows the content digest as a
 # recording property, and `rerun rrd stats` finds the layout and no unsorted
 # timeline. rerun-sdk (the CLI and viewer) comes from PyPI at
@@ -21,6 +22,16 @@ rm -rf "$out" && mkdir -p "$out"
 "$bin" simulate --random 3 --seed 7 --record "$out/simulate.rrd" > /dev/null
 "$bin" calibrate --trials 5 --record "$out/calibrate.rrd" > /dev/null
 "$bin" run --targets 5 --out "$out" > /dev/null
+# A campaign registered from the markers' scans, and a Z-frame calibration
+# (a scan the twin makes at a known pose) recorded slice by slice.
+sed -e 's|^urdf = "../urdf/|urdf = "'"$PWD"'/urdf/|' -e 's|^\[markers\]$|[markers]\nsource = "image"|' \
+  assets/scenario.toml > "$out/image.toml"
+mkdir -p "$out/image"
+"$bin" run --scenario "$out/image.toml" --targets 5 --out "$out/image" > /dev/null
+mv "$out"/image/*.rrd "$out/image-campaign.rrd"
+cargo build --release --quiet --example zframe_scan
+target/release/examples/zframe_scan "$out/zframe.nrrd" > /dev/null
+"$bin" calibrate --image "$out/zframe.nrrd" --fiducials z003 --record "$out/zframe.rrd" > /dev/null
 for f in "$out"/*.rrd; do
   echo "-- rerun rrd verify $f"
   timeout 300 rerun rrd verify "$f"

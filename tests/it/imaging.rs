@@ -307,3 +307,87 @@ fn a_design_whose_scans_hide_a_marker_is_a_point_without_registration_not_a_fail
     assert_eq!(high["reached"], 3);
     assert!(high["measured_fle_mm"].as_f64().unwrap() < 0.2, "{high}");
 }
+
+#[test]
+fn a_z_frame_calibration_is_recorded_slice_by_slice() {
+    // A z003 scan at a known pose (the real scan's geometry), registered
+    // with --record: every rod cross-section the fit used lies within
+    // 0.3 mm of its rod where the pose truly puts it, each of the 20
+    // slices has its line in `events`, and each used slice its residual.
+    use needle_twin::imaging::{T2_CALIBRATION, axial, render, zframe_rods};
+    use needle_twin::volume::{Scalar, Space, Volume, nrrd};
+    use needle_twin::zframe::Z003;
+    let dir = tempfile::tempdir().unwrap();
+    let pose = nalgebra::Isometry3::new(
+        nalgebra::Vector3::new(-6.5, 67.5, -98.5),
+        nalgebra::Vector3::new(0.0, 0.0, 0.05),
+    );
+    let c = pose * nalgebra::Point3::new(0.0, -40.0, 0.0);
+    let p = 0.703125;
+    let grid = axial(
+        p,
+        2.4,
+        [-(c.x + 127.5 * p), -(c.y + 127.5 * p), c.z - 9.5 * 2.4],
+    );
+    let voxels = render(
+        &zframe_rods(&Z003, &pose, 2.5),
+        &grid,
+        [256, 256, 20],
+        &T2_CALIBRATION,
+        3,
+    );
+    let volume = Volume::new(
+        "scan",
+        [256, 256, 20],
+        grid,
+        Space::Lps,
+        Scalar::U16,
+        voxels,
+    )
+    .unwrap();
+    let scan = dir.path().join("scan.nrrd");
+    std::fs::write(&scan, nrrd::to_bytes(&volume)).unwrap();
+    let rrd = dir.path().join("zframe.rrd");
+    let report = common::json(&[
+        "calibrate",
+        "--image",
+        scan.to_str().unwrap(),
+        "--record",
+        rrd.to_str().unwrap(),
+    ]);
+    assert_eq!(report["recording"], rrd.display().to_string());
+    let used = report["slices_used"].as_array().unwrap().len();
+    assert!(used >= 5, "{report}");
+    let rec = needle_twin::record::read(&rrd).unwrap();
+    let points = &rec.points("world/scan/rods_found")[0].1;
+    assert_eq!(points.len(), 9 * used);
+    let rods: Vec<[nalgebra::Point3<f64>; 2]> = Z003
+        .rods
+        .iter()
+        .map(|[a, b]| {
+            [
+                pose * nalgebra::Point3::from(*a),
+                pose * nalgebra::Point3::from(*b),
+            ]
+        })
+        .collect();
+    for q in points {
+        let q = nalgebra::Point3::new(q[0] as f64, q[1] as f64, q[2] as f64);
+        let off = rods
+            .iter()
+            .map(|[a, b]| {
+                let ab = b - a;
+                let t = ((q - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                (q - (a + ab * t)).norm()
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(off < 0.3, "{q:?}: {off} mm from the nearest rod");
+    }
+    let events = rec.text_log_on(needle_twin::record::EVENTS, "slice");
+    assert_eq!(events.len(), 20, "{events:?}");
+    assert_eq!(
+        events.iter().filter(|(_, t)| t.contains(": used,")).count(),
+        used
+    );
+    assert_eq!(rec.scalars("plots/zframe/residual_mm").len(), used);
+}

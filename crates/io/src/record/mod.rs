@@ -22,6 +22,7 @@ mod series;
 pub mod session;
 mod sim;
 pub mod study;
+pub mod zframe;
 
 pub use provenance::{PROVENANCE, PlanEntry, RESULTS, SimProvenance, SimResults, SimSettings};
 pub use read::{EntityRows, ReadError, Recording, Strip, read, target_and_landing};

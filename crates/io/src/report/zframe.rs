@@ -45,6 +45,9 @@ pub struct ZFrameReport {
     /// rows, mm: `ras_from_frame * zframe_from_robot`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mri_from_robot_mm: Option<[[f64; 4]; 4]>,
+    /// With `--record`: the recording written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<String>,
 }
 
 impl ZFrameReport {
@@ -80,6 +83,7 @@ impl ZFrameReport {
             slices,
             registration: None,
             mri_from_robot_mm: None,
+            recording: None,
         }
     }
 
@@ -125,6 +129,9 @@ impl ZFrameReport {
                     r[0], r[1], r[2], r[3]
                 );
             }
+        }
+        if let Some(file) = &self.recording {
+            out += &format!("recording: {file}\n");
         }
         out
     }

@@ -7,7 +7,8 @@
 # they differ by more than 1.0 mm (at the frame's origin) or 1.0 degree, or
 # if docs/commands.md's block is not the twin's output. Then both ways: a
 # scan the twin makes at a known pose (examples/zframe_scan.rs) registered
-# by the peer (within 1.0 mm, 1.0 degree) and by the twin (0.3 mm, 0.3 deg).
+# by the peer (within 1.0 mm, 1.0 degree) and by the twin (0.3 mm, 0.3 deg),
+# for the z003 template and the seven-rod z001 frame.
 #
 # Usage: tests/interop/zframe.sh FIXTURES PEER
 #   FIXTURES: the folder of the real scans (zframe-scan/ in it)
@@ -83,6 +84,27 @@ if pt > 1.0 or pa > 1.0:
     sys.exit("error: the peer is more than 1.0 mm or 1.0 degree off the twin's scan")
 if tt > 0.3 or ta > 0.3:
     sys.exit("error: the twin is more than 0.3 mm or 0.3 degrees off its own scan")
+PY
+
+# The seven-rod z001 frame both ways: a scan the twin makes of it at the
+# same pose, registered by the peer (z001, 7 fiducials) and by the twin.
+target/release/examples/zframe_scan "$work/made1.nrrd" z001 > "$work/truth1.json"
+"$venv/bin/python" "$peer/register.py" "$work/made1.nrrd" z001 7 2>/dev/null > "$work/peer-made1.json" \
+  || { cat "$work/peer-made1.json"; echo "error: the peer did not register the twin's z001 scan"; exit 1; }
+target/release/needle-twin --json calibrate --image "$work/made1.nrrd" --fiducials z001 > "$work/twin-made1.json"
+"$venv/bin/python" - "$work/truth1.json" "$work/peer-made1.json" "$work/twin-made1.json" <<'PY'
+import json, sys
+import numpy as np
+truth, peer, twin = (np.array(json.load(open(f))["ras_from_frame"]) for f in sys.argv[1:4])
+def off(a, b):
+    R = a[:3, :3].T @ b[:3, :3]
+    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+(pt, pa), (tt, ta) = off(truth, peer), off(truth, twin)
+print("the twin's z001 scan at a known pose: peer %.3f mm %.3f deg off, twin %.3f mm %.3f deg off" % (pt, pa, tt, ta))
+if pt > 1.0 or pa > 1.0:
+    sys.exit("error: the peer is more than 1.0 mm or 1.0 degree off the twin's z001 scan")
+if tt > 0.3 or ta > 0.3:
+    sys.exit("error: the twin is more than 0.3 mm or 0.3 degrees off its own z001 scan")
 PY
 
 # Geometry against a second reader: SimpleITK reads the scan the twin wrote

@@ -69,7 +69,7 @@ pub struct CalibrateRequest {
     /// A calibration scan of a Z-frame (.nrrd, or NIfTI .nii/.nii.gz): the frame's pose in the scanner from the cross-sections of its rods on each slice (docs/calibration.md); the study's flags do not apply.
     #[arg(long, value_name = "VOLUME", conflicts_with_all = ["observations", "write_observations", "noise_mm", "noise_model", "trials", "seed", "noisy_markers", "step_mm", "gland_targets", "methods"])]
     pub image: Option<PathBuf>,
-    /// With --image: the Z-frame scanned (z003: the ProstateBRP nine-fiducial template; z001: its seven-fiducial frame).
+    /// With --image: the Z-frame scanned (z003: the ProstateBRP nine-fiducial template; z001: its seven-fiducial frame; z002, z004, z005: the ProstateBRP registration's other nine-rod topologies).
     #[arg(long, value_name = "FRAME", default_value = "z003", requires = "image")]
     pub fiducials: String,
     /// With --observations: write the estimate (matrix, FRE, method, source, residuals) as a registration file (.json) for `--registration`, which also reads a 3D Slicer/ITK transform (.tfm). With --image: the frame's pose through its mount on the robot (the scenario's `[registration] robot_from_zframe`).

@@ -291,7 +291,7 @@ fn a_scan_that_cannot_register_is_refused_with_each_slices_reason_and_exit_2() {
         2,
         &[
             "--fiducials",
-            "'z009' is not a Z-frame the twin knows: z001, z003",
+            "'z009' is not a Z-frame the twin knows: z001, z002, z003, z004, z005",
         ],
     );
     common::assert_fails(

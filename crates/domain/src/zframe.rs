@@ -84,8 +84,66 @@ pub const Z001: ZFrame = ZFrame {
     ],
 };
 
+// The rest of the ProstateBRP ZFrameRegistration's topologies (its
+// `configs.txt`: each face's diagonal starts at a point P and runs along a
+// direction D whose z part is +-1, to z = -P_z; the face's two rods stand at
+// the diagonal's ends, along z over +-|P_z|), written in the order z001 and
+// z003 are: per face the rod at the diagonal's end, the diagonal from its
+// end to its start, the rod at its start.
+
+/// The nine-fiducial frame z002: sides at x = +-60 mm spanning y = +-35,
+/// the base at y = 100 mm, 70 mm tall.
+pub const Z002: ZFrame = ZFrame {
+    name: "z002",
+    rods: &[
+        [[60.0, -35.0, 35.0], [60.0, -35.0, -35.0]],
+        [[60.0, -35.0, 35.0], [60.0, 35.0, -35.0]],
+        [[60.0, 35.0, 35.0], [60.0, 35.0, -35.0]],
+        [[35.0, 100.0, 35.0], [35.0, 100.0, -35.0]],
+        [[35.0, 100.0, 35.0], [-35.0, 100.0, -35.0]],
+        [[-35.0, 100.0, 35.0], [-35.0, 100.0, -35.0]],
+        [[-60.0, 35.0, 35.0], [-60.0, 35.0, -35.0]],
+        [[-60.0, 35.0, 35.0], [-60.0, -35.0, -35.0]],
+        [[-60.0, -35.0, 35.0], [-60.0, -35.0, -35.0]],
+    ],
+};
+
+/// The nine-fiducial frame z004: z001's cube with its sides moved out to
+/// x = +-40 mm, so that no rod is shared, 60 mm tall.
+pub const Z004: ZFrame = ZFrame {
+    name: "z004",
+    rods: &[
+        [[40.0, -30.0, 30.0], [40.0, -30.0, -30.0]],
+        [[40.0, -30.0, 30.0], [40.0, 30.0, -30.0]],
+        [[40.0, 30.0, 30.0], [40.0, 30.0, -30.0]],
+        [[30.0, 30.0, 30.0], [30.0, 30.0, -30.0]],
+        [[30.0, 30.0, 30.0], [-30.0, 30.0, -30.0]],
+        [[-30.0, 30.0, 30.0], [-30.0, 30.0, -30.0]],
+        [[-40.0, 30.0, 30.0], [-40.0, 30.0, -30.0]],
+        [[-40.0, 30.0, 30.0], [-40.0, -30.0, -30.0]],
+        [[-40.0, -30.0, 30.0], [-40.0, -30.0, -30.0]],
+    ],
+};
+
+/// The nine-fiducial frame z005: sides at x = +-60.5 mm spanning y = +-50,
+/// the base at y = -50 mm from x = -49.931 to 50.069, 100 mm tall.
+pub const Z005: ZFrame = ZFrame {
+    name: "z005",
+    rods: &[
+        [[60.5, 50.0, 50.0], [60.5, 50.0, -50.0]],
+        [[60.5, 50.0, -50.0], [60.5, -50.0, 50.0]],
+        [[60.5, -50.0, 50.0], [60.5, -50.0, -50.0]],
+        [[50.069, -50.0, 50.0], [50.069, -50.0, -50.0]],
+        [[50.069, -50.0, -50.0], [-49.931, -50.0, 50.0]],
+        [[-49.931, -50.0, 50.0], [-49.931, -50.0, -50.0]],
+        [[-60.5, -50.0, 50.0], [-60.5, -50.0, -50.0]],
+        [[-60.5, -50.0, -50.0], [-60.5, 50.0, 50.0]],
+        [[-60.5, 50.0, 50.0], [-60.5, 50.0, -50.0]],
+    ],
+};
+
 /// The frames the twin knows, by name.
-pub const FRAMES: [&ZFrame; 2] = [&Z001, &Z003];
+pub const FRAMES: [&ZFrame; 5] = [&Z001, &Z002, &Z003, &Z004, &Z005];
 
 /// The frame called `name`.
 pub fn frame(name: &str) -> Option<&'static ZFrame> {
@@ -753,6 +811,47 @@ mod tests {
             Translation3::new(-7.0, 68.0, -106.0),
             UnitQuaternion::from_axis_angle(&axis, 2f64.to_radians()),
         )
+    }
+
+    #[test]
+    fn every_other_topology_gives_back_its_pose() {
+        // z002, z004 and z005, each centred in the fixture's scan (the
+        // middle of its rods' span) and turned 3 degrees: within 0.3 mm and
+        // 0.3 degrees, every used slice showing its nine rods.
+        let centre = fixture_geometry().transform_point(&Point3::new(127.5, 127.5, 9.5));
+        for frame in [&Z002, &Z004, &Z005] {
+            let (lo, hi) =
+                frame
+                    .rods
+                    .iter()
+                    .flatten()
+                    .fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| {
+                        (
+                            [lo[0].min(p[0]), lo[1].min(p[1])],
+                            [hi[0].max(p[0]), hi[1].max(p[1])],
+                        )
+                    });
+            let middle = Vector3::new((lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, 0.0);
+            let rotation = UnitQuaternion::from_axis_angle(
+                &Unit::new_normalize(Vector3::new(1.0, 0.4, -0.3)),
+                3f64.to_radians(),
+            );
+            let truth = Isometry3::from_parts(
+                Translation3::from(centre.coords - rotation * middle),
+                rotation,
+            );
+            let r = Rendered::of(frame, truth);
+            let fit = register_scan(frame, &r.scan()).unwrap();
+            let (dt, da) = off(&fit, &truth);
+            assert!(
+                dt < 0.3 && da < 0.3,
+                "{}: {dt:.3} mm, {da:.3} deg; {:?}",
+                frame.name,
+                fit.refused
+            );
+            assert!(fit.used.len() >= 12, "{}: {:?}", frame.name, fit.refused);
+            assert!(fit.used.iter().all(|s| s.points_ras_mm.len() == 9));
+        }
     }
 
     #[test]

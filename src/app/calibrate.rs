@@ -200,6 +200,12 @@ pub fn calibrate(
         noisy_list.clone(),
         step_mm,
     );
+    if scenario.markers.source == crate::scenario::MarkerSource::Image {
+        report.scans_note = Some(format!(
+            "note: {} registers from calibration scans (markers.source = \"image\"); this study draws the point noise above. The scans' registration: `calibrate --write-volume DIR` (one realisation), a study of it: `sweep` with trials",
+            scenario.path.display()
+        ));
+    }
     if recorded.0.is_some() || recorded.1.is_some() {
         let settings = serde_json::json!({
             "trials": req.trials,

@@ -278,6 +278,20 @@ fn a_campaign_registered_from_scans_names_the_measured_fle() {
         / 12.0)
         .sqrt();
     assert!((rms - fle).abs() < 1e-3, "{rms} vs {fle}");
+    // calibrate's Monte Carlo study on such a scenario says it draws the
+    // point noise and where the scans' study is.
+    let study = common::json(&[
+        "calibrate",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--trials",
+        "10",
+    ]);
+    let note = study["scans_note"].as_str().unwrap();
+    assert!(
+        note.contains("--write-volume") && note.contains("sweep"),
+        "{note}"
+    );
 }
 
 #[test]

@@ -78,6 +78,11 @@ pub struct CalibrateReport {
     pub predicted: PredictionUser,
     /// One sentence comparing the methods.
     pub verdict: String,
+    /// Set when the scenario registers from scans (`markers.source =
+    /// "image"`): this study still draws the point noise, and where the
+    /// scans' own study is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scans_note: Option<String>,
     /// The recording written, when one was asked for.
     pub recording: Option<String>,
 }
@@ -168,6 +173,7 @@ impl CalibrateReport {
             fre_mm: Stats::of(&fre_mm),
             predicted,
             verdict,
+            scans_note: None,
             recording: None,
         }
     }
@@ -190,6 +196,9 @@ impl CalibrateReport {
         );
         self.render_table(&mut s);
         self.render_notes(&mut s);
+        if let Some(note) = &self.scans_note {
+            let _ = writeln!(s, "{note}");
+        }
         s
     }
 

@@ -309,12 +309,12 @@ fn recording(c: &mut Criterion) {
 /// 0.70 x 0.70 x 2.4 mm): made (partial volume, Rician noise) and
 /// registered (every slice's rods found, the slices fitted).
 fn zframe(c: &mut Criterion) {
-    use needle_twin::imaging::{T2_CALIBRATION, axial, render, zframe_rods};
+    use needle_twin::imaging::{T2_CALIBRATION, axial, render};
     use needle_twin::zframe::{Scan, Z003, register_scan};
     let m = axial(0.703125, 2.4, [-85.83, -123.67, -121.28]);
     let size = [256, 256, 20];
     let pose = nalgebra::Isometry3::translation(-6.5, 67.5, -98.5);
-    let rods = zframe_rods(&Z003, &pose, 2.5);
+    let rods = Z003.shapes(&pose, 2.5);
     let mut g = c.benchmark_group("zframe");
     g.sample_size(10);
     g.bench_function("render_256x256x20", |b| {

@@ -10,7 +10,7 @@
 //! `cargo run --release --example zframe_scan -- OUT.nrrd [FRAME]`
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
-use needle_twin::imaging::{T2_CALIBRATION, axial, render, zframe_rods};
+use needle_twin::imaging::{T2_CALIBRATION, axial, render};
 use needle_twin::volume::{Scalar, Space, Volume, nrrd};
 
 fn main() -> anyhow::Result<()> {
@@ -38,13 +38,7 @@ fn main() -> anyhow::Result<()> {
             2f64.to_radians(),
         ),
     );
-    let voxels = render(
-        &zframe_rods(frame, &truth, 2.5),
-        &m,
-        size,
-        &T2_CALIBRATION,
-        7,
-    );
+    let voxels = render(&frame.shapes(&truth, 2.5), &m, size, &T2_CALIBRATION, 7);
     let volume = Volume::new(&out, size, m, Space::Lps, Scalar::U16, voxels)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     std::fs::write(&out, nrrd::to_bytes(&volume))?;

@@ -59,5 +59,5 @@ pub use needle_twin_domain::{
 };
 pub use needle_twin_engine::{accuracy, campaign, scenario, serve};
 pub use needle_twin_formats::{csv_input, files, igtl, observations, slicer, volume};
-pub use needle_twin_io::{manifest, record, registration, report, study};
+pub use needle_twin_io::{manifest, published, record, registration, report, study};
 pub use needle_twin_physics::sim;

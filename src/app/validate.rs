@@ -1,8 +1,10 @@
 //! `validate`: the twin under the conditions of published series, beside
-//! their numbers (`assets/validation/published.toml`).
+//! their numbers (`assets/validation/published.toml`, read by
+//! [`crate::published`]), the free parameters fitted to its calibration set.
 
 use super::{AppError, Inputs, argument};
-use crate::report::{METRICS, Published, Statistic, TargetRow, ValidationReport, ValidationRow};
+use crate::published::{DataFile, Experiment, SETS};
+use crate::report::{TargetRow, ValidationReport, ValidationRow};
 use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
@@ -78,45 +80,6 @@ const FITS: [FitSpec; 3] = [
     },
 ];
 
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct DataFile {
-    experiment: Vec<Experiment>,
-}
-
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Experiment {
-    id: String,
-    set: String,
-    #[allow(dead_code)]
-    citation: String,
-    #[allow(dead_code)]
-    conditions: String,
-    scenario: PathBuf,
-    insertions: usize,
-    confirmed: bool,
-    #[serde(default)]
-    #[allow(dead_code)]
-    note: Option<String>,
-    metric: Vec<MetricSpec>,
-}
-
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct MetricSpec {
-    metric: String,
-    statistic: Statistic,
-    published: f64,
-    #[serde(default)]
-    sd: Option<f64>,
-    #[serde(default)]
-    iqr: Option<[f64; 2]>,
-    n: usize,
-}
-
-const SETS: [&str; 2] = ["calibration", "validation"];
-
 /// Runs `validate`: the published series, or the user's measured tips.
 pub fn validate(inputs: &Inputs, req: &ValidateRequest) -> Result<ValidationReport, AppError> {
     match &req.measured {
@@ -168,7 +131,7 @@ fn published(inputs: &Inputs, req: &ValidateRequest) -> Result<ValidationReport,
         .file
         .clone()
         .unwrap_or_else(|| crate::builtin::default_path(DEFAULT_FILE).0);
-    let data = read(&path)?;
+    let data = crate::published::read(&path)?;
     let chosen: Vec<&Experiment> = data
         .experiment
         .iter()
@@ -176,7 +139,7 @@ fn published(inputs: &Inputs, req: &ValidateRequest) -> Result<ValidationReport,
         .collect();
     let mut scenarios = chosen
         .iter()
-        .map(|e| scenario_of(&path, e))
+        .map(|e| e.scenario(&path))
         .collect::<Result<Vec<_>, _>>()?;
     // Every output is checked before any is written (the fitted file included).
     if let Some(dir) = &req.out {
@@ -249,7 +212,7 @@ fn run_all(
     for (e, scenario) in chosen.iter().zip(scenarios) {
         let twin = run_experiment(inputs, scenario)?;
         for m in &e.metric {
-            rows.push(row_of(e, m, &twin));
+            rows.push(e.row(m, &twin));
         }
         if let Some(dir) = out {
             let csv = dir.join(format!("{}.csv", e.id));
@@ -263,65 +226,6 @@ fn run_all(
     }
     crate::files::commit_all(staged)?;
     Ok((rows, results))
-}
-
-/// The data file, checked: every metric known, every set named, spreads
-/// where their statistic has them.
-fn read(path: &Path) -> Result<DataFile, AppError> {
-    let text = crate::builtin::read_to_string(path)
-        .map_err(|e| AppError::input(path.display(), format!("cannot read: {e}")))?;
-    let data: DataFile =
-        toml::from_str(&text).map_err(|e| AppError::input(path.display(), e.to_string()))?;
-    for e in &data.experiment {
-        let fail = |what: String| {
-            AppError::input(path.display(), format!("experiment '{}': {what}", e.id))
-        };
-        if !SETS.contains(&e.set.as_str()) {
-            return Err(fail(format!(
-                "set '{}': give calibration or validation",
-                e.set
-            )));
-        }
-        if e.insertions == 0 || e.insertions > super::counts::TARGETS {
-            return Err(fail(format!(
-                "insertions {}: from 1 to {}",
-                e.insertions,
-                super::counts::TARGETS
-            )));
-        }
-        for m in &e.metric {
-            if !METRICS.iter().any(|(name, _)| *name == m.metric) {
-                let known: Vec<&str> = METRICS.iter().map(|(n, _)| *n).collect();
-                return Err(fail(format!(
-                    "metric '{}': one of {}",
-                    m.metric,
-                    known.join(", ")
-                )));
-            }
-            let finite = m.published.is_finite()
-                && m.sd.is_none_or(|s| s.is_finite() && s >= 0.0)
-                && m.iqr
-                    .is_none_or(|[a, b]| a.is_finite() && b.is_finite() && a <= b);
-            if !finite || m.n == 0 {
-                return Err(fail(format!(
-                    "metric '{}': published, sd, iqr and n must be finite, n at least 1",
-                    m.metric
-                )));
-            }
-        }
-    }
-    Ok(data)
-}
-
-/// The experiment's scenario (relative to the data file), with only its
-/// random gland targets: `insertions` of them.
-fn scenario_of(file: &Path, e: &Experiment) -> Result<Scenario, AppError> {
-    let path = file.parent().unwrap_or(Path::new(".")).join(&e.scenario);
-    let mut scenario = Scenario::from_file(&path)?;
-    scenario.targets.notes_cases = false;
-    scenario.targets.csv_mri = None;
-    scenario.targets.random = e.insertions;
-    Ok(scenario)
 }
 
 /// The main job of `scenario` at its seed, without a recording: its rows.
@@ -364,7 +268,7 @@ fn fit(
                 ),
             )
         })?;
-    let mut base = scenario_of(path, e)?;
+    let mut base = e.scenario(path)?;
     for (g, v) in before {
         if g.preset == f.preset {
             (g.set)(&mut base, *v);
@@ -373,7 +277,7 @@ fn fit(
     let at = |v: f64| -> Result<f64, AppError> {
         let mut s = base.clone();
         (f.set)(&mut s, v);
-        let row = row_of(e, m, &run_experiment(inputs, &s)?);
+        let row = e.row(m, &run_experiment(inputs, &s)?);
         Ok(row.twin.map_or(f64::NAN, |t| t.value(m.statistic)))
     };
     let (value, achieved) = crate::tissue::fitted::bisect(f.range, m.published, at)?;
@@ -397,22 +301,4 @@ fn fitted_from(fits: &[crate::report::FitResult]) -> crate::tissue::fitted::Fitt
         }
     }
     out
-}
-
-fn row_of(e: &Experiment, m: &MetricSpec, twin: &[TargetRow]) -> ValidationRow {
-    // `read` refused a metric the row has not.
-    let get = crate::report::metric(&m.metric).unwrap_or(|_| None);
-    let values: Vec<f64> = twin.iter().filter_map(get).collect();
-    ValidationRow::new(
-        (&e.id, &e.set, &m.metric),
-        Published {
-            statistic: m.statistic,
-            value: m.published,
-            sd: m.sd,
-            iqr: m.iqr,
-            n: m.n,
-        },
-        e.confirmed,
-        &values,
-    )
 }

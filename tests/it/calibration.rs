@@ -311,7 +311,7 @@ fn a_scan_that_cannot_register_is_refused_with_each_slices_reason_and_exit_2() {
 
 #[test]
 fn a_z_frame_scan_registers_the_robot_through_the_frames_mount() {
-    use needle_twin::imaging::{T2_CALIBRATION, axial, render, zframe_rods};
+    use needle_twin::imaging::{T2_CALIBRATION, axial, render};
     use needle_twin::volume::{Scalar, Space, Volume, nrrd};
     let dir = tempfile::tempdir().unwrap();
     let truth = common::scenario().mri_from_robot_true();
@@ -360,7 +360,7 @@ fn a_z_frame_scan_registers_the_robot_through_the_frames_mount() {
         [-(c.x + 127.5 * p), -(c.y + 127.5 * p), c.z - 9.5 * 2.4],
     );
     let voxels = render(
-        &zframe_rods(&needle_twin::zframe::Z003, &ras_from_frame, 2.5),
+        &needle_twin::zframe::Z003.shapes(&ras_from_frame, 2.5),
         &grid,
         [256, 256, 20],
         &T2_CALIBRATION,

@@ -328,7 +328,7 @@ fn a_z_frame_calibration_is_recorded_slice_by_slice() {
     // with --record: every rod cross-section the fit used lies within
     // 0.3 mm of its rod where the pose truly puts it, each of the 20
     // slices has its line in `events`, and each used slice its residual.
-    use needle_twin::imaging::{T2_CALIBRATION, axial, render, zframe_rods};
+    use needle_twin::imaging::{T2_CALIBRATION, axial, render};
     use needle_twin::volume::{Scalar, Space, Volume, nrrd};
     use needle_twin::zframe::Z003;
     let dir = tempfile::tempdir().unwrap();
@@ -344,7 +344,7 @@ fn a_z_frame_calibration_is_recorded_slice_by_slice() {
         [-(c.x + 127.5 * p), -(c.y + 127.5 * p), c.z - 9.5 * 2.4],
     );
     let voxels = render(
-        &zframe_rods(&Z003, &pose, 2.5),
+        &Z003.shapes(&pose, 2.5),
         &grid,
         [256, 256, 20],
         &T2_CALIBRATION,

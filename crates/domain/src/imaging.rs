@@ -344,23 +344,6 @@ impl View {
     }
 }
 
-/// The rods of a Z-frame at `ras_from_frame`, each of `radius`.
-pub fn zframe_rods(
-    frame: &crate::zframe::ZFrame,
-    ras_from_frame: &nalgebra::Isometry3<f64>,
-    radius: f64,
-) -> Vec<Shape> {
-    frame
-        .rods
-        .iter()
-        .map(|[a, b]| Shape::Capsule {
-            a: ras_from_frame * Point3::from(*a),
-            b: ras_from_frame * Point3::from(*b),
-            radius,
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

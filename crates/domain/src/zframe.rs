@@ -42,6 +42,23 @@ impl ZFrame {
         [0, 1, 2].map(|f| [f * step, f * step + 1, f * step + 2])
     }
 
+    /// Its rods as the scanner images them, at `ras_from_frame` (mm), each
+    /// of `radius`.
+    pub fn shapes(
+        &self,
+        ras_from_frame: &Isometry3<f64>,
+        radius: f64,
+    ) -> Vec<crate::imaging::Shape> {
+        self.rods
+            .iter()
+            .map(|[a, b]| crate::imaging::Shape::Capsule {
+                a: ras_from_frame * Point3::from(*a),
+                b: ras_from_frame * Point3::from(*b),
+                radius,
+            })
+            .collect()
+    }
+
     /// Whether segment `i` is a rod along the frame's z (not a diagonal).
     fn is_rod(&self, i: usize) -> bool {
         let [a, b] = self.rods[i];

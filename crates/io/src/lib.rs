@@ -3,6 +3,8 @@
 //! studies with their tables. The only crate of the workspace that knows
 //! Rerun, Arrow and Parquet.
 //!
+//! - [`published`]: the published series file `validate` holds the twin
+//!   against;
 //! - [`record`]: recordings written and read (a `serve` session's log
 //!   among them), their content digest;
 //! - [`registration`]: the registration file (`calibrate
@@ -26,6 +28,7 @@ use needle_twin_formats::{files, slicer};
 use needle_twin_physics::sim;
 
 pub mod manifest;
+pub mod published;
 pub mod record;
 pub mod registration;
 pub mod report;

@@ -58,6 +58,8 @@ pub use needle_twin_domain::{
     reach, rom, tissue, units, zframe,
 };
 pub use needle_twin_engine::{accuracy, campaign, scenario, serve};
-pub use needle_twin_formats::{csv_input, files, igtl, observations, slicer, volume};
+pub use needle_twin_formats::{
+    csv_input, files, igtl, measured_tips, observations, slicer, volume,
+};
 pub use needle_twin_io::{manifest, published, record, registration, report, study};
 pub use needle_twin_physics::sim;

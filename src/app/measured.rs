@@ -6,27 +6,13 @@ use super::campaign::outcomes;
 use super::{AppError, Inputs, argument};
 use crate::accuracy::split;
 use crate::campaign::TargetOutcome;
+use crate::measured_tips::{MeasuredTip, read};
 use crate::report::{MeasuredRow, Published, Statistic, ValidationReport, ValidationRow};
 use crate::scenario::Scenario;
 use crate::tissue::TissuePreset;
 use crate::tissue::fitted::{FITTED_TO, bisect};
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
-
-/// The columns of a measured-tips CSV: the target's label and the tip seen
-/// in the confirmation image, MRI frame, mm; optionally the needle's
-/// direction there (any length; the twin's needle direction when absent).
-const REQUIRED: [&str; 4] = ["label", "tip_x_mm", "tip_y_mm", "tip_z_mm"];
-const OPTIONAL: [&str; 3] = ["dir_x", "dir_y", "dir_z"];
-
-/// One measured tip.
-#[derive(Clone)]
-struct Measured {
-    line: u64,
-    label: String,
-    tip: Point3<f64>,
-    direction: Option<Vector3<f64>>,
-}
 
 /// What the twin is compared with a measurement by, mm: the planned target
 /// to the needle's line (placement) and the tip beyond it along the needle
@@ -36,61 +22,11 @@ fn placement_and_depth(planned: &Point3<f64>, tip: &Point3<f64>, d: &Vector3<f64
     [across.norm() * 1e3, along * 1e3]
 }
 
-/// The measured file, checked: labels unique, a direction all three
-/// components or none, and not zero.
-fn read(path: &Path) -> Result<Vec<Measured>, AppError> {
-    let fail = |p: String| AppError::input(path.display(), p);
-    let mut input =
-        crate::csv_input::Input::open(path, "measured tips", &REQUIRED, &OPTIONAL).map_err(fail)?;
-    let mut out: Vec<Measured> = Vec::new();
-    while let Some(row) = input.next_row().map_err(fail)? {
-        let label = row.text("label").unwrap_or("").to_string();
-        if label.is_empty() {
-            return Err(fail(row.problem("label", "is empty".into())));
-        }
-        if let Some(first) = out.iter().find(|m| m.label == label) {
-            return Err(fail(row.problem(
-                "label",
-                format!("'{label}' is already measured on line {}", first.line),
-            )));
-        }
-        let mm = |c: &str| row.number(c).map_err(fail);
-        let tip = Point3::new(mm("tip_x_mm")?, mm("tip_y_mm")?, mm("tip_z_mm")?) / 1e3;
-        let given = OPTIONAL.iter().filter(|c| row.text(c).is_some()).count();
-        let direction = match given {
-            0 => None,
-            3 => {
-                let d = Vector3::new(mm("dir_x")?, mm("dir_y")?, mm("dir_z")?);
-                if d.norm() < 1e-12 {
-                    return Err(fail(row.problem("dir_x", "the direction is zero".into())));
-                }
-                Some(d.normalize())
-            }
-            _ => {
-                return Err(fail(format!(
-                    "line {}: give all of dir_x, dir_y, dir_z or none",
-                    row.line
-                )));
-            }
-        };
-        out.push(Measured {
-            line: row.line,
-            label,
-            tip,
-            direction,
-        });
-    }
-    if out.is_empty() {
-        return Err(fail("no measured tips".into()));
-    }
-    Ok(out)
-}
-
 /// The twin's outcome for the target `m` measures (by label); a label the
 /// run does not have is an error naming its line.
 fn outcome_of<'o>(
     path: &Path,
-    m: &Measured,
+    m: &MeasuredTip,
     outcomes: &'o [TargetOutcome],
 ) -> Result<&'o TargetOutcome, AppError> {
     outcomes
@@ -113,9 +49,9 @@ fn outcome_of<'o>(
 /// scenario's own values, kept fixed while `--fit` varies the twin.
 fn with_directions(
     path: &Path,
-    measured: Vec<Measured>,
+    measured: Vec<MeasuredTip>,
     outcomes: &[TargetOutcome],
-) -> Result<Vec<Measured>, AppError> {
+) -> Result<Vec<MeasuredTip>, AppError> {
     measured
         .into_iter()
         .map(|mut m| {
@@ -143,7 +79,7 @@ fn with_directions(
 /// label); a label the run does not have is an error naming its line.
 fn compare(
     path: &Path,
-    measured: &[Measured],
+    measured: &[MeasuredTip],
     outcomes: &[TargetOutcome],
 ) -> Result<Vec<MeasuredRow>, AppError> {
     measured
@@ -152,7 +88,7 @@ fn compare(
         .collect()
 }
 
-fn row(m: &Measured, o: &TargetOutcome) -> MeasuredRow {
+fn row(m: &MeasuredTip, o: &TargetOutcome) -> MeasuredRow {
     let planned = o.spec.mri;
     let twin = o.tip_mri.zip(o.direction_mri);
     // The direction `with_directions` fixed (none for a target the twin
@@ -231,7 +167,7 @@ fn fit(
     inputs: &Inputs,
     scenario: &Scenario,
     registration: Option<&Path>,
-    (path, id, measured): (&Path, &str, &[Measured]),
+    (path, id, measured): (&Path, &str, &[MeasuredTip]),
     goal: f64,
 ) -> Result<(f64, f64, Vec<MeasuredRow>), AppError> {
     let mut last = Vec::new();

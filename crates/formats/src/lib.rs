@@ -11,7 +11,9 @@
 //!   files removed on SIGINT/SIGTERM;
 //! - [`igtl`]: the OpenIGTLink codec (the only module that knows the wire);
 //! - [`observations`]: the marker observations file, read and written;
-//! - [`volume`]: scanner volumes and their geometry, NRRD read and written.
+//! - [`measured_tips`]: a user's measured needle tips (`validate --measured`);
+//! - [`volume`]: scanner volumes and their geometry, NRRD and NIfTI read
+//!   and written.
 
 #![warn(missing_docs)]
 
@@ -22,6 +24,7 @@ use needle_twin_domain::{builtin, calibration, geometry, kinematics, limits, mod
 pub mod csv_input;
 pub mod files;
 pub mod igtl;
+pub mod measured_tips;
 pub mod observations;
 pub mod slicer;
 pub mod volume;

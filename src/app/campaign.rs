@@ -72,9 +72,11 @@ pub fn run(
     run_inputs.registration.method = ran.calibration.method.name().to_string();
 
     // Outputs, now that everything ran.
-    std::fs::create_dir_all(&out.set.dir).map_err(|e| AppError::Output {
-        file: out.set.dir.display().to_string(),
-        problem: format!("cannot create the output folder: {e}"),
+    std::fs::create_dir_all(&out.set.dir).map_err(|e| {
+        AppError::Output(crate::problem::Unwritten::new(
+            out.set.dir.display(),
+            format!("cannot create the output folder: {e}"),
+        ))
     })?;
     // The set's files are renamed into place together, once all are complete.
     let comment = run_set::csv_comment(&run_id, &run_inputs.program);

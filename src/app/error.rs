@@ -47,13 +47,8 @@ pub enum AppError {
     #[error(transparent)]
     Write(#[from] crate::files::WriteError),
     /// An output file that cannot be written.
-    #[error("{file}: {problem}")]
-    Output {
-        /// The file.
-        file: String,
-        /// What failed.
-        problem: String,
-    },
+    #[error(transparent)]
+    Output(#[from] crate::problem::Unwritten),
     /// The program itself failed (a report that cannot be serialised, a
     /// study that failed on valid input).
     #[error("{0}")]
@@ -82,7 +77,7 @@ impl AppError {
             AppError::Study(e) => e.class(),
             AppError::Record(_)
             | AppError::Write(_)
-            | AppError::Output { .. }
+            | AppError::Output(_)
             | AppError::Internal(_) => ExitClass::Fault,
         }
     }

@@ -14,11 +14,12 @@ pub(crate) fn export(recording: &Recording, dir: &Path) -> Result<Vec<PathBuf>, 
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_else(|| "recording".into());
     let path = |kind: &str| dir.join(format!("{stem}.{kind}.parquet"));
-    let tables =
-        crate::record::export::tables(recording).map_err(|(kind, problem)| AppError::Output {
-            file: path(kind).display().to_string(),
+    let tables = crate::record::export::tables(recording).map_err(|(kind, problem)| {
+        AppError::Output(crate::problem::Unwritten::new(
+            path(kind).display(),
             problem,
-        })?;
+        ))
+    })?;
     std::fs::create_dir_all(dir).map_err(|e| {
         super::argument(
             "--export",

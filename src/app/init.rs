@@ -89,9 +89,11 @@ fn make_folders(paths: &[(PathBuf, &str)]) -> Result<crate::files::NewFolders, A
     let dirs: Vec<&Path> = paths.iter().filter_map(|(p, _)| p.parent()).collect();
     let made = crate::files::NewFolders::before_writing_into_all(&dirs);
     for d in dirs {
-        std::fs::create_dir_all(d).map_err(|e| AppError::Output {
-            file: d.display().to_string(),
-            problem: format!("cannot make the folder: {e}"),
+        std::fs::create_dir_all(d).map_err(|e| {
+            AppError::Output(crate::problem::Unwritten::new(
+                d.display(),
+                format!("cannot make the folder: {e}"),
+            ))
         })?;
     }
     Ok(made)

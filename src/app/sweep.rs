@@ -335,9 +335,11 @@ fn stream_point(live: &mut crate::record::study::LiveStudy, study: &Study, run: 
 
 /// The study plot of `tables`, one panel for each of `axes`, for `path`.
 fn draw(tables: &Tables, axes: &[String], path: &Path) -> Result<Vec<u8>, AppError> {
-    let fail = |e: String| AppError::Output {
-        file: path.display().to_string(),
-        problem: format!("cannot draw the plot: {e}"),
+    let fail = |e: String| {
+        AppError::Output(crate::problem::Unwritten::new(
+            path.display(),
+            format!("cannot draw the plot: {e}"),
+        ))
     };
     let (axes, series) = tables.plot_columns(axes).map_err(fail)?;
     crate::report::plot(&axes, &series).map_err(fail)

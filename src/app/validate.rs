@@ -216,9 +216,11 @@ fn run_all(
         }
         if let Some(dir) = out {
             let csv = dir.join(format!("{}.csv", e.id));
-            std::fs::create_dir_all(dir).map_err(|err| AppError::Output {
-                file: dir.display().to_string(),
-                problem: format!("cannot create the output folder: {err}"),
+            std::fs::create_dir_all(dir).map_err(|err| {
+                AppError::Output(crate::problem::Unwritten::new(
+                    dir.display(),
+                    format!("cannot create the output folder: {err}"),
+                ))
             })?;
             staged.push(crate::files::stage_csv(&csv, &twin)?);
             results.push(csv.display().to_string());

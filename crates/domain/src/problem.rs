@@ -59,6 +59,28 @@ impl fmt::Display for Located {
 
 impl std::error::Error for Located {}
 
+/// An output that could not be written: the file and what failed (a
+/// folder that cannot be made, a table that cannot be encoded). The one
+/// shape of it: the app's and the study's errors carry this.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{file}: {problem}")]
+pub struct Unwritten {
+    /// The file, as the user named it.
+    pub file: String,
+    /// What failed.
+    pub problem: String,
+}
+
+impl Unwritten {
+    /// `file` could not be written for `problem`.
+    pub fn new(file: impl std::fmt::Display, problem: impl std::fmt::Display) -> Self {
+        Self {
+            file: file.to_string(),
+            problem: problem.to_string(),
+        }
+    }
+}
+
 /// The class of a failure, and so the command line's exit code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ExitClass {

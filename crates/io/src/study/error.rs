@@ -1,7 +1,7 @@
 //! Why a study cannot be read, run into tables or written, and whose the
 //! failure is ([`StudyError::class`]): `app` passes it on unchanged.
 
-use crate::problem::{ExitClass, Located};
+use crate::problem::{ExitClass, Located, Unwritten};
 
 /// Why a study, its tables or its files failed.
 #[derive(Debug, thiserror::Error)]
@@ -16,13 +16,8 @@ pub enum StudyError {
     #[error(transparent)]
     Write(#[from] crate::files::WriteError),
     /// An output file that cannot be written.
-    #[error("{file}: {problem}")]
-    Output {
-        /// The file.
-        file: String,
-        /// What failed.
-        problem: String,
-    },
+    #[error(transparent)]
+    Output(#[from] Unwritten),
     /// The program itself failed (a table that cannot be built from valid rows).
     #[error("{0}")]
     Internal(String),
@@ -39,7 +34,7 @@ impl StudyError {
     pub fn class(&self) -> ExitClass {
         match self {
             StudyError::Input(_) | StudyError::Scenario(_) => ExitClass::BadInput,
-            StudyError::Write(_) | StudyError::Output { .. } | StudyError::Internal(_) => {
+            StudyError::Write(_) | StudyError::Output(_) | StudyError::Internal(_) => {
                 ExitClass::Fault
             }
         }
@@ -47,9 +42,6 @@ impl StudyError {
 
     /// `file` could not be written.
     pub fn output(file: impl std::fmt::Display, problem: impl std::fmt::Display) -> Self {
-        StudyError::Output {
-            file: file.to_string(),
-            problem: problem.to_string(),
-        }
+        StudyError::Output(Unwritten::new(file, problem))
     }
 }

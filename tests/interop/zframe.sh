@@ -65,53 +65,39 @@ PY
 
 # Both ways: a scan the twin makes at a known pose with the real scan's
 # geometry (examples/zframe_scan.rs), registered by the peer (within 1.0 mm
-# and 1.0 degree) and by the twin (within 0.3 mm and 0.3 degrees).
+# and 1.0 degree) and by the twin (within 0.3 mm and 0.3 degrees): the z003
+# template, and the seven-rod z001 frame at the same pose.
 cargo build --release --quiet --example zframe_scan
-target/release/examples/zframe_scan "$work/made.nrrd" > "$work/truth.json"
-"$venv/bin/python" "$peer/register.py" "$work/made.nrrd" z003 9 2>/dev/null > "$work/peer-made.json" \
-  || { cat "$work/peer-made.json"; echo "error: the peer did not register the twin's scan"; exit 1; }
-target/release/needle-twin --json calibrate --image "$work/made.nrrd" --fiducials z003 > "$work/twin-made.json"
-"$venv/bin/python" - "$work/truth.json" "$work/peer-made.json" "$work/twin-made.json" <<'PY'
+both_ways() {  # FRAME FIDUCIALS NAME: the scan $work/NAME.nrrd, its truth $work/NAME.truth.json
+  local frame=$1 n=$2 made="$work/$3"
+  target/release/examples/zframe_scan "$made.nrrd" "$frame" > "$made.truth.json"
+  "$venv/bin/python" "$peer/register.py" "$made.nrrd" "$frame" "$n" 2>/dev/null > "$made.peer.json" \
+    || { cat "$made.peer.json"; echo "error: the peer did not register the twin's $frame scan"; exit 1; }
+  target/release/needle-twin --json calibrate --image "$made.nrrd" --fiducials "$frame" > "$made.twin.json"
+  "$venv/bin/python" - "$frame" "$made.truth.json" "$made.peer.json" "$made.twin.json" <<'PY'
 import json, sys
 import numpy as np
-truth, peer, twin = (np.array(json.load(open(f))["ras_from_frame"]) for f in sys.argv[1:4])
+frame = sys.argv[1]
+truth, peer, twin = (np.array(json.load(open(f))["ras_from_frame"]) for f in sys.argv[2:5])
 def off(a, b):
     R = a[:3, :3].T @ b[:3, :3]
     return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
 (pt, pa), (tt, ta) = off(truth, peer), off(truth, twin)
-print("the twin's own scan at a known pose: peer %.3f mm %.3f deg off, twin %.3f mm %.3f deg off" % (pt, pa, tt, ta))
+print("the twin's %s scan at a known pose: peer %.3f mm %.3f deg off, twin %.3f mm %.3f deg off" % (frame, pt, pa, tt, ta))
 if pt > 1.0 or pa > 1.0:
-    sys.exit("error: the peer is more than 1.0 mm or 1.0 degree off the twin's scan")
+    sys.exit("error: the peer is more than 1.0 mm or 1.0 degree off the twin's %s scan" % frame)
 if tt > 0.3 or ta > 0.3:
-    sys.exit("error: the twin is more than 0.3 mm or 0.3 degrees off its own scan")
+    sys.exit("error: the twin is more than 0.3 mm or 0.3 degrees off its own %s scan" % frame)
 PY
-
-# The seven-rod z001 frame both ways: a scan the twin makes of it at the
-# same pose, registered by the peer (z001, 7 fiducials) and by the twin.
-target/release/examples/zframe_scan "$work/made1.nrrd" z001 > "$work/truth1.json"
-"$venv/bin/python" "$peer/register.py" "$work/made1.nrrd" z001 7 2>/dev/null > "$work/peer-made1.json" \
-  || { cat "$work/peer-made1.json"; echo "error: the peer did not register the twin's z001 scan"; exit 1; }
-target/release/needle-twin --json calibrate --image "$work/made1.nrrd" --fiducials z001 > "$work/twin-made1.json"
-"$venv/bin/python" - "$work/truth1.json" "$work/peer-made1.json" "$work/twin-made1.json" <<'PY'
-import json, sys
-import numpy as np
-truth, peer, twin = (np.array(json.load(open(f))["ras_from_frame"]) for f in sys.argv[1:4])
-def off(a, b):
-    R = a[:3, :3].T @ b[:3, :3]
-    return float(np.linalg.norm(a[:3, 3] - b[:3, 3])), float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
-(pt, pa), (tt, ta) = off(truth, peer), off(truth, twin)
-print("the twin's z001 scan at a known pose: peer %.3f mm %.3f deg off, twin %.3f mm %.3f deg off" % (pt, pa, tt, ta))
-if pt > 1.0 or pa > 1.0:
-    sys.exit("error: the peer is more than 1.0 mm or 1.0 degree off the twin's z001 scan")
-if tt > 0.3 or ta > 0.3:
-    sys.exit("error: the twin is more than 0.3 mm or 0.3 degrees off its own z001 scan")
-PY
+}
+both_ways z003 9 made
+both_ways z001 7 made1
 
 # Geometry against a second reader: SimpleITK reads the scan the twin wrote
 # with the size, spacing, origin and direction the twin made it with (LPS,
 # as ITK keeps it), and the rods' spots, found by SimpleITK and scipy alone,
 # lie where the rods the twin drew cross the slices.
-"$venv/bin/python" - "$work/made.nrrd" "$work/truth.json" <<'PY'
+"$venv/bin/python" - "$work/made.nrrd" "$work/made.truth.json" <<'PY'
 import json, sys
 import numpy as np
 import SimpleITK as sitk

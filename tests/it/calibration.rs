@@ -311,8 +311,6 @@ fn a_scan_that_cannot_register_is_refused_with_each_slices_reason_and_exit_2() {
 
 #[test]
 fn a_z_frame_scan_registers_the_robot_through_the_frames_mount() {
-    use needle_twin::imaging::{T2_CALIBRATION, axial, render};
-    use needle_twin::volume::{Scalar, Space, Volume, nrrd};
     let dir = tempfile::tempdir().unwrap();
     let truth = common::scenario().mri_from_robot_true();
     // The frame in the scanner square to it, where the robot's origin is;
@@ -352,31 +350,8 @@ fn a_z_frame_scan_registers_the_robot_through_the_frames_mount() {
         )],
     );
     // A scan about the frame's centre (frame (0, -40, 0)), the real scan's geometry.
-    let c = ras_from_frame * nalgebra::Point3::new(0.0, -40.0, 0.0);
-    let p = 0.703125;
-    let grid = axial(
-        p,
-        2.4,
-        [-(c.x + 127.5 * p), -(c.y + 127.5 * p), c.z - 9.5 * 2.4],
-    );
-    let voxels = render(
-        &needle_twin::zframe::Z003.shapes(&ras_from_frame, 2.5),
-        &grid,
-        [256, 256, 20],
-        &T2_CALIBRATION,
-        3,
-    );
-    let volume = Volume::new(
-        "scan",
-        [256, 256, 20],
-        grid,
-        Space::Lps,
-        Scalar::U16,
-        voxels,
-    )
-    .unwrap();
     let scan = dir.path().join("scan.nrrd");
-    std::fs::write(&scan, nrrd::to_bytes(&volume)).unwrap();
+    common::write_z003_scan(&scan, &ras_from_frame);
     let reg = dir.path().join("reg.json");
     let args = |scenario: &std::path::Path| {
         vec![

@@ -190,3 +190,31 @@ pub fn only_file(dir: impl AsRef<std::path::Path>, suffix: &str) -> PathBuf {
     );
     found[0].clone()
 }
+
+/// A scan of the z003 frame at `ras_from_frame` (mm) written to `path` as
+/// NRRD: the real calibration scan's geometry (256 x 256 x 20 voxels of
+/// 0.703 x 0.703 x 2.4 mm) about the frame's centre (frame (0, -40, 0)),
+/// rods 2.5 mm in radius, the T2 scan's signal and noise.
+pub fn write_z003_scan(path: &std::path::Path, ras_from_frame: &nalgebra::Isometry3<f64>) {
+    use needle_twin::imaging::{T2_CALIBRATION, axial, render};
+    use needle_twin::volume::{Scalar, Space, Volume, nrrd};
+    let c = ras_from_frame * nalgebra::Point3::new(0.0, -40.0, 0.0);
+    let p = 0.703125;
+    let grid = axial(
+        p,
+        2.4,
+        [-(c.x + 127.5 * p), -(c.y + 127.5 * p), c.z - 9.5 * 2.4],
+    );
+    let shapes = needle_twin::zframe::Z003.shapes(ras_from_frame, 2.5);
+    let voxels = render(&shapes, &grid, [256, 256, 20], &T2_CALIBRATION, 3);
+    let volume = Volume::new(
+        "scan",
+        [256, 256, 20],
+        grid,
+        Space::Lps,
+        Scalar::U16,
+        voxels,
+    )
+    .unwrap();
+    std::fs::write(path, nrrd::to_bytes(&volume)).unwrap();
+}

@@ -328,39 +328,14 @@ fn a_z_frame_calibration_is_recorded_slice_by_slice() {
     // with --record: every rod cross-section the fit used lies within
     // 0.3 mm of its rod where the pose truly puts it, each of the 20
     // slices has its line in `events`, and each used slice its residual.
-    use needle_twin::imaging::{T2_CALIBRATION, axial, render};
-    use needle_twin::volume::{Scalar, Space, Volume, nrrd};
     use needle_twin::zframe::Z003;
     let dir = tempfile::tempdir().unwrap();
     let pose = nalgebra::Isometry3::new(
         nalgebra::Vector3::new(-6.5, 67.5, -98.5),
         nalgebra::Vector3::new(0.0, 0.0, 0.05),
     );
-    let c = pose * nalgebra::Point3::new(0.0, -40.0, 0.0);
-    let p = 0.703125;
-    let grid = axial(
-        p,
-        2.4,
-        [-(c.x + 127.5 * p), -(c.y + 127.5 * p), c.z - 9.5 * 2.4],
-    );
-    let voxels = render(
-        &Z003.shapes(&pose, 2.5),
-        &grid,
-        [256, 256, 20],
-        &T2_CALIBRATION,
-        3,
-    );
-    let volume = Volume::new(
-        "scan",
-        [256, 256, 20],
-        grid,
-        Space::Lps,
-        Scalar::U16,
-        voxels,
-    )
-    .unwrap();
     let scan = dir.path().join("scan.nrrd");
-    std::fs::write(&scan, nrrd::to_bytes(&volume)).unwrap();
+    common::write_z003_scan(&scan, &pose);
     let rrd = dir.path().join("zframe.rrd");
     let report = common::json(&[
         "calibrate",

@@ -109,95 +109,139 @@ pub fn render(
     acq: &Acquisition,
     seed: u64,
 ) -> Vec<f32> {
-    let col = |c: usize| {
-        Vector3::new(
-            ras_from_ijk[(0, c)],
-            ras_from_ijk[(1, c)],
-            ras_from_ijk[(2, c)],
-        )
-    };
-    let (di, dj, dk) = (col(0), col(1), col(2));
-    // The slice's profile along k: `slice_mm` thick, whatever the spacing.
-    let profile = dk.normalize() * acq.slice_mm;
-    // A voxel's box (with its profile) reaches this far from its centre.
-    let reach = 0.5
-        * (di + dj + profile)
-            .norm()
-            .max((di + dj - profile).norm())
-            .max((di - dj + profile).norm())
-            .max((di - dj - profile).norm());
-    let across =
-        ((SAMPLES as f64 * acq.slice_mm / di.norm().min(dj.norm())).ceil() as usize).max(1);
-    let sd = acq.signal / acq.snr;
-    let mut out = Vec::with_capacity(size.iter().product());
+    let grid = Grid::of(ras_from_ijk, acq.slice_mm);
     // Across the slices and along a row's normal in the slice, each
     // shape's extent: a voxel whose centre lies outside a shape's (grown by
     // the voxel's reach) is neither in it nor cut by its surface.
-    let across_slices = di.cross(&dj).normalize();
-    let across_rows = across_slices.cross(&di).normalize();
+    let across_slices = grid.di.cross(&grid.dj).normalize();
+    let across_rows = across_slices.cross(&grid.di).normalize();
     let extents = |axis: &Vector3<f64>| -> Vec<(f64, f64)> {
-        shapes.iter().map(|s| s.extent(axis, reach)).collect()
+        shapes.iter().map(|s| s.extent(axis, grid.reach)).collect()
     };
     let (by_slice, by_row) = (extents(&across_slices), extents(&across_rows));
     let origin = Point3::from(ras_from_ijk.fixed_view::<3, 1>(0, 3).into_owned());
-    // The shapes whose surface passes through the voxel at hand.
-    let mut near: Vec<Shape> = Vec::with_capacity(shapes.len());
-    let mut in_slice: Vec<usize> = Vec::with_capacity(shapes.len());
-    let mut in_row: Vec<usize> = Vec::with_capacity(shapes.len());
+    let sd = acq.signal / acq.snr;
+    let mut out = Vec::with_capacity(size.iter().product());
+    let (mut in_slice, mut in_row, mut near) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..size[2] {
         // One stream per slice: the same image on any thread count.
         let mut rng = crate::geometry::rng_stream(seed, IMAGE_STREAM, k as u64);
         let noise = Normal::new(0.0, sd.max(0.0)).ok();
-        let at = (origin + dk * k as f64).coords.dot(&across_slices);
-        in_slice.clear();
-        in_slice.extend((0..shapes.len()).filter(|s| by_slice[*s].0 <= at && at <= by_slice[*s].1));
+        let at = (origin + grid.dk * k as f64).coords.dot(&across_slices);
+        holding(&by_slice, at, 0..shapes.len(), &mut in_slice);
         for j in 0..size[1] {
-            let at = (origin + dk * k as f64 + dj * j as f64)
+            let at = (origin + grid.dk * k as f64 + grid.dj * j as f64)
                 .coords
                 .dot(&across_rows);
-            in_row.clear();
-            in_row.extend(
-                in_slice
-                    .iter()
-                    .copied()
-                    .filter(|s| by_row[*s].0 <= at && at <= by_row[*s].1),
-            );
+            holding(&by_row, at, in_slice.iter().copied(), &mut in_row);
             for i in 0..size[0] {
                 let fill = if in_row.is_empty() {
                     0.0
                 } else {
                     let c =
                         ras_from_ijk.transform_point(&Point3::new(i as f64, j as f64, k as f64));
-                    near.clear();
-                    let mut inside = false;
-                    for s in in_row.iter().map(|s| &shapes[*s]) {
-                        let d = s.distance(&c);
-                        inside |= d < -reach;
-                        if d.abs() <= reach {
-                            near.push(*s);
-                        }
-                    }
-                    if inside {
-                        1.0
-                    } else if near.is_empty() {
-                        0.0
-                    } else {
-                        fraction(&near, &c, [&di, &dj, &profile], across)
-                    }
+                    grid.fill(in_row.iter().map(|s| &shapes[*s]), &c, &mut near)
                 };
                 let clean = acq.background + (acq.signal - acq.background) * fill;
-                let value = match &noise {
-                    Some(n) => {
-                        let (re, im) = (clean + n.sample(&mut rng), n.sample(&mut rng));
-                        (re * re + im * im).sqrt()
-                    }
-                    None => clean,
-                };
-                out.push(value as f32);
+                out.push(magnitude(clean, noise.as_ref(), &mut rng) as f32);
             }
         }
     }
     out
+}
+
+/// The voxels of a grid as the partial volume samples them.
+struct Grid {
+    /// One step along i, j and k, mm.
+    di: Vector3<f64>,
+    dj: Vector3<f64>,
+    dk: Vector3<f64>,
+    /// The slice's profile along k: `slice_mm` thick, whatever the spacing.
+    profile: Vector3<f64>,
+    /// How far a voxel's box (with its profile) reaches from its centre.
+    reach: f64,
+    /// Samples across the profile.
+    across: usize,
+}
+
+impl Grid {
+    fn of(ras_from_ijk: &Matrix4<f64>, slice_mm: f64) -> Self {
+        let col = |c: usize| {
+            Vector3::new(
+                ras_from_ijk[(0, c)],
+                ras_from_ijk[(1, c)],
+                ras_from_ijk[(2, c)],
+            )
+        };
+        let (di, dj, dk) = (col(0), col(1), col(2));
+        let profile = dk.normalize() * slice_mm;
+        let reach = 0.5
+            * (di + dj + profile)
+                .norm()
+                .max((di + dj - profile).norm())
+                .max((di - dj + profile).norm())
+                .max((di - dj - profile).norm());
+        let across =
+            ((SAMPLES as f64 * slice_mm / di.norm().min(dj.norm())).ceil() as usize).max(1);
+        Self {
+            di,
+            dj,
+            dk,
+            profile,
+            reach,
+            across,
+        }
+    }
+
+    /// The fraction of the voxel about `c` that `shapes` fill: 1 inside one
+    /// by more than the reach, 0 where no surface is within it, else
+    /// sampled over the voxel's box among the shapes whose surface passes
+    /// through it (`near`, reused).
+    fn fill<'s>(
+        &self,
+        shapes: impl Iterator<Item = &'s Shape>,
+        c: &Point3<f64>,
+        near: &mut Vec<Shape>,
+    ) -> f64 {
+        near.clear();
+        let mut inside = false;
+        for s in shapes {
+            let d = s.distance(c);
+            inside |= d < -self.reach;
+            if d.abs() <= self.reach {
+                near.push(*s);
+            }
+        }
+        if inside {
+            1.0
+        } else if near.is_empty() {
+            0.0
+        } else {
+            fraction(near, c, [&self.di, &self.dj, &self.profile], self.across)
+        }
+    }
+}
+
+/// Into `into`, those of `from` whose extent holds `at`.
+fn holding(
+    extents: &[(f64, f64)],
+    at: f64,
+    from: impl Iterator<Item = usize>,
+    into: &mut Vec<usize>,
+) {
+    into.clear();
+    into.extend(from.filter(|s| extents[*s].0 <= at && at <= extents[*s].1));
+}
+
+/// The magnitude of `clean` plus complex Gaussian `noise` (none: `clean`).
+fn magnitude(clean: f64, noise: Option<&Normal<f64>>, rng: &mut impl rand::Rng) -> f64 {
+    match noise {
+        Some(n) => {
+            let (re, im) = (clean + n.sample(rng), n.sample(rng));
+            (re * re + im * im).sqrt()
+        }
+        None => clean,
+    }
 }
 
 /// The noise's stream, apart from every other use of the seed.
